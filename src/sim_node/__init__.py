@@ -1,0 +1,4 @@
+"""sim_node: the procedural office world, its physics, sensors and ground-truth DSG.
+
+Core modules import no rclpy; `sim_node.node` is the thin ROS 2 adapter.
+"""
