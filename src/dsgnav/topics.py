@@ -114,7 +114,8 @@ def markdown_table() -> str:
     """The topic table of the README, generated from this module."""
     rows = ["| topic | type | QoS | publisher | what |", "|---|---|---|---|---|"]
     for t in ALL_TOPICS:
-        q = f"{t.qos.name} (depth {t.qos.depth}{', transient local' if t.qos.transient_local else ''}"
+        latched = ", transient local" if t.qos.transient_local else ""
+        q = f"{t.qos.name} (depth {t.qos.depth}{latched}"
         q += ", best effort)" if not t.qos.reliable else ")"
         rows.append(f"| `{t.name}` | `{t.type}` | {q} | {t.publisher} | {t.doc} |")
     return "\n".join(rows)
