@@ -2,7 +2,7 @@
 # (0.475 m to 0.925 m in the paper's appendix). Frame: map (header.frame_id).
 
 std_msgs/Header header
-float32 resolution            # m per cell (square cells)
+float64 resolution            # m per cell (square cells); float64 so both drivers index cells alike
 float64 origin_x              # map-frame x of the lower-left corner of cell (row 0, col 0), m
 float64 origin_y              # map-frame y of that corner, m
 float32 z_min                 # vertical profile the slice was taken over, m
