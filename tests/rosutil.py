@@ -85,20 +85,29 @@ def _scalar(t: str, rng: np.random.Generator):
 def fill_random(msg, rng: np.random.Generator, n: int = 17):
     """Give every field of a ROS message (recursively) a random value; arrays of length n."""
     import importlib
+    import re
 
     for name, t in msg.get_fields_and_field_types().items():
-        if t.startswith("sequence<"):
-            inner = t[len("sequence<"):-1]
+        fixed = re.fullmatch(r"(.+)\[(\d+)\]", t)
+        if t.startswith("sequence<") or fixed:
+            inner = fixed.group(1) if fixed else t[len("sequence<"):-1].split(",")[0]
+            size = int(fixed.group(2)) if fixed else n
+            if "/" in inner:  # a sequence of messages: keep nesting small
+                pkg, typ = inner.split("/")
+                cls = getattr(importlib.import_module(f"{pkg}.msg"), typ)
+                setattr(msg, name, [fill_random(cls(), rng, max(1, n // 4))
+                                    for _ in range(size if fixed else max(1, n // 4))])
+                continue
             if inner in _NP:
                 dt = _NP[inner]
                 if np.issubdtype(dt, np.floating):
-                    val = rng.normal(size=n).astype(dt) * 50
+                    val = rng.normal(size=size).astype(dt) * 50
                 else:
                     info = np.iinfo(dt)
-                    val = rng.integers(info.min, info.max, size=n, dtype=dt, endpoint=True)
+                    val = rng.integers(info.min, info.max, size=size, dtype=dt, endpoint=True)
                 setattr(msg, name, val)
             else:
-                setattr(msg, name, [_scalar(inner, rng) for _ in range(n)])
+                setattr(msg, name, [_scalar(inner, rng) for _ in range(size)])
         elif "/" in t:
             pkg, typ = t.split("/")
             sub = getattr(importlib.import_module(f"{pkg}.msg"), typ)()
@@ -123,3 +132,47 @@ def assert_same(a, b, path: str = "") -> None:
             assert np.array_equal(na, nb), f"{where}: arrays differ"
         else:
             assert va == vb, f"{where}: {va!r} != {vb!r}"
+
+
+def to_plain(msg):
+    """Any decoded ROS message (rclpy, rosbags dataclass, mcap_ros2 namespace) as nested
+    dicts / lists with numpy arrays for primitive arrays, so that readers can be compared."""
+    import array
+    import dataclasses
+
+    if hasattr(msg, "get_fields_and_field_types"):
+        names = list(msg.get_fields_and_field_types())
+    elif dataclasses.is_dataclass(msg):
+        names = [f.name for f in dataclasses.fields(msg)  # not __msgtype__, not constants
+                 if not f.name.startswith("__") and f.name == f.name.lower()]
+    elif hasattr(msg, "__slots__") and not isinstance(msg, np.generic):
+        names = list(msg.__slots__)
+    else:
+        if isinstance(msg, bytes | bytearray):
+            return np.frombuffer(bytes(msg), np.uint8)
+        if isinstance(msg, array.array | np.ndarray):
+            return np.asarray(msg)
+        if isinstance(msg, list | tuple):
+            if msg and not isinstance(msg[0], bool | int | float | str | np.generic):
+                return [to_plain(m) for m in msg]
+            return np.asarray(msg)
+        return msg.item() if isinstance(msg, np.generic) else msg
+    return {n: to_plain(getattr(msg, n)) for n in names}
+
+
+def assert_plain_equal(a, b, path: str = "") -> None:
+    """Exact equality of two `to_plain` trees (array dtypes may differ, values may not)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), f"{path}: fields differ"
+        for k in a:
+            assert_plain_equal(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), f"{path}: lengths differ"
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            assert_plain_equal(x, y, f"{path}[{i}]")
+    elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        na, nb = np.asarray(a), np.asarray(b)
+        assert na.size == nb.size and np.array_equal(na.ravel(), nb.ravel()), \
+            f"{path}: arrays differ"
+    else:
+        assert a == b, f"{path}: {a!r} != {b!r}"

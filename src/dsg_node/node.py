@@ -1,14 +1,410 @@
-"""ROS 2 adapter for dsg_node (not built yet)."""
+"""dsg_node as a ROS 2 node (`dsgnav-dsg`): the graph observation of every step.
 
+A thin adapter around `dsg_node.observation.ObservationBuilder`:
+
+- `source:=reveal` (default, the simulation): the ground-truth DSG (`dsg/ground_truth`,
+  transient local) is revealed as the robot looks around. The node follows the lockstep
+  protocol of docs/interfaces.md: it resets the builder on each new `episode/info` (graph
+  = the ground truth stamped with the episode's start, free space = the latest
+  `esdf/slice` not newer than it, seed = `EpisodeInfo.seed`), queues odometry until the
+  EpisodeInfo it belongs to is known, drops odometry older than the current episode, and
+  numbers steps `round((odom.stamp - info.stamp) / step_dt_s)`.
+- `source:=hydra`: Hydra's full snapshots on `/hydra/backend/dsg` (volatile, as Hydra
+  publishes), taken as observed; `source:=file:PATH`: a spark_dsg file. With no
+  EpisodeInfo, every odometry is one step (counted from the first), episode_id 0, and the
+  `seed` parameter seeds the observation noise.
+
+Free space (`free_space`): `esdf` (the `esdf/slice` topic), `occupancy` (a
+`nav_msgs/OccupancyGrid` by distance transform) or `place_balls` (the union of the
+graph's place balls); `auto` picks esdf for reveal and place_balls otherwise. Odometry
+(in `odom`) is moved to `map` by the fixed offset `map_from_odom.{x,y,yaw}`.
+
+Every `publish_period_s` the accumulated observed DSG goes out as a `hydra_msgs/DsgUpdate`
+and as a `visualization_msgs/MarkerArray`. Every ObservationConfig field is a parameter
+`observation.<field>`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
 import sys
+from collections import deque
+from dataclasses import dataclass
+
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+PROG = "dsgnav-dsg"
+FREE_SPACES = ("auto", "esdf", "occupancy", "place_balls")
+DEFAULT_STEP_DT_S = 0.5  # SimConfig.step_dt_s (dsg_node must not import sim_node)
+KEEP = 8  # episode infos / ground-truth payloads / ESDF slices remembered
+MAX_PENDING = 1000  # odometry messages queued while their episode is unknown
+
+
+class ParameterError(ValueError):
+    """A node parameter that cannot be used (the message names it)."""
+
+
+@dataclass
+class Episode:
+    """What dsg_node knows of one simulator episode (from its EpisodeInfo)."""
+
+    episode_id: int
+    stamp_ns: int
+    seed: int
+    done_stamp_ns: int | None = None  # stamp of the status with done, once seen
+
+
+class DsgNode(Node):
+    """Builds and publishes the GraphObservation of every odometry message."""
+
+    def __init__(self, **node_kwargs) -> None:
+        """`node_kwargs` go to `rclpy.node.Node` (e.g. `parameter_overrides` in-process)."""
+        super().__init__("dsg_node", **node_kwargs)
+        from dsgnav_msgs.msg import EpisodeInfo, EpisodeStatus, EsdfSlice
+        from dsgnav_msgs.msg import GraphObservation as GraphObservationMsg
+        from hydra_msgs.msg import DsgUpdate
+        from nav_msgs.msg import OccupancyGrid, Odometry
+        from visualization_msgs.msg import MarkerArray
+
+        from dsg_node import ros_convert
+        from dsg_node.labels import LabelMap
+        from dsg_node.observation import ObservationBuilder, ObservationConfig
+        from dsgnav import topics
+        from dsgnav.config import ConfigError, declare_ros_parameters
+
+        self.conv = ros_convert
+        self.topics = topics
+        source = self.declare_parameter("source", "reveal").value
+        free_space = self.declare_parameter("free_space", "auto").value
+        odom_topic = self.declare_parameter("odom_topic", "").value or topics.ODOM.name
+        self.offset = tuple(float(self.declare_parameter(f"map_from_odom.{k}", 0.0).value)
+                            for k in ("x", "y", "yaw"))
+        period = float(self.declare_parameter("publish_period_s", 1.0).value)
+        self.seed = int(self.declare_parameter("seed", 0).value)
+        self.step_dt_ns = round(float(self.declare_parameter("step_dt_s",
+                                                             DEFAULT_STEP_DT_S).value) * 1e9)
+        label_map_path = self.declare_parameter("label_map", "").value
+        try:
+            self.config = declare_ros_parameters(self, ObservationConfig(), "observation.")
+        except ConfigError as e:
+            raise ParameterError(str(e)) from e
+        try:
+            self.label_map = LabelMap.load(label_map_path) if label_map_path else None
+        except (OSError, ValueError) as e:
+            raise ParameterError(f"label_map: {e}") from e
+        if source not in ("reveal", "hydra") and not source.startswith("file:"):
+            raise ParameterError(f"source: {source!r} is not reveal, hydra or file:PATH")
+        if free_space not in FREE_SPACES:
+            raise ParameterError(f"free_space: {free_space!r} is not one of {list(FREE_SPACES)}")
+        if self.step_dt_ns <= 0:
+            raise ParameterError("step_dt_s: must be positive")
+        if free_space == "auto":
+            free_space = "esdf" if source == "reveal" else "place_balls"
+        self.source_kind = source.split(":", 1)[0]
+        self.free_space_kind = free_space
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+
+        self.builder = ObservationBuilder(self.config)
+        self.ready = False  # builder reset for the current graph / episode
+        self.graph = None  # SceneGraph being observed
+        self.free_space = None  # latest free space (hydra / file sources)
+        self.esdf_slices: deque = deque(maxlen=KEEP)  # (stamp ns, EsdfSlice msg)
+        self.gt_payloads: deque = deque(maxlen=KEEP)  # (stamp ns, payload bytes)
+        self.gt_cache: tuple[bytes, object] | None = None  # last parsed (payload, SceneGraph)
+        self.episodes: deque[Episode] = deque(maxlen=KEEP)  # known, by increasing stamp
+        self.current: Episode | None = None
+        self.pending: list[tuple[int, float, float, float]] = []  # odometry to process
+        self.recent: deque = deque(maxlen=KEEP)  # odometry observed in the current episode
+        self.next_step = 0
+        self.dirty = False
+        self.last_obs = None
+        self.last_pose = None
+
+        step_q, latched_q = topics.qos(topics.STEP_QOS), topics.qos(topics.LATCHED_QOS)
+        self.obs_pub = self.create_publisher(GraphObservationMsg, topics.GRAPH_OBSERVATION.name,
+                                             step_q)
+        self.dsg_pub = self.create_publisher(DsgUpdate, topics.ACCUMULATED_DSG.name, latched_q)
+        self.marker_pub = self.create_publisher(MarkerArray, topics.DSG_MARKERS.name, latched_q)
+        # Episode state first: when an EpisodeInfo and the odometry of its step 0 are ready
+        # in the same wait, the executor serves subscriptions in creation order.
+        self.subs = []
+        if self.source_kind == "reveal":
+            self.subs += [
+                self.create_subscription(EpisodeInfo, topics.EPISODE_INFO.name,
+                                         self.on_episode_info, latched_q),
+                self.create_subscription(DsgUpdate, topics.GT_DSG.name, self.on_ground_truth,
+                                         latched_q),
+                self.create_subscription(EpisodeStatus, topics.EPISODE_STATUS.name,
+                                         self.on_episode_status, step_q),
+            ]
+        elif self.source_kind == "hydra":
+            self.subs.append(self.create_subscription(
+                DsgUpdate, topics.HYDRA_DSG.name, self.on_hydra_dsg, topics.qos(topics.HYDRA_QOS)))
+        if free_space == "esdf":
+            self.subs.append(self.create_subscription(EsdfSlice, topics.ESDF_SLICE.name,
+                                                      self.on_esdf_slice, latched_q))
+        elif free_space == "occupancy":
+            self.subs.append(self.create_subscription(OccupancyGrid, topics.OCCUPANCY.name,
+                                                      self.on_occupancy, latched_q))
+        self.subs.append(self.create_subscription(Odometry, odom_topic, self.on_odometry, step_q))
+        self.timer = self.create_timer(period, self.on_publish_timer) if period > 0 else None
+        if self.source_kind == "file":
+            path = source.split(":", 1)[1]
+            try:
+                from dsg_node.dsg import SceneGraph
+
+                self.set_graph(SceneGraph.load(path, self.label_map))
+            except Exception as e:  # noqa: BLE001 - any unreadable file is one clear line
+                raise ParameterError(f"source: cannot read {path}: {e}") from e
+        self.get_logger().info(f"source {source}, free space {free_space}, odometry "
+                               f"{odom_topic}")
+
+    # ---- parameters ---------------------------------------------------------------------
+
+    def on_set_parameters(self, params) -> SetParametersResult:
+        """Parameters are read once at start-up; refuse later changes with a reason."""
+        names = ", ".join(p.name for p in params)
+        return SetParametersResult(successful=False,
+                                   reason=f"{names}: read at start-up; restart {PROG}")
+
+    # ---- inputs -------------------------------------------------------------------------
+
+    def on_esdf_slice(self, msg) -> None:
+        stamp = self.conv.stamp_ns(msg.header.stamp)
+        self.esdf_slices.append((stamp, msg))
+        if self.source_kind != "reveal":
+            self.set_free_space(self.conv.free_space_from_esdf_slice(msg))
+        self.drain()
+
+    def on_occupancy(self, msg) -> None:
+        try:
+            fs = self.conv.free_space_from_occupancy(msg)
+        except ValueError as e:
+            self.get_logger().error(str(e))
+            return
+        stamp = self.conv.stamp_ns(msg.header.stamp)
+        self.esdf_slices.append((stamp, fs))
+        if self.source_kind != "reveal":
+            self.set_free_space(fs)
+        self.drain()
+
+    def on_ground_truth(self, msg) -> None:
+        self.gt_payloads.append((self.conv.stamp_ns(msg.header.stamp),
+                                 self.conv.dsg_payload(msg)))
+        self.drain()
+
+    def on_episode_info(self, msg) -> None:
+        ep = Episode(int(msg.episode_id), self.conv.stamp_ns(msg.header.stamp), int(msg.seed))
+        if any(e.episode_id == ep.episode_id and e.stamp_ns == ep.stamp_ns
+               for e in self.episodes):
+            return  # the latched copy of one we know
+        self.episodes.append(ep)
+        self.episodes = deque(sorted(self.episodes, key=lambda e: e.stamp_ns), maxlen=KEEP)
+        cur = self.current
+        if cur is not None and ep.stamp_ns > cur.stamp_ns:
+            # odometry taken for the old episode that in fact began this one: redo it
+            redo = [o for o in self.recent if o[0] >= ep.stamp_ns]
+            self.pending.extend(redo)
+        self.drain()
+
+    def on_episode_status(self, msg) -> None:
+        """Remember the end of the current episode: later odometry waits for a new info."""
+        cur = self.current
+        if msg.done and cur is not None and msg.episode_id == cur.episode_id:
+            cur.done_stamp_ns = self.conv.stamp_ns(msg.header.stamp)
+
+    def on_hydra_dsg(self, msg) -> None:
+        try:
+            graph = self.conv.scene_graph_from_msg(msg, self.label_map)
+        except Exception as e:  # noqa: BLE001 - a bad snapshot must not stop the node
+            self.get_logger().error(f"unreadable DsgUpdate: {e}")
+            return
+        self.set_graph(graph)
+
+    def on_odometry(self, msg) -> None:
+        stamp, x, y, yaw = self.conv.odometry_pose(msg)
+        ox, oy, oyaw = self.offset
+        if ox or oy or oyaw:
+            c, s = math.cos(oyaw), math.sin(oyaw)
+            x, y = ox + c * x - s * y, oy + s * x + c * y
+            yaw = math.atan2(math.sin(yaw + oyaw), math.cos(yaw + oyaw))
+        if len(self.pending) >= MAX_PENDING:
+            self.pending.pop(0)
+        self.pending.append((stamp, x, y, yaw))
+        self.drain()
+
+    # ---- graph and free space for the hydra / file sources ------------------------------
+
+    def set_graph(self, graph) -> None:
+        """A new full snapshot, taken as observed (the step count goes on)."""
+        from dsg_node.free_space import PlaceBallFreeSpace
+
+        self.graph = graph
+        if self.free_space_kind == "place_balls":
+            rows = graph.layer == 3
+            try:
+                self.free_space = PlaceBallFreeSpace(graph.position[rows], graph.clearance[rows])
+            except ValueError as e:
+                self.get_logger().error(f"no free space from this graph: {e}")
+                return
+        if self.ready:
+            self.builder.source.replace(graph)
+            self.builder.free_space = self.free_space
+        self.drain()
+
+    def set_free_space(self, fs) -> None:
+        self.free_space = fs
+        if self.ready:
+            self.builder.free_space = fs
+
+    # ---- the step -----------------------------------------------------------------------
+
+    def drain(self) -> None:
+        """Observe every queued odometry whose episode (and its inputs) is known."""
+        if not self.pending:
+            return
+        self.pending.sort(key=lambda o: o[0])
+        if self.source_kind == "reveal":
+            self.drain_reveal()
+        else:
+            self.drain_observed()
+
+    def drain_observed(self) -> None:
+        if not self.ready:
+            if self.graph is None or self.free_space is None:
+                del self.pending[:-1]  # keep only the latest pose until both are known
+                return
+            from dsg_node.sources import ObservedSource
+
+            self.builder.reset(ObservedSource(self.graph), self.free_space, self.seed)
+            self.ready = True
+            self.current = Episode(0, self.pending[0][0], self.seed)
+        for stamp, x, y, yaw in self.pending:
+            self.observe(stamp, x, y, yaw, self.builder.step)
+        self.pending.clear()
+
+    def episode_of(self, stamp: int) -> Episode | None:
+        """The latest known episode that began at or before `stamp`."""
+        found = None
+        for ep in self.episodes:
+            if ep.stamp_ns <= stamp:
+                found = ep
+        return found
+
+    def start_episode(self, ep: Episode) -> bool:
+        """Reset the builder for `ep` if its ground truth and free space are here."""
+        payload = next((p for s, p in reversed(self.gt_payloads) if s == ep.stamp_ns), None)
+        if payload is None:
+            return False
+        if self.free_space_kind == "place_balls":
+            fs = None
+        else:
+            older = [m for s, m in self.esdf_slices if s <= ep.stamp_ns]
+            if not older:
+                return False
+            fs = older[-1]
+            if not hasattr(fs, "esdf"):  # an EsdfSlice message, converted once
+                fs = self.conv.free_space_from_esdf_slice(fs)
+        if self.gt_cache is not None and self.gt_cache[0] == payload:
+            graph = self.gt_cache[1]
+        else:
+            from dsg_node.dsg import SceneGraph
+
+            graph = SceneGraph.from_binary(payload, self.label_map)
+            self.gt_cache = (payload, graph)
+        if fs is None:
+            from dsg_node.free_space import PlaceBallFreeSpace
+
+            rows = graph.layer == 3
+            fs = PlaceBallFreeSpace(graph.position[rows], graph.clearance[rows])
+        self.graph = graph
+        self.builder.reset(graph, fs, ep.seed)
+        self.current = ep
+        self.ready = True
+        self.next_step = 0
+        self.recent.clear()
+        return True
+
+    def drain_reveal(self) -> None:
+        keep = []
+        for i, (stamp, x, y, yaw) in enumerate(self.pending):
+            cur = self.current
+            if cur is not None and stamp < cur.stamp_ns:
+                continue  # older than the current episode: drop
+            ep = self.episode_of(stamp)
+            if ep is None:
+                keep.append((stamp, x, y, yaw))  # its EpisodeInfo is not here yet
+                continue
+            if cur is None or ep.stamp_ns > cur.stamp_ns:
+                if not self.start_episode(ep):
+                    if ep is not self.episodes[-1]:
+                        continue  # its inputs never came and the simulator moved on: drop
+                    keep.extend(self.pending[i:])  # wait for the episode's inputs
+                    break
+                cur = ep
+            if cur.done_stamp_ns is not None and stamp > cur.done_stamp_ns:
+                keep.extend(self.pending[i:])  # after the end: a new episode is coming
+                break
+            step = round((stamp - cur.stamp_ns) / self.step_dt_ns)
+            if step < self.next_step:
+                continue  # a duplicate or out-of-order odometry of a step already observed
+            self.observe(stamp, x, y, yaw, step)
+        self.pending = keep
+
+    def observe(self, stamp: int, x: float, y: float, yaw: float, step: int) -> None:
+        obs = self.builder.observe(x, y, yaw)
+        obs.step = int(step)
+        self.next_step = step + 1
+        self.recent.append((stamp, x, y, yaw))
+        self.obs_pub.publish(self.conv.observation_to_msg(obs, self.current.episode_id, stamp,
+                                                          self.config.hops))
+        self.last_obs, self.last_pose, self.last_stamp = obs, (x, y, yaw), stamp
+        self.dirty = True
+
+    # ---- throttled outputs --------------------------------------------------------------
+
+    def on_publish_timer(self) -> None:
+        """The accumulated DSG and its markers, when something changed."""
+        if not self.dirty or not self.ready:
+            return
+        self.dirty = False
+        src = self.builder.source
+        observed = src.observed.copy()
+        conv = self.conv
+        self.dsg_pub.publish(conv.scene_graph_to_msg(conv.subgraph(src.graph, observed),
+                                                     self.last_stamp))
+        self.marker_pub.publish(conv.dsg_markers(src.graph, observed, self.last_stamp,
+                                                 self.last_obs, self.last_pose))
 
 
 def main(args=None) -> int:
+    """Entry point of `dsgnav-dsg` (ROS arguments: `--ros-args -p source:=hydra ...`)."""
+    from rclpy.utilities import remove_ros_args
+
     from dsgnav.msgcheck import ensure_messages
 
-    ensure_messages("dsgnav-dsg")
-    print("dsgnav-dsg: not built yet", file=sys.stderr)
-    return 2
+    ensure_messages(PROG)
+    argv = remove_ros_args(sys.argv if args is None else args)
+    argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0]).parse_args(argv[1:])
+    rclpy.init(args=args)
+    try:
+        node = DsgNode()
+    except ParameterError as e:
+        print(f"{PROG}: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
 
 
 if __name__ == "__main__":

@@ -17,7 +17,8 @@ import sys
 from dsgnav.config import ConfigError
 
 # Packages that contribute subcommands, in the order their commands appear in --help.
-COMMAND_MODULES = ("sim_node.cli", "dsg_node.cli", "policy_node.cli", "policy_node.cli_dsg",
+COMMAND_MODULES = ("sim_node.cli", "dsg_node.cli", "policy_node.cli", "policy_node.cli_learning",
+                   "policy_node.cli_dsg",
                    "dsgnav.bag_cli", "dsgnav.launch_cli")
 
 EXIT_USAGE = 2

@@ -219,5 +219,7 @@ def declare_ros_parameters(node: Any, obj: T, prefix: str = "") -> T:
         desc = ParameterDescriptor(description=name, dynamic_typing=isinstance(default, list))
         if isinstance(default, list) and not default:
             default = []  # rclpy cannot infer the type of an empty list
-        values[name] = node.declare_parameter(name, default, desc).value
+        value = node.declare_parameter(name, default, desc).value
+        # `-p name:=[]` arrives untyped (None): for a list field it means the empty list
+        values[name] = [] if value is None and isinstance(default, list) else value
     return from_ros_parameters(type(obj), values, prefix)

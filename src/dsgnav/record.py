@@ -1,11 +1,222 @@
-"""dsgnav-record: the rosbag2 (MCAP) recorder (not built yet)."""
+"""dsgnav-record: records a profile of the node graph's topics into one rosbag2 (MCAP) bag.
 
+Subscriptions are raw (`raw=True`): the CDR bytes DDS hands over go into the bag as they
+are, never deserialised and re-serialised. Each topic is subscribed with its QoS from
+`dsgnav.topics` (transient local for latched topics, so a recorder that starts late still
+gets the last EpisodeInfo, ground-truth DSG, ...), with a deeper local queue
+(`RECORD_DEPTH`) than a live consumer needs. The executor thread only queues the
+bytes; a writer thread appends them to the bag, so chunk compression never holds up DDS.
+
+Stopping: SIGINT (Ctrl-C) and SIGTERM stop the executor, take what DDS has already
+received, write it, then close the bag (MCAP summary, rosbag2 metadata record,
+metadata.yaml) and log per-topic counts. SIGKILL cannot be handled: every chunk closed
+before it is on disk (a chunk is closed when it holds `chunk_size` bytes or every
+`flush_period_s` seconds), and `dsgnav bag recover BAG` completes such a bag.
+
+Parameters (ROS style, `--ros-args -p name:=value`): see `RecorderConfig`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import queue
+import signal
 import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from dsgnav import topics as T
+from dsgnav.bag import DEFAULT_CHUNK_SIZE, BagError, BagWriter, default_bag_name, qos_profiles
+
+# History depth of the recorder's own subscriptions: reliability and durability are those
+# of dsgnav.topics (so latched topics arrive late and reliable ones are repaired), but the
+# depth is the reader's local queue, and a recorder must outlast stalls of its Python
+# thread (a busy machine, a chunk being compressed) without DDS overwriting samples that
+# are not taken yet; latched topics (depth 1) would otherwise lose back-to-back updates.
+RECORD_DEPTH = 1000
+
+EXIT_OK = 0
+EXIT_BAD_CONFIG = 2
+
+
+@dataclass
+class RecorderConfig:
+    """Parameters of dsgnav-record."""
+
+    profile: str = "default"  # a key of dsgnav.topics.RECORD_PROFILES
+    output: str = ""  # bag directory to create; "" -> ./rosbag2_YYYY_MM_DD-HH_MM_SS
+    # override the profile: topics.py names, or NAME=pkg/msg/Type for any other topic
+    topics: list[str] = field(default_factory=list)
+    chunk_size: int = DEFAULT_CHUNK_SIZE  # bytes of messages per zstd chunk
+    flush_period_s: float = 1.0  # close the open chunk at least this often (SIGKILL loss)
+
+
+def resolve_topics(cfg: RecorderConfig) -> list[tuple[str, str, T.QosSpec]]:
+    """(name, type, QoS) of every topic to record; BagError on an unknown name."""
+    if not cfg.topics:
+        if cfg.profile not in T.RECORD_PROFILES:
+            raise BagError(f"profile {cfg.profile!r} unknown (known: "
+                           f"{', '.join(T.RECORD_PROFILES)})")
+        return [(t.name, t.type, t.qos) for t in T.RECORD_PROFILES[cfg.profile]]
+    by_name = {t.name.lstrip("/"): t for t in T.ALL_TOPICS if t.kind == "topic"}
+    out = []
+    for entry in cfg.topics:
+        name, _, typ = entry.partition("=")
+        if typ:
+            out.append((name, typ, T.STEP_QOS))
+        elif name.lstrip("/") in by_name:
+            t = by_name[name.lstrip("/")]
+            out.append((name, t.type, t.qos))
+        else:
+            raise BagError(f"topic {name!r} is not in dsgnav.topics; give NAME=pkg/msg/Type")
+    return out
+
+
+def _message_class(type_name: str):
+    import importlib
+
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+class Recorder:
+    """The recorder node: raw subscriptions feeding a writer thread."""
+
+    def __init__(self, node, cfg: RecorderConfig):
+        from dsgnav.topics import qos
+
+        self.node = node
+        self.cfg = cfg
+        self.path = Path(cfg.output or default_bag_name())
+        wanted = resolve_topics(cfg)
+        self.bag = BagWriter(self.path, chunk_size=cfg.chunk_size)
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self.received = 0  # messages DDS delivered before the stop (all go into the bag)
+        self.late = 0  # delivered after the stop: not recorded
+        self.stop_ns = 2**63  # time.time_ns() of the stop signal
+        self.error: BaseException | None = None
+        self._subs = []
+        for name, typ, spec in wanted:
+            resolved: list[str] = []  # filled once the subscription exists (before spinning)
+            deep = dataclasses.replace(spec, depth=max(spec.depth, RECORD_DEPTH))
+            sub = node.create_subscription(_message_class(typ), name, self._callback(resolved),
+                                           qos(deep), raw=True)
+            resolved.append(sub.topic_name)  # the fully qualified name, as rosbag2 records
+            self.bag.add_topic(sub.topic_name, typ, qos_profiles(spec))
+            self._subs.append(sub)
+        self._writer = threading.Thread(target=self._write_loop, name="bag-writer", daemon=True)
+        self._writer.start()
+
+    def _callback(self, resolved: list[str]):
+        put = self._queue.put
+
+        def on_message(data: bytes, info) -> None:
+            recv = int(info.get("received_timestamp", 0)) or time.time_ns()
+            if recv > self.stop_ns:  # reached this process after the stop signal
+                self.late += 1
+                return
+            put((resolved[0], data, recv, int(info.get("source_timestamp", 0))))
+            self.received += 1
+
+        return on_message
+
+    def _write_loop(self) -> None:
+        last_flush = time.monotonic()
+        while True:
+            try:
+                item = self._queue.get(timeout=self.cfg.flush_period_s)
+            except queue.Empty:
+                item = ()
+            if item is None:
+                return
+            try:
+                if item:
+                    self.bag.write(*item)
+                if time.monotonic() - last_flush >= self.cfg.flush_period_s:
+                    self.bag.flush()
+                    last_flush = time.monotonic()
+            except Exception as e:  # disk full, ...: stop recording, keep what we have
+                self.error = e
+                return
+
+    def close(self) -> dict[str, int]:
+        """Write everything queued, complete the bag; per-topic counts."""
+        self._queue.put(None)
+        self._writer.join()
+        self.bag.close()
+        return {t.name: t.count for t in self.bag.topics.values()}
+
+
+def run(args: list[str] | None = None) -> int:
+    """Record until SIGINT / SIGTERM; return the exit status."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from dsgnav.config import ConfigError, declare_ros_parameters
+
+    stop = threading.Event()
+    rec: Recorder | None = None
+
+    def on_signal(*_) -> None:
+        if rec is not None and not stop.is_set():
+            rec.stop_ns = time.time_ns()
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("dsgnav_record")
+    log = node.get_logger()
+    try:
+        cfg = declare_ros_parameters(node, RecorderConfig())
+        rec = Recorder(node, cfg)
+    except (BagError, ConfigError) as e:
+        log.error(str(e))
+        node.destroy_node()
+        rclpy.try_shutdown()
+        return EXIT_BAD_CONFIG
+    executor = SingleThreadedExecutor()
+    executor.add_node(node)
+    log.info(f"recording {len(rec.bag.topics)} topics to {rec.path}")
+    print(f"RECORDING {rec.path}", flush=True)
+    t0 = time.monotonic()
+    while not stop.is_set() and rec.error is None:
+        executor.spin_once(timeout_sec=0.1)
+    rec.stop_ns = min(rec.stop_ns, time.time_ns())
+    # take what DDS received before the stop and still holds: until three polls in a row
+    # bring nothing from before the stop (at most 2 s)
+    deadline, idle = time.monotonic() + 2.0, 0
+    while time.monotonic() < deadline and idle < 3:
+        before = rec.received
+        executor.spin_once(timeout_sec=0.005)
+        idle = 0 if rec.received != before else idle + 1
+    for s in rec._subs:
+        node.destroy_subscription(s)
+    counts = rec.close()
+    secs = time.monotonic() - t0
+    total = sum(counts.values())
+    lines = [f"  {n}: {c}" for n, c in counts.items()]
+    log.info(f"bag {rec.path}: {total} messages in {secs:.1f} s "
+             f"({rec.received} received before the stop, {rec.late} after)\n" + "\n".join(lines))
+    status = EXIT_OK
+    if rec.error is not None:
+        log.error(f"recording stopped: {rec.error}")
+        status = 1
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.try_shutdown()
+    return status
 
 
 def main(args=None) -> int:
     from dsgnav.msgcheck import ensure_messages
 
     ensure_messages("dsgnav-record")
-    print("dsgnav-record: not built yet", file=sys.stderr)
-    return 2
+    return run(args if args is not None else sys.argv)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

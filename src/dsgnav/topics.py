@@ -119,3 +119,15 @@ def markdown_table() -> str:
         q += ", best effort)" if not t.qos.reliable else ")"
         rows.append(f"| `{t.name}` | `{t.type}` | {q} | {t.publisher} | {t.doc} |")
     return "\n".join(rows)
+
+
+# ---- record profiles (dsgnav-record) --------------------------------------------------
+# Which topics a recording holds. "default": every per-step stream at full rate, the
+# latched episode state and both scene graphs (what replay, plots and offline training
+# need); "training": just what behaviour cloning reads; "all": every topic above.
+RECORD_PROFILES: dict[str, tuple[Topic, ...]] = {
+    "default": (ODOM, IMU, RGB, DEPTH, SEMANTIC, ESDF_CROP, GRAPH_OBSERVATION, COMMAND,
+                EPISODE_STATUS, EPISODE_INFO, ESDF_SLICE, GT_DSG, ACCUMULATED_DSG, DSG_MARKERS),
+    "training": (ODOM, GRAPH_OBSERVATION, COMMAND, EPISODE_STATUS, EPISODE_INFO),
+    "all": tuple(t for t in ALL_TOPICS if t.kind == "topic"),
+}

@@ -1,14 +1,241 @@
-"""ROS 2 adapter for policy_node (not built yet)."""
+"""dsgnav-policy: the policy as a ROS 2 node (graph observation in, discrete command out).
 
+A thin adapter over `policy_node.policies` (the same policy objects, RNG seeding and
+sampling as `dsgnav eval`), following the lockstep protocol of docs/interfaces.md:
+
+- `episode/info` (latched) gives each episode's seed: the policy and its sampling RNG are
+  reset from it (`Policy.reset(seed)`, `policy_rng(seed)`), exactly as in-process;
+- each `graph_observation` is answered once with a `command` carrying its
+  (`episode_id`, `step`), once the `episode/status` of that step is here too: its
+  collision flag is the policy's `collided` argument, as in-process;
+- without a simulator (Hydra, file sources) there is no EpisodeInfo nor status: the
+  `seed` parameter seeds episode 0 and `wait_for_status:=false`.
+
+Parameters: `policy` (checkpoint path | random | bump | explorer), `greedy`, `seed`,
+`strict_observation` and `observation.*` (the observation this node is configured to
+receive; a checkpoint trained on another one is refused with one line and exit 2),
+`cmd_vel` (also publish each command as a timed geometry_msgs/Twist motion primitive for
+a real base: 0.5 m forward or 8 degree turns at `cmd_vel_linear` / `cmd_vel_angular`).
+"""
+
+from __future__ import annotations
+
+import math
 import sys
+from dataclasses import dataclass, field
+from typing import Any
+
+from dsg_node.observation import ObservationConfig
+from dsgnav.config import to_dict
+
+EXIT_BAD_INPUT = 2
+# Observation fields that change what the network sees (a checkpoint must match them);
+# the reveal range / field of view and the noise of the studies may differ at evaluation.
+STRUCTURAL_FIELDS = ("num_action_nodes", "action_radius", "free_threshold",
+                     "action_edge_distance", "traversal_distance", "hops", "prune",
+                     "no_hierarchy", "no_memory", "no_occlusion_check", "no_action_layer")
 
 
-def main(args=None) -> int:
+@dataclass
+class PolicyNodeConfig:
+    """Parameters of dsgnav-policy (ROS parameters of the same names)."""
+
+    policy: str = "random"
+    """Checkpoint path, or random | bump | explorer."""
+    greedy: bool = False
+    """argmax actions instead of the paper's sampled actions."""
+    seed: int = 0
+    """Seed of episode 0 when no EpisodeInfo arrives (Hydra / file sources)."""
+    strict_observation: bool = True
+    """Refuse a checkpoint whose observation config differs from `observation`."""
+    wait_for_status: bool = True
+    """Answer step t only once the simulator's `episode/status` of step t is here (its
+    collision flag is the policy's `collided`, as in-process); off without a simulator."""
+    cmd_vel: bool = False
+    """Also publish each command as a timed Twist motion primitive on cmd_vel."""
+    cmd_vel_linear: float = 0.25
+    """Forward speed of the primitive, m/s (0.5 m take 2 s)."""
+    cmd_vel_angular: float = 0.5
+    """Turn rate of the primitive, rad/s."""
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    """The observation this node receives (the dsg_node's `observation.*`)."""
+
+
+def observation_mismatch(trained: ObservationConfig, configured: ObservationConfig
+                         ) -> list[str]:
+    """Structural observation fields on which a checkpoint and the node disagree."""
+    a, b = to_dict(trained), to_dict(configured)
+    return [f"{k}: trained {a[k]!r}, configured {b[k]!r}" for k in STRUCTURAL_FIELDS
+            if a[k] != b[k]]
+
+
+def _make_node(cfg_override: PolicyNodeConfig | None = None):
+    import numpy as np
+    from dsgnav_msgs.msg import DiscreteCommand, EpisodeInfo, EpisodeStatus, GraphObservation
+    from geometry_msgs.msg import Twist
+    from rclpy.node import Node
+
+    from dsg_node.ros_convert import observation_from_msg
+    from dsgnav import topics
+    from dsgnav.config import declare_ros_parameters
+    from policy_node.policies import make_policy, policy_rng, required_observation
+
+    class PolicyNode(Node):
+        """Answers every graph observation with one discrete command."""
+
+        def __init__(self) -> None:
+            super().__init__("policy_node")
+            self.cfg = declare_ros_parameters(self, cfg_override or PolicyNodeConfig())
+            self.policy = make_policy(self.cfg.policy, greedy=self.cfg.greedy)
+            trained = required_observation(self.policy)
+            if trained is not None and self.cfg.strict_observation:
+                bad = observation_mismatch(trained, self.cfg.observation)
+                if bad:
+                    raise ValueError(f"policy {self.cfg.policy} was trained on another "
+                                     f"observation ({'; '.join(bad)})")
+            self.needs_status = self.cfg.wait_for_status
+            self.seeds: dict[int, int] = {}
+            self.collided: dict[tuple[int, int], bool] = {}
+            self.pending: list[Any] = []
+            self.episode = -1
+            self.rng = policy_rng(self.cfg.seed)
+            self.answered: set[tuple[int, int]] = set()
+            q = topics.qos
+            self.pub = self.create_publisher(DiscreteCommand, topics.COMMAND.name,
+                                             q(topics.COMMAND.qos))
+            self.twist_pub = (self.create_publisher(Twist, topics.CMD_VEL.name,
+                                                    q(topics.CMD_VEL.qos))
+                              if self.cfg.cmd_vel else None)
+            self._twist_timer = None
+            self.create_subscription(GraphObservation, topics.GRAPH_OBSERVATION.name,
+                                     self.on_observation, q(topics.GRAPH_OBSERVATION.qos))
+            self.create_subscription(EpisodeInfo, topics.EPISODE_INFO.name, self.on_info,
+                                     q(topics.EPISODE_INFO.qos))
+            self.create_subscription(EpisodeStatus, topics.EPISODE_STATUS.name,
+                                     self.on_status, q(topics.EPISODE_STATUS.qos))
+            self.get_logger().info(f"policy {self.cfg.policy} ready")
+
+        # ---- inputs -----------------------------------------------------------------------
+
+        def on_info(self, msg: Any) -> None:
+            self.seeds[int(msg.episode_id)] = int(msg.seed)
+            self.drain()
+
+        def on_status(self, msg: Any) -> None:
+            self.collided[(int(msg.episode_id), int(msg.step))] = bool(msg.collision)
+            self.drain()
+
+        def on_observation(self, msg: Any) -> None:
+            self.pending.append(msg)
+            self.drain()
+
+        # ---- decisions ----------------------------------------------------------------------
+
+        def ready(self, msg: Any) -> bool:
+            ep, step = int(msg.episode_id), int(msg.step)
+            if ep not in self.seeds and not (ep == 0 and not self.seeds):
+                return False  # wait for this episode's seed
+            return not self.needs_status or step == 0 or (ep, step) in self.collided
+
+        def drain(self) -> None:
+            keep = []
+            for msg in self.pending:
+                if self.ready(msg):
+                    self.decide(msg)
+                else:
+                    keep.append(msg)
+            self.pending = keep
+
+        def decide(self, msg: Any) -> None:
+            ep, step = int(msg.episode_id), int(msg.step)
+            if (ep, step) in self.answered:
+                return
+            if ep != self.episode:
+                seed = self.seeds.get(ep, self.cfg.seed)
+                self.policy.reset(seed)
+                self.rng = policy_rng(seed)
+                self.episode = ep
+                self.answered = {k for k in self.answered if k[0] == ep}
+                self.collided = {k: v for k, v in self.collided.items() if k[0] >= ep}
+            obs = observation_from_msg(msg)
+            collided = bool(self.collided.get((ep, step), False)) if step > 0 else False
+            action = int(self.policy.act(obs, self.rng, collided))
+            self.answered.add((ep, step))
+            out = DiscreteCommand()
+            out.header.stamp = msg.header.stamp
+            out.header.frame_id = topics.BASE_FRAME
+            out.episode_id, out.step, out.action = ep, step, action
+            probs = getattr(self.policy, "last_probs", None)
+            out.action_probs = (np.asarray(probs, np.float32) if probs is not None
+                                else np.zeros(0, np.float32))
+            out.value = float(getattr(self.policy, "last_value", math.nan))
+            self.pub.publish(out)
+            if self.twist_pub is not None:
+                self.start_primitive(action)
+
+        # ---- optional cmd_vel motion primitive --------------------------------------------
+
+        def start_primitive(self, action: int) -> None:
+            """Publish a Twist for as long as the primitive takes, then a zero Twist."""
+            from sim_node.actions import FORWARD, FORWARD_M, TURN_LEFT, TURN_RAD
+
+            tw = Twist()
+            if action == FORWARD:
+                tw.linear.x = self.cfg.cmd_vel_linear
+                duration = FORWARD_M / self.cfg.cmd_vel_linear
+            else:
+                sign = 1.0 if action == TURN_LEFT else -1.0
+                tw.angular.z = sign * self.cfg.cmd_vel_angular
+                duration = TURN_RAD / self.cfg.cmd_vel_angular
+            if self._twist_timer is not None:
+                self._twist_timer.cancel()
+            end = self.get_clock().now().nanoseconds + int(duration * 1e9)
+
+            def tick() -> None:
+                if self.get_clock().now().nanoseconds >= end:
+                    self.twist_pub.publish(Twist())
+                    self._twist_timer.cancel()
+                else:
+                    self.twist_pub.publish(tw)
+
+            self.twist_pub.publish(tw)
+            self._twist_timer = self.create_timer(0.05, tick)
+
+    return PolicyNode
+
+
+def main(args: list[str] | None = None) -> int:
     from dsgnav.msgcheck import ensure_messages
 
     ensure_messages("dsgnav-policy")
-    print("dsgnav-policy: not built yet", file=sys.stderr)
-    return 2
+    argv = list(args if args is not None else sys.argv)
+    own = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
+    if "-h" in own or "--help" in own:
+        print(__doc__)
+        print("usage: dsgnav-policy --ros-args -p policy:=PATH|random|bump|explorer "
+              "[-p greedy:=true] [-p observation.<field>:=value ...]")
+        return 0
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from dsgnav.config import ConfigError
+    from policy_node.policies import CheckpointError
+
+    rclpy.init(args=argv)
+    node = None
+    try:
+        node = _make_node()()
+        rclpy.spin(node)
+    except (CheckpointError, ConfigError, ValueError) as e:
+        print(f"dsgnav-policy: error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
 
 
 if __name__ == "__main__":

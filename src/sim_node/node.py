@@ -1,14 +1,244 @@
-"""ROS 2 adapter for sim_node (not built yet)."""
+"""sim_node as a ROS 2 node (`dsgnav-sim`): the office simulator on the node graph.
 
+A thin adapter around `sim_node.sim.OfficeSim` that follows the lockstep protocol of
+docs/interfaces.md: every message of one step carries the same simulated stamp
+`episode_start + step * step_dt_s`, and the clock only moves forward across resets.
+
+- `reset_episode` (and the start-up reset from the `scene` / `seed` parameters) resets the
+  simulator and publishes, in this order: `esdf/slice` when the scene changed,
+  `dsg/ground_truth`, `episode/info`, the step-0 sensors and `episode/status` (step 0).
+- lockstep mode: one step per `command` whose (episode_id, step) is the current one;
+  stale or duplicate commands are ignored.
+- realtime mode: a timer steps at `rate` Hz with the latest command; stamps still follow
+  the step clock, started at the wall-clock time of the reset. With `auto_reset` a finished
+  episode is followed by the next seed on the same scene.
+
+Parameters: scene, seed, mode (lockstep | realtime), rate, auto_reset, and every field of
+`SimConfig` under its own name (`sensors`, `max_steps`, `step_dt_s`, ...).
+"""
+
+from __future__ import annotations
+
+import argparse
 import sys
+
+import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+
+PROG = "dsgnav-sim"
+MODES = ("lockstep", "realtime")
+
+
+class ParameterError(ValueError):
+    """A node parameter that cannot be used (the message names it)."""
+
+
+class SimNode(Node):
+    """Publishes the simulator's sensors and episode state; steps on commands."""
+
+    def __init__(self, **node_kwargs) -> None:
+        """`node_kwargs` go to `rclpy.node.Node` (e.g. `parameter_overrides` in-process)."""
+        super().__init__("sim_node", **node_kwargs)
+        from dsgnav_msgs.msg import DiscreteCommand, EpisodeInfo, EpisodeStatus, EsdfSlice
+        from dsgnav_msgs.srv import ResetEpisode
+        from hydra_msgs.msg import DsgUpdate
+        from nav_msgs.msg import Odometry
+        from sensor_msgs.msg import Image, Imu
+
+        from dsgnav import topics
+        from dsgnav.config import ConfigError, declare_ros_parameters
+        from sim_node import ros_convert
+        from sim_node.scene import parse_scene_name
+        from sim_node.sim import OfficeSim, SimConfig
+
+        self.conv = ros_convert
+        self.scene_name = self.declare_parameter("scene", "office-1").value
+        self.seed = int(self.declare_parameter("seed", 0).value)
+        self.mode = self.declare_parameter("mode", "lockstep").value
+        self.rate = float(self.declare_parameter("rate", 2.0).value)
+        self.auto_reset = bool(self.declare_parameter("auto_reset", False).value)
+        try:
+            self.config = declare_ros_parameters(self, SimConfig())
+        except ConfigError as e:
+            raise ParameterError(str(e)) from e
+        if self.mode not in MODES:
+            raise ParameterError(f"mode: {self.mode!r} is not one of {list(MODES)}")
+        if not self.rate > 0:
+            raise ParameterError(f"rate: must be positive, got {self.rate}")
+        if not self.config.step_dt_s > 0:
+            raise ParameterError(f"step_dt_s: must be positive, got {self.config.step_dt_s}")
+        try:
+            parse_scene_name(self.scene_name)
+        except ValueError as e:
+            raise ParameterError(f"scene: {e}") from e
+        self.add_on_set_parameters_callback(self.on_set_parameters)
+
+        self.sim = OfficeSim(self.config)
+        self.dt_ns = round(self.config.step_dt_s * 1e9)
+        self.episode_id = 0
+        self.episode_start_ns = 0
+        self.last_stamp_ns: int | None = None
+        self.loaded_scene: str | None = None
+        self.episode_return = 0.0
+        self.latest_action: int | None = None
+
+        step_q, latched_q = topics.qos(topics.STEP_QOS), topics.qos(topics.LATCHED_QOS)
+        self.esdf_pub = self.create_publisher(EsdfSlice, topics.ESDF_SLICE.name, latched_q)
+        self.gt_pub = self.create_publisher(DsgUpdate, topics.GT_DSG.name, latched_q)
+        self.info_pub = self.create_publisher(EpisodeInfo, topics.EPISODE_INFO.name, latched_q)
+        self.odom_pub = self.create_publisher(Odometry, topics.ODOM.name, step_q)
+        self.imu_pub = self.create_publisher(Imu, topics.IMU.name, step_q)
+        self.image_pubs = {
+            s: self.create_publisher(Image, ros_convert.IMAGE_TOPICS[s][0].name, step_q)
+            for s in self.config.sensors
+        }
+        self.status_pub = self.create_publisher(EpisodeStatus, topics.EPISODE_STATUS.name,
+                                                step_q)
+        self.command_sub = self.create_subscription(DiscreteCommand, topics.COMMAND.name,
+                                                    self.on_command, step_q)
+        self.reset_srv = self.create_service(ResetEpisode, topics.RESET_EPISODE.name,
+                                             self.on_reset_episode)
+        self.timer = (self.create_timer(1.0 / self.rate, self.on_timer)
+                      if self.mode == "realtime" else None)
+        try:
+            self.reset(self.scene_name, self.seed)
+        except ValueError as e:
+            raise ParameterError(f"scene: {e}") from e
+        self.get_logger().info(
+            f"{self.mode} on {self.scene_name} seed {self.seed}, sensors "
+            f"{','.join(self.config.sensors) or 'none'}")
+
+    # ---- parameters ---------------------------------------------------------------------
+
+    def on_set_parameters(self, params) -> SetParametersResult:
+        """Parameters are read once at start-up; refuse later changes with a reason."""
+        names = ", ".join(p.name for p in params)
+        return SetParametersResult(successful=False,
+                                   reason=f"{names}: read at start-up; restart {PROG}")
+
+    # ---- episode ------------------------------------------------------------------------
+
+    def stamp_ns(self, step: int) -> int:
+        """The simulated stamp of step `step` of the current episode."""
+        return self.episode_start_ns + step * self.dt_ns
+
+    def reset(self, scene_name: str, seed: int):
+        """Reset the simulator and publish the episode's latched state and step 0.
+
+        Raises ValueError (one line) for an unknown scene, before anything changes."""
+        start = self.sim.reset(scene_name, seed)
+        scene = self.sim.scene
+        if self.last_stamp_ns is None:
+            start_ns = 0
+        else:
+            start_ns = self.last_stamp_ns + self.dt_ns
+        if self.mode == "realtime":
+            start_ns = max(start_ns, self.get_clock().now().nanoseconds)
+        self.episode_start_ns = start_ns
+        self.episode_id += 1
+        self.scene_name, self.seed = scene_name, int(seed)
+        self.episode_return = 0.0
+        self.latest_action = None
+        conv = self.conv
+        if scene_name != self.loaded_scene:
+            from sim_node.scene import PROFILE_Z
+
+            self.esdf_pub.publish(conv.esdf_slice_msg(scene.esdf, scene.resolution,
+                                                      scene.origin, PROFILE_Z, start_ns))
+            self.loaded_scene = scene_name
+        self.gt_pub.publish(conv.dsg_update_msg(scene.gt_dsg_binary(), start_ns))
+        info = conv.episode_info_msg(start, self.episode_id, self.config, scene.floor_area_m2,
+                                     start_ns)
+        self.info_pub.publish(info)
+        self.publish_step(conv.NO_ACTION, 0.0, False, False)
+        return info
+
+    def publish_step(self, action: int, reward: float, collision: bool, done: bool) -> None:
+        """Sensors of the current pose, then the status, all with the step's stamp."""
+        conv = self.conv
+        metrics = self.sim.metrics
+        stamp = self.stamp_ns(metrics.steps)
+        self.last_stamp_ns = stamp
+        self.odom_pub.publish(conv.odometry_msg(self.sim.odometry(), stamp))
+        self.imu_pub.publish(conv.imu_msg(self.sim.imu(), self.sim.pose[2], stamp))
+        if self.image_pubs:
+            for sensor, image in self.sim.render(tuple(self.image_pubs)).items():
+                self.image_pubs[sensor].publish(conv.image_msg(sensor, image, stamp))
+        self.status_pub.publish(conv.episode_status_msg(
+            self.episode_id, action, reward, self.episode_return, collision, done, metrics,
+            stamp))
+
+    def step(self, action: int) -> None:
+        result = self.sim.step(action)
+        self.episode_return += result.reward
+        self.publish_step(action, result.reward, result.collision, result.done)
+
+    # ---- callbacks ----------------------------------------------------------------------
+
+    def on_reset_episode(self, request, response):
+        """ResetEpisode: scene (empty keeps the current one), seed -> EpisodeInfo."""
+        scene = request.scene_name or self.scene_name
+        try:
+            response.info = self.reset(scene, int(request.seed))
+        except ValueError as e:
+            response.success = False
+            response.message = str(e)
+            self.get_logger().warning(f"reset_episode refused: {e}")
+            return response
+        response.success = True
+        response.message = ""
+        return response
+
+    def on_command(self, msg) -> None:
+        """Lockstep: step on the command of the current (episode, step); realtime: keep it."""
+        action = int(msg.action)
+        if action >= 3:
+            self.get_logger().warning(f"command with unknown action {action} ignored")
+            return
+        if self.mode == "realtime":
+            self.latest_action = action
+            return
+        if (msg.episode_id != self.episode_id or msg.step != self.sim.metrics.steps
+                or self.sim.done):
+            return  # stale, duplicate or after the end: the protocol ignores it
+        self.step(action)
+
+    def on_timer(self) -> None:
+        """Realtime: one step with the latest command; after the end, optionally reset."""
+        if self.sim.done:
+            if self.auto_reset:
+                self.reset(self.scene_name, self.seed + 1)
+            return
+        if self.latest_action is not None:
+            self.step(self.latest_action)
 
 
 def main(args=None) -> int:
+    """Entry point of `dsgnav-sim` (ROS arguments: `--ros-args -p scene:=office-5 ...`)."""
+    from rclpy.utilities import remove_ros_args
+
     from dsgnav.msgcheck import ensure_messages
 
-    ensure_messages("dsgnav-sim")
-    print("dsgnav-sim: not built yet", file=sys.stderr)
-    return 2
+    ensure_messages(PROG)
+    argv = remove_ros_args(sys.argv if args is None else args)
+    argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0]).parse_args(argv[1:])
+    rclpy.init(args=args)
+    try:
+        node = SimNode()
+    except ParameterError as e:
+        print(f"{PROG}: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return 2
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
 
 
 if __name__ == "__main__":

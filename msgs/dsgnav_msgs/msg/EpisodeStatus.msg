@@ -14,5 +14,5 @@ bool done                     # episode over (step limit reached or all targets 
 
 # running metrics
 uint32 collisions             # steps in collision so far
-float32 area_explored         # m^2: distinct 1 m x 1 m cells visited
-float32 path_length           # m travelled so far
+float64 area_explored         # m^2: distinct 1 m x 1 m cells visited (float64: drivers agree exactly)
+float64 path_length           # m travelled so far (float64, as the simulator computes it)

@@ -1,0 +1,372 @@
+"""The graph observation of each step (paper Sec. 3.2) and the config of every switch.
+
+Per step: the observed DSG (from a `DsgSource`) minus mesh and building, positions in the
+robot frame, plus the Action layer: `num_action_nodes` nodes evenly on a circle of radius
+r_a around the robot, at bearings 2*pi*k/A for k = 0..A-1 (distinct: the authors' code
+listed both 0 and 2*pi, so two of its nodes coincided). An action node k gets an edge to
+a DSG node j when (1) k is in free space (ESDF > d_f), (2) j is within d_a of k in the x-y
+plane, and (3) every Bresenham cell on the line k -> j has ESDF > d_f.
+
+Node features, 10 columns (action nodes first, then DSG nodes in graph-row order):
+
+    0-2  position relative to the robot, robot frame (x forward, y left, z up)
+    3-5  bounding box dimensions (objects with a valid box; NULL otherwise)
+    6    node category: 0 action, 2 object, 3 place, 4 room (= `node_layer`)
+    7    semantic class id (dsg_node.labels; objects and rooms, 0 = unknown; NULL otherwise)
+    8    traversal flag: DSG node 1 if the trajectory came within d_t (x-y) of it;
+         action node 1 if it lies in free space (ESDF > d_f); 0 otherwise
+    9    ESDF value: places their clearance, action nodes the ESDF at the node, objects 0,
+         rooms NULL
+
+NULL is `NULL_VALUE` = -1.0 (finite: a GCN cannot take NaN; the authors' code mixed -1
+and NaN). Bounding box dimensions and class ids are never negative, so -1 is unambiguous
+there; for rooms' ESDF -1 reads as "no free space", the closest neutral meaning.
+
+The observation noise of the paper's studies (node position SD, label corruption, delayed
+rooms) is drawn once per episode from `numpy.random.default_rng(seed)`, so an episode's
+observations depend only on (graph, free space, seed, config, poses).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from dsg_node.dsg import OBJECTS, PLACES, ROOMS, SceneGraph
+from dsg_node.free_space import EsdfFreeSpace, cell_of, line_free
+from dsg_node.labels import OBJECT_CLASS_IDS, ROOM_CLASS_IDS
+from dsg_node.prune import assemble_observation_graph
+from dsg_node.sources import DsgSource, RevealSource
+
+NUM_FEATURES = 10
+F_POSITION = slice(0, 3)
+F_BBOX = slice(3, 6)
+F_CATEGORY = 6
+F_CLASS = 7
+F_TRAVERSED = 8
+F_ESDF = 9
+NULL_VALUE = -1.0
+ACTION = 0  # node_layer / category of action nodes
+
+
+@dataclass
+class ObservationConfig:
+    """Everything that shapes the graph observation (paper Sec. 3.2, 4 and the studies)."""
+
+    reveal_fov_deg: float = 90.0
+    """Field of view of the simulated reveal (authors' code: 90; the cameras stay 60)."""
+    occlusion_threshold: float = 0.05
+    """A reveal ray is blocked by a cell with ESDF <= this (metres)."""
+    max_range: float = 0.0
+    """Reveal range limit in metres; 0 = unlimited (authors' code)."""
+    num_action_nodes: int = 8
+    """Action-layer nodes, evenly on the circle, all distinct."""
+    action_radius: float = 1.0
+    """r_a: radius of the Action layer circle (metres)."""
+    free_threshold: float = 0.1
+    """d_f: a point is free space when its ESDF exceeds this (metres)."""
+    action_edge_distance: float = 1.0
+    """d_a: an action node links DSG nodes within this x-y distance (metres)."""
+    traversal_distance: float = 2.0
+    """d_t: a DSG node is traversed once the trajectory came within this (metres)."""
+    hops: int = 3
+    """K: GCN layers of the policy = hops of the receptive field kept by pruning."""
+    prune: bool = True
+    """Emit only the K-hop field of the action nodes (exact; off with no_action_layer)."""
+    no_hierarchy: bool = False
+    """Places only: no objects, no rooms (study "No Hierarchy")."""
+    no_memory: bool = False
+    """Only what is visible now, and no traversal flag on DSG nodes ("No Memory")."""
+    no_occlusion_check: bool = False
+    """Action-layer edges without the free-space checks (1) and (3) ("No Occ. Check", the
+    paper's Sec. 5.3); the reveal still checks occlusion."""
+    no_action_layer: bool = False
+    """No action nodes; the policy pools over the DSG nodes ("No Action Layer")."""
+    position_noise_sd: float = 0.0
+    """SD (metres) of a per-node position offset, x, y and z, fixed per episode; everything
+    the observation reads of a node's position uses it (features, action edges, traversal
+    flag), the simulated reveal uses the true positions."""
+    label_corruption: float = 0.0
+    """Fraction of objects and rooms whose class is replaced by another of the same kind."""
+    delayed_rooms: float = 0.0
+    """A room appears once this fraction of its places was seen (paper: 0.5); 0 = at once."""
+
+    def __post_init__(self) -> None:
+        if self.num_action_nodes < 1:
+            raise ValueError("num_action_nodes must be at least 1")
+        if self.hops < 1:
+            raise ValueError("hops must be at least 1")
+        for name in ("label_corruption", "delayed_rooms"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1]")
+        if not 0.0 < self.reveal_fov_deg <= 360.0:
+            raise ValueError("reveal_fov_deg must be in (0, 360]")
+
+
+@dataclass
+class GraphObservation:
+    """One step's graph observation (docs/interfaces.md; the ROS message mirrors it)."""
+
+    features: np.ndarray  # float32[N, 10]
+    edge_index: np.ndarray  # int64[2, E] row 0 source j, row 1 target i; self loops included
+    edge_weight: np.ndarray  # float32[E] full-graph GCN coefficients
+    num_action_nodes: int
+    node_layer: np.ndarray  # uint8[N]
+    node_ids: np.ndarray  # uint64[N]
+    step: int
+    pruned: bool
+
+    @property
+    def num_nodes(self) -> int:
+        return int(self.features.shape[0])
+
+    def check(self) -> None:
+        """Raise ValueError when the observation breaks the contract."""
+        n = self.num_nodes
+        if self.features.shape != (n, NUM_FEATURES) or self.features.dtype != np.float32:
+            raise ValueError(f"features must be float32[N, 10], got {self.features.shape}")
+        if not np.isfinite(self.features).all():
+            raise ValueError("features must be finite")
+        ei = self.edge_index
+        if ei.ndim != 2 or ei.shape[0] != 2 or ei.dtype != np.int64:
+            raise ValueError("edge_index must be int64[2, E]")
+        if ei.size and (ei.min() < 0 or ei.max() >= n):
+            raise ValueError("edge_index out of range")
+        if self.edge_weight.shape != (ei.shape[1],) or not np.isfinite(self.edge_weight).all():
+            raise ValueError("edge_weight must be finite float32[E]")
+        loops = ei[0] == ei[1]
+        if np.unique(ei[1, loops]).size != n:
+            raise ValueError("every node needs its explicit self loop")
+        if self.node_layer.shape != (n,) or self.node_ids.shape != (n,):
+            raise ValueError("node_layer and node_ids must have one entry per node")
+        a = self.num_action_nodes
+        if not np.all(self.node_layer[:a] == ACTION) or np.any(self.node_layer[a:] == ACTION):
+            raise ValueError("action nodes must come first")
+
+
+@njit(cache=True)
+def _mark_traversed(pos_xy, rx, ry, d_t, traversed):
+    d2 = d_t * d_t
+    for i in range(pos_xy.shape[0]):
+        dx = pos_xy[i, 0] - rx
+        dy = pos_xy[i, 1] - ry
+        if dx * dx + dy * dy <= d2:
+            traversed[i] = True
+
+
+@njit(cache=True)
+def action_layer_edges(esdf, res, ox, oy, act_xy, act_free, sel, pos_xy, d_a, d_f, check_free):
+    """Action-layer edges (k, s): action node k -> DSG node sel[s], the paper's three rules
+    (with `check_free` off only the distance rule)."""
+    a_count = act_xy.shape[0]
+    src = np.empty(a_count * sel.shape[0], dtype=np.int64)
+    dst = np.empty(a_count * sel.shape[0], dtype=np.int64)
+    n = 0
+    d2 = d_a * d_a
+    for k in range(a_count):
+        if check_free and not act_free[k]:
+            continue
+        ra, ca = cell_of(act_xy[k, 0], act_xy[k, 1], res, ox, oy)
+        for s in range(sel.shape[0]):
+            j = sel[s]
+            dx = pos_xy[j, 0] - act_xy[k, 0]
+            dy = pos_xy[j, 1] - act_xy[k, 1]
+            if dx * dx + dy * dy > d2:
+                continue
+            if check_free:
+                rj, cj = cell_of(pos_xy[j, 0], pos_xy[j, 1], res, ox, oy)
+                if not line_free(esdf, ra, ca, rj, cj, d_f):
+                    continue
+            src[n] = k
+            dst[n] = s
+            n += 1
+    return src[:n], dst[:n]
+
+
+class ObservationBuilder:
+    """Episode-level builder: `reset(...)` once, then `observe(x, y, yaw)` every step.
+
+    Used unchanged by the in-process environment and by the ROS node, so it is a pure
+    function of (source graph, free space, seed, config, poses so far).
+    """
+
+    def __init__(self, config: ObservationConfig | None = None):
+        self.config = config or ObservationConfig()
+        self.source: DsgSource | None = None
+
+    # ---- episode ------------------------------------------------------------------------
+
+    def reset(
+        self,
+        source: SceneGraph | DsgSource,
+        free_space: EsdfFreeSpace,
+        seed: int,
+        config: ObservationConfig | None = None,
+    ) -> None:
+        """Start an episode. A bare `SceneGraph` is revealed as the paper's simulated DSG."""
+        if config is not None:
+            self.config = config
+        cfg = self.config
+        if isinstance(source, SceneGraph):
+            source = RevealSource(
+                source,
+                free_space,
+                fov_deg=cfg.reveal_fov_deg,
+                occlusion_threshold=cfg.occlusion_threshold,
+                max_range=cfg.max_range,
+                memory=not cfg.no_memory,
+                delayed_rooms=cfg.delayed_rooms,
+            )
+        source.reset()
+        self.source = source
+        self.free_space = free_space
+        self.seed = int(seed)
+        self.step = 0
+        self.trajectory: list[tuple[float, float]] = []
+        a = 0 if cfg.no_action_layer else cfg.num_action_nodes
+        self.num_action = a
+        angles = 2.0 * np.pi * np.arange(a) / max(a, 1)
+        self._act_local = np.stack(
+            [cfg.action_radius * np.cos(angles), cfg.action_radius * np.sin(angles)], axis=1
+        )
+        self._act_static = np.full((a, NUM_FEATURES), NULL_VALUE, dtype=np.float32)
+        self._act_static[:, 0:2] = self._act_local
+        self._act_static[:, 2] = 0.0
+        self._act_static[:, F_CATEGORY] = ACTION
+        self._prune = cfg.prune and a > 0
+        self._rng = np.random.default_rng(self.seed)
+        self._noise_ids = np.zeros(0, dtype=np.uint64)
+        self._noise_off = np.zeros((0, 3))
+        self._noise_uni = np.zeros((0, 2))
+        self._bind_graph()
+
+    def _bind_graph(self) -> None:
+        """Per-graph arrays: noise draws, static features, adjacency (again on a new snapshot)."""
+        cfg = self.config
+        g = self.source.graph
+        self._version = self.source.version
+        n = g.num_nodes
+        offsets, corrupt, pick = self._node_noise(g.ids)
+        offsets = offsets * cfg.position_noise_sd
+        corrupt = corrupt < cfg.label_corruption
+        self.positions = g.position + offsets
+        self._pos_xy = np.ascontiguousarray(self.positions[:, :2])
+        semantic = g.semantic.astype(np.int64)
+        for layer, ids in ((OBJECTS, OBJECT_CLASS_IDS), (ROOMS, ROOM_CLASS_IDS)):
+            rows = np.flatnonzero((g.layer == layer) & corrupt)
+            ids = np.asarray(ids)
+            for r, u in zip(rows, pick[rows], strict=True):
+                others = ids[ids != semantic[r]]
+                semantic[r] = others[int(u * others.size)]
+        self.semantic = semantic
+        static = np.full((n, NUM_FEATURES), NULL_VALUE, dtype=np.float32)
+        static[:, F_CATEGORY] = g.layer
+        is_obj = g.layer == OBJECTS
+        box = np.where(np.isfinite(g.bbox), g.bbox, NULL_VALUE)
+        static[is_obj, F_BBOX] = box[is_obj]
+        has_class = is_obj | (g.layer == ROOMS)
+        static[has_class, F_CLASS] = semantic[has_class]
+        static[:, F_TRAVERSED] = 0.0
+        is_place = g.layer == PLACES
+        clear = np.where(np.isfinite(g.clearance), g.clearance, NULL_VALUE)
+        static[is_place, F_ESDF] = clear[is_place]
+        static[is_obj, F_ESDF] = 0.0
+        self._static = static
+        kept = (PLACES,) if cfg.no_hierarchy else (OBJECTS, PLACES, ROOMS)
+        self._layer_ok = np.isin(g.layer, kept)
+        self._indptr, self._indices = g.csr()
+        self.traversed = np.zeros(n, dtype=np.bool_)
+        for x, y in self.trajectory:
+            _mark_traversed(self._pos_xy, x, y, cfg.traversal_distance, self.traversed)
+
+    def _node_noise(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per-node noise draws (position offset, corruption and pick uniforms), fixed per
+        node id for the episode: a node keeps its draws across live snapshots, a new node
+        gets fresh ones from the episode's generator."""
+        known = self._noise_ids
+        pos = np.searchsorted(known, ids)
+        hit = pos < known.size
+        hit[hit] = known[pos[hit]] == ids[hit]
+        fresh = ids[~hit]
+        if fresh.size:
+            off = self._rng.normal(0.0, 1.0, size=(fresh.size, 3))
+            uni = self._rng.random((fresh.size, 2))
+            all_ids = np.concatenate([known, fresh])
+            order = np.argsort(all_ids, kind="stable")
+            self._noise_ids = all_ids[order]
+            self._noise_off = np.concatenate([self._noise_off, off])[order]
+            self._noise_uni = np.concatenate([self._noise_uni, uni])[order]
+        at = np.searchsorted(self._noise_ids, ids)
+        return self._noise_off[at], self._noise_uni[at, 0], self._noise_uni[at, 1]
+
+    # ---- step ---------------------------------------------------------------------------
+
+    def observe(self, x: float, y: float, yaw: float, z: float = 0.0) -> GraphObservation:
+        """The graph observation at robot pose (x, y, yaw); z is the robot frame's height."""
+        cfg = self.config
+        if self.source.version != self._version:
+            self._bind_graph()
+        observed = self.source.update(x, y, yaw)
+        self.trajectory.append((float(x), float(y)))
+        _mark_traversed(self._pos_xy, x, y, cfg.traversal_distance, self.traversed)
+        sel = np.flatnonzero(observed & self._layer_ok)
+        local = np.full(observed.shape[0], -1, dtype=np.int64)
+        local[sel] = np.arange(sel.size)
+        a = self.num_action
+        c, s = math.cos(yaw), math.sin(yaw)
+        fs = self.free_space
+        act_xy = np.empty((a, 2))
+        act_xy[:, 0] = x + c * self._act_local[:, 0] - s * self._act_local[:, 1]
+        act_xy[:, 1] = y + s * self._act_local[:, 0] + c * self._act_local[:, 1]
+        act_dist = fs.distance(act_xy)
+        act_free = act_dist > np.float32(cfg.free_threshold)
+        src, dst = action_layer_edges(
+            fs.esdf,
+            fs.resolution,
+            fs.origin[0],
+            fs.origin[1],
+            act_xy,
+            act_free,
+            sel,
+            self._pos_xy,
+            cfg.action_edge_distance,
+            cfg.free_threshold,
+            not cfg.no_occlusion_check,
+        )
+        keep, edge_index, edge_weight = assemble_observation_graph(
+            sel, local, self._indptr, self._indices, a, src, dst, cfg.hops, self._prune
+        )
+        n_act = a  # action nodes are hop 0: always kept, always first
+        rows = sel[keep[n_act:] - a]
+        feats = np.empty((keep.size, NUM_FEATURES), dtype=np.float32)
+        feats[:n_act] = self._act_static
+        feats[:n_act, F_TRAVERSED] = act_free
+        feats[:n_act, F_ESDF] = act_dist
+        dsg = self._static[rows]
+        rel = self.positions[rows] - (x, y, z)
+        dsg[:, 0] = c * rel[:, 0] + s * rel[:, 1]
+        dsg[:, 1] = -s * rel[:, 0] + c * rel[:, 1]
+        dsg[:, 2] = rel[:, 2]
+        if not cfg.no_memory:
+            dsg[:, F_TRAVERSED] = self.traversed[rows]
+        feats[n_act:] = dsg
+        layer = np.empty(keep.size, dtype=np.uint8)
+        layer[:n_act] = ACTION
+        layer[n_act:] = self.source.graph.layer[rows]
+        ids = np.zeros(keep.size, dtype=np.uint64)
+        ids[n_act:] = self.source.graph.ids[rows]
+        obs = GraphObservation(
+            features=feats,
+            edge_index=edge_index,
+            edge_weight=edge_weight,
+            num_action_nodes=a,
+            node_layer=layer,
+            node_ids=ids,
+            step=self.step,
+            pruned=self._prune,
+        )
+        self.step += 1
+        return obs

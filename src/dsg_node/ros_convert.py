@@ -1,0 +1,291 @@
+"""dsg_node core types <-> ROS messages.
+
+- `GraphObservation` (core) <-> `dsgnav_msgs/GraphObservation`;
+- `SceneGraph` <-> `hydra_msgs/DsgUpdate` (spark_dsg binary in `layer_contents`);
+- `dsgnav_msgs/EsdfSlice` <-> `EsdfFreeSpace`, `nav_msgs/OccupancyGrid` -> `EsdfFreeSpace`;
+- odometry -> (stamp, x, y, yaw); the observed DSG -> `visualization_msgs/MarkerArray`.
+
+Every `*_from_msg` / `*_to_*` reader works on any object with the message's attribute
+names (rclpy messages, rosbags dataclasses, mcap_ros2 namespaces): arrays may come as
+array.array, numpy arrays, bytes or lists. Writers fill array fields from whole numpy
+arrays. Message classes are imported where a message is built, so that readers also work
+without the interface packages (offline bag tools).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from dsg_node.dsg import OBJECTS, PLACES, ROOMS, SceneGraph
+from dsg_node.free_space import EsdfFreeSpace
+from dsg_node.labels import LabelMap
+from dsg_node.observation import NUM_FEATURES, GraphObservation
+from dsgnav import topics
+
+
+def as_array(values: Any, dtype) -> np.ndarray:
+    """A message array field (array.array, numpy, bytes, list) as a numpy array of `dtype`."""
+    if isinstance(values, bytes | bytearray | memoryview):
+        return np.frombuffer(values, dtype=np.uint8).astype(dtype, copy=False)
+    return np.asarray(values).astype(dtype, copy=False)
+
+
+def stamp_ns(stamp: Any) -> int:
+    """Nanoseconds of a builtin_interfaces/Time (any object with sec and nanosec)."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def time_msg(ns: int):
+    from builtin_interfaces.msg import Time
+
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nsec)
+
+
+def quaternion_yaw(q: Any) -> float:
+    """Yaw (rad, in [-pi, pi]) of an orientation. A pure rotation about z decodes as
+    2*atan2(z, w), which returns exactly the yaw `sim_node.ros_convert.yaw_quaternion`
+    encoded; any other quaternion uses the general ZYX formula."""
+    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+    if x == 0.0 and y == 0.0:
+        if w < 0.0:
+            z, w = -z, -w
+        return 2.0 * math.atan2(z, w)
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def odometry_pose(msg: Any) -> tuple[int, float, float, float]:
+    """(stamp ns, x, y, yaw) of a nav_msgs/Odometry, in its own frame."""
+    p = msg.pose.pose
+    return (stamp_ns(msg.header.stamp), float(p.position.x), float(p.position.y),
+            quaternion_yaw(p.orientation))
+
+
+# ---- graph observation --------------------------------------------------------------------
+
+
+def observation_to_msg(obs: GraphObservation, episode_id: int, stamp: int, hops: int,
+                       full_num_nodes: int | None = None, full_num_edges: int | None = None):
+    """dsgnav_msgs/GraphObservation of a core observation (frame base_link, stamp in ns).
+
+    The full-graph sizes default to the observation's own when it is not pruned, and to 0
+    (unknown) when it is and none are given."""
+    from dsgnav_msgs.msg import GraphObservation as GraphObservationMsg
+
+    msg = GraphObservationMsg()
+    msg.header.stamp = time_msg(stamp)
+    msg.header.frame_id = topics.BASE_FRAME
+    msg.episode_id = int(episode_id)
+    msg.step = int(obs.step)
+    n, e = obs.num_nodes, int(obs.edge_index.shape[1])
+    msg.num_nodes = n
+    msg.num_features = int(obs.features.shape[1])
+    msg.num_action_nodes = int(obs.num_action_nodes)
+    msg.features = np.ascontiguousarray(obs.features, dtype=np.float32).ravel()
+    msg.node_layer = np.ascontiguousarray(obs.node_layer, dtype=np.uint8).tobytes()
+    msg.node_ids = np.ascontiguousarray(obs.node_ids, dtype=np.uint64)
+    msg.num_edges = e
+    msg.edge_index = np.ascontiguousarray(obs.edge_index, dtype=np.uint32).ravel()
+    msg.edge_weight = np.ascontiguousarray(obs.edge_weight, dtype=np.float32)
+    msg.pruned = bool(obs.pruned)
+    msg.receptive_hops = int(hops) if obs.pruned else 0
+    if full_num_nodes is None:
+        full_num_nodes, full_num_edges = (0, 0) if obs.pruned else (n, e)
+    msg.full_num_nodes = int(full_num_nodes)
+    msg.full_num_edges = int(full_num_edges or 0)
+    return msg
+
+
+def gcn_weights(edge_index: np.ndarray, num_nodes: int) -> tuple[np.ndarray, np.ndarray]:
+    """Explicit self loops (added where missing) and GCN coefficients 1/sqrt(deg_i deg_j)
+    of the graph as given: for messages that leave `edge_weight` empty."""
+    src, dst = edge_index
+    loops = np.setdiff1d(np.arange(num_nodes), src[src == dst])
+    src = np.concatenate([src, loops])
+    dst = np.concatenate([dst, loops])
+    deg = np.bincount(dst, minlength=num_nodes).astype(np.float64)
+    w = (1.0 / np.sqrt(deg[src] * deg[dst])).astype(np.float32)
+    return np.stack([src, dst]).astype(np.int64), w
+
+
+def observation_from_msg(msg: Any) -> GraphObservation:
+    """The core observation of a GraphObservation message (episode_id stays on the msg)."""
+    n, f, e = int(msg.num_nodes), int(msg.num_features), int(msg.num_edges)
+    features = as_array(msg.features, np.float32).reshape(n, f)
+    edge_index = as_array(msg.edge_index, np.int64).reshape(2, e)
+    weight = as_array(msg.edge_weight, np.float32)
+    if weight.size == 0 and e + n > 0:
+        edge_index, weight = gcn_weights(edge_index, n)
+    return GraphObservation(
+        features=features,
+        edge_index=edge_index,
+        edge_weight=weight,
+        num_action_nodes=int(msg.num_action_nodes),
+        node_layer=as_array(msg.node_layer, np.uint8),
+        node_ids=as_array(msg.node_ids, np.uint64),
+        step=int(msg.step),
+        pruned=bool(msg.pruned),
+    )
+
+
+# ---- scene graph --------------------------------------------------------------------------
+
+
+def scene_graph_to_msg(graph: SceneGraph, stamp: int):
+    """hydra_msgs/DsgUpdate (full snapshot, map frame) of a SceneGraph."""
+    return dsg_update_msg(graph.to_binary(), stamp)
+
+
+def dsg_update_msg(payload: bytes, stamp: int):
+    from hydra_msgs.msg import DsgUpdate
+
+    msg = DsgUpdate()
+    msg.header.stamp = time_msg(stamp)
+    msg.header.frame_id = topics.MAP_FRAME
+    msg.layer_contents = bytes(payload)
+    msg.full_update = True
+    return msg
+
+
+def dsg_payload(msg: Any) -> bytes:
+    """The spark_dsg binary a DsgUpdate carries."""
+    c = msg.layer_contents
+    return c if isinstance(c, bytes) else as_array(c, np.uint8).tobytes()
+
+
+def scene_graph_from_msg(msg: Any, label_map: LabelMap | None = None) -> SceneGraph:
+    """The SceneGraph of a hydra_msgs/DsgUpdate (a full snapshot)."""
+    return SceneGraph.from_binary(dsg_payload(msg), label_map)
+
+
+def subgraph(graph: SceneGraph, mask: np.ndarray) -> SceneGraph:
+    """The nodes of `graph` where `mask` holds and the edges among them (the observed DSG)."""
+    rows = np.flatnonzero(mask)
+    new = np.full(graph.num_nodes, -1, dtype=np.int64)
+    new[rows] = np.arange(rows.size)
+    e = graph.edges
+    both = (new[e[:, 0]] >= 0) & (new[e[:, 1]] >= 0) if e.size else np.zeros(0, bool)
+    return SceneGraph(ids=graph.ids[rows], layer=graph.layer[rows],
+                      position=graph.position[rows], bbox=graph.bbox[rows],
+                      semantic=graph.semantic[rows], clearance=graph.clearance[rows],
+                      edges=new[e[both]].reshape(-1, 2))
+
+
+# ---- free space ---------------------------------------------------------------------------
+
+
+def free_space_from_esdf_slice(msg: Any) -> EsdfFreeSpace:
+    """EsdfFreeSpace of a dsgnav_msgs/EsdfSlice (cells exactly as the sender's grid)."""
+    h, w = int(msg.height), int(msg.width)
+    esdf = as_array(msg.data, np.float32).reshape(h, w)
+    return EsdfFreeSpace(esdf, float(msg.resolution), (float(msg.origin_x), float(msg.origin_y)))
+
+
+def esdf_slice_msg(fs: EsdfFreeSpace, stamp: int, z_range: tuple[float, float] = (0.0, 0.0)):
+    """dsgnav_msgs/EsdfSlice of a free-space grid (map frame)."""
+    from dsgnav_msgs.msg import EsdfSlice
+
+    msg = EsdfSlice()
+    msg.header.stamp = time_msg(stamp)
+    msg.header.frame_id = topics.MAP_FRAME
+    msg.resolution = fs.resolution
+    msg.origin_x, msg.origin_y = fs.origin
+    msg.z_min, msg.z_max = float(z_range[0]), float(z_range[1])
+    msg.height, msg.width = (int(s) for s in fs.esdf.shape)
+    msg.data = fs.esdf.ravel()
+    return msg
+
+
+def free_space_from_occupancy(msg: Any) -> EsdfFreeSpace:
+    """EsdfFreeSpace of a nav_msgs/OccupancyGrid (100 occupied, 0 free, -1 unknown) by a
+    distance transform. The grid's origin must not be rotated (ValueError otherwise)."""
+    info = msg.info
+    o = info.origin
+    if abs(quaternion_yaw(o.orientation)) > 1e-9:
+        raise ValueError("occupancy grid: a rotated origin is not supported")
+    data = as_array(msg.data, np.int8).reshape(int(info.height), int(info.width))
+    return EsdfFreeSpace.from_occupancy(data, float(info.resolution),
+                                        (float(o.position.x), float(o.position.y)))
+
+
+# ---- markers ------------------------------------------------------------------------------
+
+LAYER_COLORS = {  # RGBA per DSG layer, and the action layer
+    OBJECTS: (0.95, 0.55, 0.1, 1.0),
+    PLACES: (0.2, 0.45, 0.95, 1.0),
+    ROOMS: (0.6, 0.2, 0.8, 1.0),
+    0: (0.1, 0.8, 0.2, 1.0),
+}
+LAYER_NAMES = {OBJECTS: "objects", PLACES: "places", ROOMS: "rooms", 0: "action_layer"}
+ROOM_LIFT_M = 2.0  # rooms drawn above the places, as Hydra's visualiser does
+
+
+def _points(xyz: np.ndarray) -> list:
+    from geometry_msgs.msg import Point
+
+    return [Point(x=x, y=y, z=z) for x, y, z in np.asarray(xyz, dtype=np.float64).tolist()]
+
+
+def _marker(ns: str, mid: int, kind: int, xyz: np.ndarray, rgba, scale: float, stamp: int):
+    from visualization_msgs.msg import Marker
+
+    m = Marker()
+    m.header.stamp = time_msg(stamp)
+    m.header.frame_id = topics.MAP_FRAME
+    m.ns, m.id, m.type, m.action = ns, mid, kind, Marker.ADD
+    m.pose.orientation.w = 1.0
+    m.scale.x = m.scale.y = m.scale.z = scale
+    m.color.r, m.color.g, m.color.b, m.color.a = rgba
+    m.points = _points(xyz)
+    return m
+
+
+def dsg_markers(graph: SceneGraph, observed: np.ndarray, stamp: int,
+                obs: GraphObservation | None = None,
+                pose: tuple[float, float, float] | None = None):
+    """MarkerArray of the observed DSG: one SPHERE_LIST per layer, one LINE_LIST of its
+    edges, and, from the latest observation at map pose (x, y, yaw), the Action layer and
+    its edges. A handful of markers whatever the graph size; map frame."""
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    out = MarkerArray()
+    clear = Marker()
+    clear.action = Marker.DELETEALL
+    out.markers.append(clear)
+    pos = graph.position.copy()
+    pos[graph.layer == ROOMS, 2] += ROOM_LIFT_M
+    for mid, layer in enumerate((OBJECTS, PLACES, ROOMS)):
+        rows = np.flatnonzero(observed & (graph.layer == layer))
+        out.markers.append(_marker(LAYER_NAMES[layer], mid, Marker.SPHERE_LIST, pos[rows],
+                                   LAYER_COLORS[layer], 0.25 if layer != ROOMS else 0.6,
+                                   stamp))
+    e = graph.edges
+    keep = observed[e[:, 0]] & observed[e[:, 1]] if e.size else np.zeros(0, bool)
+    ends = pos[e[keep]].reshape(-1, 3)
+    out.markers.append(_marker("edges", 0, Marker.LINE_LIST, ends, (0.5, 0.5, 0.5, 0.6), 0.03,
+                               stamp))
+    a = obs.num_action_nodes if obs is not None else 0
+    if a and pose is not None:
+        x, y, yaw = pose
+        c, s = math.cos(yaw), math.sin(yaw)
+        rel = obs.features[:, 0:3].astype(np.float64)
+        world = np.stack([x + c * rel[:, 0] - s * rel[:, 1], y + s * rel[:, 0] + c * rel[:, 1],
+                          rel[:, 2]], axis=1)
+        out.markers.append(_marker(LAYER_NAMES[0], 0, Marker.SPHERE_LIST, world[:a],
+                                   LAYER_COLORS[0], 0.2, stamp))
+        src, dst = obs.edge_index
+        act = (src < a) & (dst >= a)
+        ends = np.stack([world[src[act]], world[dst[act]]], axis=1).reshape(-1, 3)
+        out.markers.append(_marker("action_edges", 0, Marker.LINE_LIST, ends, LAYER_COLORS[0],
+                                   0.02, stamp))
+    return out
+
+
+def check_features(obs: GraphObservation) -> None:
+    """ValueError unless the observation has the paper's feature width and its contract."""
+    if obs.features.shape[1] != NUM_FEATURES:
+        raise ValueError(f"expected {NUM_FEATURES} features, got {obs.features.shape[1]}")
+    obs.check()

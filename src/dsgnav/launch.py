@@ -1,0 +1,141 @@
+"""Our `ros2 launch`: start node processes from their entry points, watch them, stop them.
+
+The ROS 2 wheels on PyPI have no `launch`, so `dsgnav run` uses this small process
+manager. Each node runs as its own OS process (`python -m PACKAGE.node --ros-args ...`),
+in its own session, with the parent-death signal set to SIGTERM, so a launcher killed
+by any means leaves no orphans. `check()` raises `NodeDied` naming the first node that
+exited; `stop()` sends SIGINT (a node's quiet shutdown path), then SIGTERM, then SIGKILL,
+in the given order, so a recorder can be stopped last and finish its bag.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+PR_SET_PDEATHSIG = 1
+
+
+class NodeDied(RuntimeError):
+    """A node process exited while the launch was running."""
+
+    def __init__(self, name: str, pid: int, returncode: int, tail: str) -> None:
+        how = (f"signal {-returncode}" if returncode < 0 else f"exit status {returncode}")
+        super().__init__(f"{name} (pid {pid}) died ({how})" + (f": {tail}" if tail else ""))
+        self.name, self.pid, self.returncode = name, pid, returncode
+
+
+def _die_with_parent() -> None:
+    """Runs in the child before exec: SIGTERM when the launcher dies; own process group."""
+    os.setsid()
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        pass
+
+
+def ros_args(params: dict[str, Any]) -> list[str]:
+    """`--ros-args -p name:=value ...` for a dict of ROS parameters (YAML-style values)."""
+    out = ["--ros-args"]
+    for k, v in params.items():
+        if isinstance(v, bool):
+            text = "true" if v else "false"
+        elif isinstance(v, list | tuple):
+            text = "[" + ", ".join(repr(x) if isinstance(x, str) else str(x) for x in v) + "]"
+        elif isinstance(v, float):
+            text = repr(v) if v == v else ".nan"
+        else:
+            text = str(v)
+        out += ["-p", f"{k}:={text}"]
+    return out
+
+
+@dataclass
+class NodeSpec:
+    """One process to launch: a name, a module with `main()`, and its ROS parameters."""
+
+    name: str
+    module: str
+    params: dict[str, Any] = field(default_factory=dict)
+    extra_args: list[str] = field(default_factory=list)
+
+    def argv(self) -> list[str]:
+        return [sys.executable, "-m", self.module, *self.extra_args, *ros_args(self.params)]
+
+
+class Launch:
+    """A set of running node processes."""
+
+    def __init__(self, specs: Sequence[NodeSpec], log_dir: Path | None = None) -> None:
+        self.specs = list(specs)
+        self.procs: dict[str, subprocess.Popen] = {}
+        self.log_dir = log_dir
+        self.logs: dict[str, Path] = {}
+
+    def start(self) -> None:
+        env = dict(os.environ)
+        env.setdefault("PYTHONUNBUFFERED", "1")
+        for spec in self.specs:
+            if self.log_dir is not None:
+                self.log_dir.mkdir(parents=True, exist_ok=True)
+                path = self.log_dir / f"{spec.name}.log"
+                self.logs[spec.name] = path
+                out: Any = path.open("w")
+            else:
+                out = subprocess.DEVNULL
+            self.procs[spec.name] = subprocess.Popen(
+                spec.argv(), stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                env=env, preexec_fn=_die_with_parent)
+
+    def pids(self) -> dict[str, int]:
+        return {n: p.pid for n, p in self.procs.items()}
+
+    def tail(self, name: str, lines: int = 3) -> str:
+        path = self.logs.get(name)
+        if path is None or not path.exists():
+            return ""
+        text = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip()]
+        return " | ".join(text[-lines:])
+
+    def check(self) -> None:
+        """Raise NodeDied if any node has exited."""
+        for name, p in self.procs.items():
+            rc = p.poll()
+            if rc is not None:
+                raise NodeDied(name, p.pid, rc, self.tail(name))
+
+    def stop(self, order: Sequence[str] | None = None, grace_s: float = 5.0) -> None:
+        """Stop every node: SIGINT, then SIGTERM, then SIGKILL; in `order` if given."""
+        names = list(order or self.procs)
+        names += [n for n in self.procs if n not in names]
+        for name in names:
+            p = self.procs.get(name)
+            if p is None or p.poll() is not None:
+                continue
+            for sig, wait in ((signal.SIGINT, grace_s), (signal.SIGTERM, 3.0),
+                              (signal.SIGKILL, 3.0)):
+                try:
+                    p.send_signal(sig)
+                except ProcessLookupError:
+                    break
+                try:
+                    p.wait(wait)
+                    break
+                except subprocess.TimeoutExpired:
+                    continue
+        deadline = time.monotonic() + 5.0
+        for p in self.procs.values():
+            try:
+                p.wait(max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()

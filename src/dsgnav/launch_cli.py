@@ -1,0 +1,101 @@
+"""Command `dsgnav run`: the node graph, lockstep episodes, the eval metrics table."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from dsgnav.cli import CliError
+
+EXIT_NODE_DIED = 1
+
+
+def register(groups: dict[str, Any]) -> None:
+    from policy_node.cli_learning import add_observation_args
+
+    p = groups["root"].add_parser(
+        "run", help="run episodes through the ROS 2 node graph (sim, dsg, policy, recorder)",
+        description="Start sim_node, dsg_node and policy_node (and the recorder with "
+        "--record) as separate ROS 2 processes, reset each episode through reset_episode, "
+        "run lockstep, and print the same metrics table as `dsgnav eval` (same seeds, same "
+        "code: `dsgnav eval --num-envs 1` gives identical episodes). Ctrl-C stops every "
+        "node cleanly; if a node dies the others are stopped and the exit status is 1.")
+    p.add_argument("--policy", required=True, help="checkpoint path, or random | bump | explorer")
+    p.add_argument("--scene", default="office-5", help="scene name (office-5)")
+    p.add_argument("--episodes", type=int, default=1, help="episodes (1)")
+    p.add_argument("--seed", type=int, default=0, help="base seed of the episode seeds (0)")
+    p.add_argument("--greedy", action="store_true", help="argmax instead of sampled actions")
+    p.add_argument("--record", metavar="DIR", help="record a rosbag2 (MCAP) bag into DIR")
+    p.add_argument("--record-profile", default="default", help="record profile (default)")
+    p.add_argument("--sensors", help="comma-separated sim sensors to publish "
+                   "(default: all with --record, none without)")
+    p.add_argument("--dsg-source", default="reveal", metavar="SRC",
+                   help="reveal (simulator), hydra (/hydra/backend/dsg, no simulator), "
+                   "or file:PATH (no simulator)")
+    p.add_argument("--cmd-vel", action="store_true",
+                   help="policy_node also publishes timed geometry_msgs/Twist primitives")
+    p.add_argument("--json", metavar="OUT", help="write the full report (every episode) here")
+    p.add_argument("--logs", metavar="DIR", help="keep each node's output in DIR/NAME.log")
+    add_observation_args(p)
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from policy_node.cli_learning import build_policy, observation_overrides
+    from policy_node.evaluate import actions_digest, evaluation_report, report_markdown
+    from policy_node.node_graph import NodeDied, NodeGraphError, RunSpec, run_node_graph
+
+    if args.episodes < 1:
+        raise CliError("--episodes must be >= 1")
+    if args.dsg_source != "reveal":
+        return _run_external_source(args)
+    from sim_node.scene import parse_scene_name
+
+    try:
+        parse_scene_name(args.scene)
+    except ValueError as e:
+        raise CliError(f"--scene: {e}") from e
+    overrides = observation_overrides(args)
+    _, obs = build_policy(args.policy, args.greedy, overrides)
+    if args.record and Path(args.record).exists():
+        raise CliError(f"--record: {args.record} exists (one bag per run; choose a new path)")
+    sensors = tuple(s for s in args.sensors.split(",") if s) if args.sensors else None
+    spec = RunSpec(policy=args.policy, scene=args.scene, episodes=args.episodes,
+                   seed=args.seed, greedy=args.greedy, observation=obs,
+                   strict_observation=not overrides,
+                   record=Path(args.record) if args.record else None,
+                   record_profile=args.record_profile, sensors=sensors,
+                   log_dir=Path(args.logs) if args.logs else None, cmd_vel=args.cmd_vel)
+    try:
+        records = run_node_graph(
+            spec, on_episode=lambda r: print(
+                f"episode seed {r.seed}: {r.metrics['targets_found_pct']:.1f}% targets, "
+                f"{r.metrics['collisions']:.0f} collisions", file=sys.stderr))
+    except NodeDied as e:
+        print(f"dsgnav run: {e}; stopped the other nodes", file=sys.stderr)
+        return EXIT_NODE_DIED
+    except NodeGraphError as e:
+        print(f"dsgnav run: {e}", file=sys.stderr)
+        return EXIT_NODE_DIED
+    except KeyboardInterrupt:
+        print("dsgnav run: interrupted; stopped every node", file=sys.stderr)
+        return 130
+    settings = {"driver": "node_graph", "scenes": [args.scene], "episodes": args.episodes,
+                "seed": args.seed, "greedy": args.greedy, "observation_overrides": overrides,
+                "actions_digest": actions_digest(records)}
+    report = evaluation_report(args.policy, records, settings)
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(report, indent=1))
+    print(report_markdown(report))
+    if args.record:
+        print(f"bag: {args.record}")
+    return 0
+
+
+def _run_external_source(args: argparse.Namespace) -> int:
+    """Hydra / file sources: dsg_node + policy_node only, until Ctrl-C."""
+    raise CliError("--dsg-source hydra / file:PATH: not built yet (issue 6, Hydra swap)")

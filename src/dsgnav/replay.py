@@ -1,0 +1,98 @@
+"""dsgnav replay: publish a recorded bag on its topics with the original timing.
+
+Like `ros2 bag play`: every message goes out as the CDR bytes that were recorded
+(`publisher.publish(bytes)`, no re-serialisation), on the recorded (fully qualified) topic
+name, `log_time` deltas divided by `rate`. QoS comes from `dsgnav.topics` for our topics
+(latched ones transient local, so late subscribers still get them) and from the recorded
+offered QoS for anything else. SIGINT / SIGTERM stop it cleanly.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import time
+from collections.abc import Iterable
+from pathlib import Path
+
+from dsgnav import topics as T
+from dsgnav.bag import BagError, bag_topics, find_topic, match_topics, read_raw, spec_from_profiles
+
+
+def replay_qos(name: str, recorded_qos: list | None) -> T.QosSpec:
+    """QoS to publish a recorded topic with: topics.py first, then what was recorded."""
+    t = find_topic(name)
+    if t is not None:
+        return t.qos
+    return spec_from_profiles(recorded_qos) or T.STEP_QOS
+
+
+def replay(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = None,
+           loop: bool = False, delay: float = 1.0, stop: threading.Event | None = None,
+           progress: bool = True) -> int:
+    """Publish the bag; returns the number of messages published (stops early on `stop`)."""
+    import importlib
+
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+    from tqdm import tqdm
+
+    if rate <= 0:
+        raise BagError(f"--rate must be > 0, got {rate}")
+    recorded = bag_topics(path)
+    names = None if topics is None else list(topics)
+    if names is not None:
+        names = match_topics(path, names)
+        recorded = [t for t in recorded if t.name in names]
+    stop = stop or threading.Event()
+    own_context = not rclpy.ok()
+    if own_context:
+        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node("dsgnav_replay")
+    pubs = {}
+    for t in recorded:
+        pkg, _, typ = t.type.split("/")
+        cls = getattr(importlib.import_module(f"{pkg}.msg"), typ)
+        pubs[t.name] = node.create_publisher(cls, t.name, T.qos(replay_qos(t.name, t.qos)))
+    total = None if loop else sum(t.count for t in recorded)
+    published = 0
+    bar = tqdm(total=total, unit="msg", disable=not progress or not sys.stderr.isatty())
+    try:
+        stop.wait(delay)  # discovery: let subscribers match before the first message
+        while not stop.is_set():
+            t0 = wall0 = None
+            for m in read_raw(path, names):
+                if t0 is None:
+                    t0, wall0 = m.log_time, time.monotonic()
+                wait = wall0 + (m.log_time - t0) / 1e9 / rate - time.monotonic()
+                if wait > 0 and stop.wait(wait):
+                    break
+                pubs[m.topic].publish(m.data)
+                published += 1
+                bar.update()
+            if not loop:
+                break
+        from rclpy.duration import Duration
+
+        for p in pubs.values():  # reliable delivery of the tail before the publishers go
+            p.wait_for_all_acked(Duration(seconds=2.0))
+    finally:
+        bar.close()
+        node.destroy_node()
+        if own_context:
+            rclpy.try_shutdown()
+    return published
+
+
+def run_cli(path: str, rate: float, topics: list[str] | None, loop: bool, delay: float) -> int:
+    """`dsgnav replay`: Ctrl-C and SIGTERM end it with status 0."""
+    stop = threading.Event()
+    old = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        n = replay(path, rate=rate, topics=topics, loop=loop, delay=delay, stop=stop)
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    print(f"replayed {n} messages from {path}" + (" (stopped)" if stop.is_set() else ""))
+    return 0

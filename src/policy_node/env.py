@@ -1,0 +1,194 @@
+"""The in-process environment: `OfficeSim` + `ObservationBuilder`, gymnasium API, vectorized.
+
+This is the first of the two drivers of docs/interfaces.md (the node graph is the
+other). Per episode it does exactly what the nodes do across processes:
+`OfficeSim.reset(scene, seed)`, the ground-truth DSG read back from the spark_dsg binary
+the simulator publishes (`SceneGraph.from_binary(scene.gt_dsg_binary())`), free space
+from the float32 ESDF the simulator publishes, `ObservationBuilder.reset(..., seed)`, and
+`observe(pose)` after every step. So the same (scene, seed, actions) give the same
+observations and metrics in both drivers.
+
+Observations are `dsg_node.observation.GraphObservation` objects of varying size, which
+no fixed gymnasium space describes; the declared `observation_space` is a
+`gymnasium.spaces.Graph` of 10-d nodes for documentation, and the vector env returns a
+list of observations (PPO collates them with `policy_node.gcn.batch_graphs`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+
+from dsg_node.dsg import SceneGraph
+from dsg_node.free_space import EsdfFreeSpace
+from dsg_node.observation import (
+    NUM_FEATURES,
+    GraphObservation,
+    ObservationBuilder,
+    ObservationConfig,
+)
+from sim_node.actions import NUM_ACTIONS
+from sim_node.metrics import EpisodeMetrics
+from sim_node.scene import TRAIN_SCENES, parse_scene_name
+from sim_node.sim import OfficeSim, SimConfig
+
+ENV_ID = "dsgnav/ObjectSearch-v0"
+
+
+@dataclass
+class EnvConfig:
+    """What an environment simulates and observes."""
+
+    scenes: tuple[str, ...] = TRAIN_SCENES
+    """Scenes an episode is drawn from (uniformly, from the env's RNG)."""
+    sim: SimConfig = field(default_factory=lambda: SimConfig(sensors=()))
+    """Task, robot and sensors (no rendering: the GNN reads the graph only)."""
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    """The graph observation; checkpoints store it so a policy meets what it learned on."""
+
+    def __post_init__(self) -> None:
+        if not self.scenes:
+            raise ValueError("scenes: need at least one scene")
+        for name in self.scenes:
+            parse_scene_name(name)
+
+
+class _SceneInputs:
+    """Per-scene inputs of the observation builder, built once (as the nodes receive them)."""
+
+    _cache: dict[str, tuple[SceneGraph, EsdfFreeSpace]] = {}
+
+    @classmethod
+    def get(cls, sim: OfficeSim) -> tuple[SceneGraph, EsdfFreeSpace]:
+        scene = sim.scene
+        if scene.name not in cls._cache:
+            graph = SceneGraph.from_binary(scene.gt_dsg_binary())
+            free = EsdfFreeSpace(np.asarray(scene.esdf, np.float32), scene.resolution,
+                                 scene.origin)
+            cls._cache[scene.name] = (graph, free)
+        return cls._cache[scene.name]
+
+
+class ObjectSearchEnv(gym.Env):
+    """One robot searching one office for 30 targets (paper Sec. 4), graph observations.
+
+    `reset(seed=S, options={"scene": NAME})` starts the episode (scene, S); without a seed
+    the episode seed is drawn from the env's RNG, without a scene one of
+    `config.scenes`. Episodes end with `terminated` when every target is found and with
+    `truncated` at the step limit. `info` holds `collision` (this step's move was
+    blocked), `found` (targets collected this step), `scene`, `seed` and, on the last
+    step, `episode_metrics` (`sim_node.metrics.EpisodeMetrics`).
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, config: EnvConfig | None = None) -> None:
+        self.config = config or EnvConfig()
+        self.sim = OfficeSim(self.config.sim)
+        self.builder = ObservationBuilder(self.config.observation)
+        self.action_space = gym.spaces.Discrete(NUM_ACTIONS)
+        self.observation_space = gym.spaces.Graph(
+            node_space=gym.spaces.Box(-np.inf, np.inf, (NUM_FEATURES,), np.float32),
+            edge_space=None)
+        self.episode_seed = 0
+        self.scene_name = self.config.scenes[0]
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[GraphObservation, dict[str, Any]]:
+        options = options or {}
+        if seed is not None and not hasattr(self, "_seeded"):
+            super().reset(seed=seed)  # seeds self.np_random once, for drawn episodes
+            self._seeded = True
+        rng = self.np_random
+        self.scene_name = options.get("scene") or self.config.scenes[
+            int(rng.integers(len(self.config.scenes)))]
+        self.episode_seed = int(seed) if seed is not None else int(rng.integers(2**31))
+        self.sim.reset(self.scene_name, self.episode_seed)
+        graph, free = _SceneInputs.get(self.sim)
+        self.builder.reset(graph, free, self.episode_seed)
+        obs = self._observe()
+        return obs, {"scene": self.scene_name, "seed": self.episode_seed, "collision": False}
+
+    def _observe(self) -> GraphObservation:
+        x, y, yaw = self.sim.pose
+        return self.builder.observe(x, y, yaw)
+
+    def step(self, action: int) -> tuple[GraphObservation, float, bool, bool, dict[str, Any]]:
+        result = self.sim.step(int(action))
+        obs = self._observe()
+        m = result.metrics
+        terminated = m.targets_found >= m.num_targets
+        truncated = result.done and not terminated
+        info: dict[str, Any] = {"collision": result.collision, "found": result.found_target_ids,
+                                "scene": self.scene_name, "seed": self.episode_seed}
+        if result.done:
+            info["episode_metrics"] = m
+        return obs, float(result.reward), terminated, truncated, info
+
+
+class ObjectSearchVectorEnv(gym.vector.VectorEnv):
+    """N `ObjectSearchEnv`s stepped in one process, same-step autoreset (PPO's collector).
+
+    Observations come back as a list (graphs differ in size). After a finished episode
+    the returned observation is the next episode's first; `infos["final_obs"][i]` holds
+    the last one and `infos["episode_metrics"][i]` its metrics (None elsewhere).
+    Episode seeds and scenes are drawn from per-env RNGs seeded from `reset(seed=S)`.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
+
+    def __init__(self, num_envs: int, config: EnvConfig | None = None) -> None:
+        self.config = config or EnvConfig()
+        self.num_envs = int(num_envs)
+        self.envs = [ObjectSearchEnv(self.config) for _ in range(self.num_envs)]
+        self.single_action_space = self.envs[0].action_space
+        self.single_observation_space = self.envs[0].observation_space
+        self.action_space = gym.spaces.MultiDiscrete([NUM_ACTIONS] * self.num_envs)
+        self.observation_space = self.single_observation_space
+        self._rngs = [np.random.default_rng(i) for i in range(self.num_envs)]
+
+    def _next_episode(self, i: int) -> tuple[GraphObservation, dict[str, Any]]:
+        rng = self._rngs[i]
+        scenes = self.config.scenes
+        scene = scenes[int(rng.integers(len(scenes)))]
+        return self.envs[i].reset(seed=int(rng.integers(2**31)), options={"scene": scene})
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
+              ) -> tuple[list[GraphObservation], dict[str, Any]]:
+        if seed is not None:
+            self._rngs = [np.random.default_rng([int(seed), i]) for i in range(self.num_envs)]
+        obs = [self._next_episode(i)[0] for i in range(self.num_envs)]
+        return obs, {}
+
+    def step(self, actions: np.ndarray) -> tuple[list[GraphObservation], np.ndarray, np.ndarray,
+                                                 np.ndarray, dict[str, Any]]:
+        n = self.num_envs
+        obs: list[GraphObservation] = [None] * n  # type: ignore[list-item]
+        rewards = np.zeros(n, np.float32)
+        terminated = np.zeros(n, bool)
+        truncated = np.zeros(n, bool)
+        collision = np.zeros(n, bool)
+        final_obs: list[GraphObservation | None] = [None] * n
+        metrics: list[EpisodeMetrics | None] = [None] * n
+        for i, env in enumerate(self.envs):
+            o, r, term, trunc, info = env.step(int(actions[i]))
+            rewards[i], terminated[i], truncated[i] = r, term, trunc
+            collision[i] = info["collision"]
+            if term or trunc:
+                final_obs[i], metrics[i] = o, info["episode_metrics"]
+                o, _ = self._next_episode(i)
+            obs[i] = o
+        infos = {"collision": collision, "final_obs": final_obs, "episode_metrics": metrics}
+        return obs, rewards, terminated, truncated, infos
+
+
+def _make_env(**kwargs: Any) -> ObjectSearchEnv:
+    return ObjectSearchEnv(kwargs.get("config"))
+
+
+if ENV_ID not in gym.registry:
+    gym.register(id=ENV_ID, entry_point=_make_env, max_episode_steps=None)

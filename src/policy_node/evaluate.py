@@ -1,0 +1,140 @@
+"""Evaluation: fixed per-episode seeds, episodes run with any policy, the paper's statistics.
+
+The per-episode records (`EpisodeRecord`) and the report (`evaluation_report`,
+`report_markdown`) are shared by both drivers: `dsgnav eval` fills them in-process here,
+`dsgnav run` fills them from the node graph's `episode/status` messages. The statistics
+are `policy_node.stats` (mean and 95% bootstrap CI).
+
+Episode `i` of an evaluation with base seed `S` has seed `episode_seed(S, i)`; that seed
+fixes the start pose, the targets, the observation noise and the policy's action
+sampling (`policy_rng(seed)`), so any driver replays the same episode.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from policy_node import stats
+from policy_node.baselines import Policy
+from policy_node.env import EnvConfig, ObjectSearchEnv
+from policy_node.policies import policy_rng
+from sim_node.metrics import EpisodeMetrics
+
+SEEDS_PER_BASE = 100_000
+
+
+def episode_seed(base_seed: int, index: int) -> int:
+    """Seed of episode `index` of an evaluation with base seed `base_seed`."""
+    return int(base_seed) * SEEDS_PER_BASE + int(index)
+
+
+@dataclass
+class EpisodeRecord:
+    """One finished episode: where, which seed, what the policy did, the paper's measures."""
+
+    scene: str
+    seed: int
+    actions: list[int] = field(default_factory=list)
+    metrics: dict[str, float] = field(default_factory=dict)
+
+    @staticmethod
+    def measures(m: EpisodeMetrics) -> dict[str, float]:
+        """The statistics' names (policy_node.stats.METRICS) of an episode's metrics."""
+        return {
+            "targets_found_pct": m.targets_found_pct,
+            "collisions": float(m.collisions),
+            "area_explored": float(m.area_explored_m2),
+            "path_length": float(m.path_length_m),
+            "targets_found": float(m.targets_found),
+            "steps": float(m.steps),
+        }
+
+
+def run_episodes(make: Callable[[], Policy], scene: str, seeds: Sequence[int],
+                 env_config: EnvConfig, num_envs: int = 1,
+                 on_episode: Callable[[EpisodeRecord], None] | None = None
+                 ) -> list[EpisodeRecord]:
+    """Run one episode per seed on `scene`, `num_envs` at a time; records in seed order.
+
+    A policy with `act_batch` (the GNN) is asked once per step for all running episodes;
+    scripted policies keep per-episode state, so each slot gets its own from `make()`.
+    """
+    num_envs = max(1, min(num_envs, len(seeds)))
+    first = make()
+    batched = hasattr(first, "act_batch")
+    policies = [first] + [first if batched else make() for _ in range(num_envs - 1)]
+    envs = [ObjectSearchEnv(env_config) for _ in range(num_envs)]
+    records: dict[int, EpisodeRecord] = {}
+    slots: list[dict[str, Any] | None] = [None] * num_envs
+    queue = list(enumerate(seeds))
+
+    def start(i: int) -> None:
+        if not queue:
+            slots[i] = None
+            return
+        k, seed = queue.pop(0)
+        obs, _ = envs[i].reset(seed=int(seed), options={"scene": scene})
+        policies[i].reset(int(seed))
+        slots[i] = {"k": k, "obs": obs, "rng": policy_rng(seed), "collided": False,
+                    "rec": EpisodeRecord(scene, int(seed))}
+
+    for i in range(num_envs):
+        start(i)
+    while any(s is not None for s in slots):
+        active = [i for i, s in enumerate(slots) if s is not None]
+        if batched:
+            acts = first.act_batch([slots[i]["obs"] for i in active],
+                                   [slots[i]["rng"] for i in active],
+                                   [slots[i]["collided"] for i in active])
+        else:
+            acts = [policies[i].act(slots[i]["obs"], slots[i]["rng"], slots[i]["collided"])
+                    for i in active]
+        for i, a in zip(active, acts, strict=True):
+            s = slots[i]
+            obs, _, term, trunc, info = envs[i].step(int(a))
+            s["rec"].actions.append(int(a))
+            s["obs"], s["collided"] = obs, bool(info["collision"])
+            if term or trunc:
+                s["rec"].metrics = EpisodeRecord.measures(info["episode_metrics"])
+                records[s["k"]] = s["rec"]
+                if on_episode is not None:
+                    on_episode(s["rec"])
+                start(i)
+    return [records[k] for k in sorted(records)]
+
+
+def evaluation_report(policy: str, records: Sequence[EpisodeRecord],
+                      settings: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The JSON report: per scene and overall mean + 95% CI, settings, every episode."""
+    by_scene: dict[str, list[dict[str, float]]] = {}
+    for r in records:
+        by_scene.setdefault(r.scene, []).append(r.metrics)
+    return {
+        "policy": policy,
+        "settings": settings or {},
+        "overall": stats.summarize([r.metrics for r in records]),
+        "scenes": {s: stats.summarize(ms) for s, ms in by_scene.items()},
+        "episodes": [asdict(r) for r in records],
+    }
+
+
+def report_markdown(report: dict[str, Any]) -> str:
+    """The metrics table of a report: one row per scene and one for all of them."""
+    rows = {f"{report['policy']} {s}": v for s, v in report["scenes"].items()}
+    rows[f"{report['policy']} (all, n={report['overall']['episodes']})"] = report["overall"]
+    return stats.markdown_table(rows)
+
+
+def actions_digest(records: Sequence[EpisodeRecord]) -> str:
+    """A short hash of every episode's actions, for comparing drivers at a glance."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for r in records:
+        h.update(f"{r.scene}:{r.seed}:".encode())
+        h.update(np.asarray(r.actions, np.uint8).tobytes())
+    return h.hexdigest()[:16]

@@ -1,0 +1,149 @@
+"""The paper's policy network: 3 x GCN(64) + ReLU, an MLP readout, linear actor and critic.
+
+The readout stacks the embeddings of the 8 action nodes (8 * 64 -> 512 -> 512, ReLU), so
+the actor sees "what lies around the robot in each of 8 directions" in a fixed order. For
+the paper's `No Action Layer` study (observations with `num_action_nodes == 0`) it
+mean-pools over the DSG nodes instead (`ModelConfig.readout = "mean_pool"`).
+
+The agent follows CleanRL's API (`get_value`, `get_action_and_value`) over a collated
+`GraphBatch`, so `policy_node.ppo` trains it like any other agent.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+import torch
+from torch import nn
+from torch.distributions import Categorical
+
+from policy_node.gcn import GCNLayer, GraphBatch, batch_graphs
+
+
+@dataclass
+class ModelConfig:
+    """Shape of the GNN policy (defaults: the paper's network)."""
+
+    in_features: int = 10
+    """Node feature width of the graph observation (docs/interfaces.md)."""
+    gcn_channels: int = 64
+    """Channels of each GCN layer (paper: 64)."""
+    gcn_layers: int = 3
+    """GCN iterations (paper: 3); observations pruned to this many hops stay exact."""
+    readout: Literal["action_nodes", "mean_pool"] = "action_nodes"
+    """`action_nodes`: stack the action-node embeddings; `mean_pool`: average all nodes
+    (for `no_action_layer` observations, which carry no action nodes)."""
+    num_action_nodes: int = 8
+    """Action nodes per observation stacked by the `action_nodes` readout (paper: 8)."""
+    mlp_hidden: tuple[int, ...] = (512, 512)
+    """Readout MLP widths (paper: two layers of 512)."""
+    num_actions: int = 3
+    """Discrete actions: forward, turn left, turn right (sim_node.actions)."""
+
+    def __post_init__(self) -> None:
+        if self.readout == "action_nodes" and self.num_action_nodes < 1:
+            raise ValueError("readout action_nodes needs num_action_nodes >= 1")
+        if self.gcn_layers < 1 or self.gcn_channels < 1:
+            raise ValueError("gcn_layers and gcn_channels must be >= 1")
+
+
+def layer_init(layer: nn.Linear, std: float = float(np.sqrt(2)), bias: float = 0.0) -> nn.Linear:
+    """Orthogonal weights, constant bias (CleanRL's init; heads use small/unit gains)."""
+    nn.init.orthogonal_(layer.weight, std)
+    nn.init.constant_(layer.bias, bias)
+    return layer
+
+
+def actor_critic_heads(actor: nn.Module, critic: nn.Module, hidden: torch.Tensor,
+                       action: torch.Tensor | None = None
+                       ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """(action, log_prob, entropy, value) from the backbone output; argument checks off
+    (hot path: one call per PPO minibatch)."""
+    dist = Categorical(logits=actor(hidden), validate_args=False)
+    if action is None:
+        action = dist.sample()
+    return action, dist.log_prob(action), dist.entropy(), critic(hidden)
+
+
+class GraphPolicy(nn.Module):
+    """The paper's actor-critic over graph observations (shared GCN + MLP backbone)."""
+
+    def __init__(self, config: ModelConfig | None = None) -> None:
+        super().__init__()
+        self.config = cfg = config or ModelConfig()
+        widths = [cfg.in_features] + [cfg.gcn_channels] * cfg.gcn_layers
+        pairs = zip(widths[:-1], widths[1:], strict=True)
+        self.gcn = nn.ModuleList(GCNLayer(a, b) for a, b in pairs)
+        readout_in = cfg.gcn_channels * (cfg.num_action_nodes if cfg.readout == "action_nodes"
+                                         else 1)
+        mlp: list[nn.Module] = []
+        for w in cfg.mlp_hidden:
+            mlp += [layer_init(nn.Linear(readout_in, w)), nn.ReLU()]
+            readout_in = w
+        self.readout_mlp = nn.Sequential(*mlp)
+        self.actor = layer_init(nn.Linear(readout_in, cfg.num_actions), std=0.01)
+        self.critic = layer_init(nn.Linear(readout_in, 1), std=1.0)
+
+    # ---- backbone -----------------------------------------------------------------------
+
+    def node_embeddings(self, batch: GraphBatch) -> torch.Tensor:
+        """3 x (GCN + ReLU) over every node of the batch: float[sum N, C]."""
+        h = batch.x
+        for layer in self.gcn:
+            h = torch.relu(layer(h, batch.full))
+        return h
+
+    def action_embeddings(self, batch: GraphBatch) -> torch.Tensor:
+        """Final embeddings of the action nodes, float[B * A, C], graph by graph.
+
+        Uses the batch's receptive-field plan when it has one (same values, fewer rows).
+        """
+        if batch.layers is None or len(batch.layers) != len(self.gcn):
+            return self.node_embeddings(batch).index_select(0, batch.action_rows)
+        h = batch.x
+        for layer, plan in zip(self.gcn, batch.layers, strict=True):
+            h = torch.relu_(layer(h, plan))  # in place: addmm keeps no output
+        return h
+
+    def readout(self, batch: GraphBatch) -> torch.Tensor:
+        """Graph vectors float[B, C * A] (stacked action nodes) or float[B, C] (mean pool)."""
+        cfg = self.config
+        if cfg.readout == "action_nodes":
+            if batch.num_action_nodes != cfg.num_action_nodes:
+                raise ValueError(f"model expects {cfg.num_action_nodes} action nodes per "
+                                 f"observation, got {batch.num_action_nodes}")
+            return self.action_embeddings(batch).reshape(batch.num_graphs, -1)
+        h = self.node_embeddings(batch)
+        sums = torch.zeros(batch.num_graphs, h.shape[1], dtype=h.dtype)
+        sums.index_add_(0, batch.node_graph, h)
+        return sums / batch.nodes_per_graph.clamp(min=1).unsqueeze(1).to(h.dtype)
+
+    def hidden(self, batch: GraphBatch) -> torch.Tensor:
+        """Shared backbone output float[B, 512] feeding actor and critic."""
+        return self.readout_mlp(self.readout(batch))
+
+    # ---- CleanRL agent API --------------------------------------------------------------
+
+    def get_value(self, x: GraphBatch) -> torch.Tensor:
+        return self.critic(self.hidden(x))
+
+    def get_action_and_value(
+        self, x: GraphBatch, action: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Sample (or score) actions: (action, log_prob, entropy, value[B, 1])."""
+        return self.heads(self.hidden(x), action)
+
+    def heads(self, hidden: torch.Tensor, action: torch.Tensor | None = None
+              ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        return actor_critic_heads(self.actor, self.critic, hidden, action)
+
+    def logits(self, x: GraphBatch) -> torch.Tensor:
+        """Action logits float[B, num_actions] (greedy evaluation, inference node)."""
+        return self.actor(self.hidden(x))
+
+    def collate(self, obs_list: list) -> GraphBatch:
+        """PPO's collate function: batch graphs, with the receptive-field plan if it helps."""
+        layers = self.config.gcn_layers if self.config.readout == "action_nodes" else None
+        return batch_graphs(obs_list, readout_layers=layers)

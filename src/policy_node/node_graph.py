@@ -1,0 +1,175 @@
+"""`dsgnav run`: episodes through the ROS 2 node graph, measured with the eval code.
+
+The second driver of docs/interfaces.md. It launches `sim_node`, `dsg_node`,
+`policy_node` (and the recorder) as separate processes from their entry points, waits
+until every endpoint is matched, and for each episode seed (`episode_seed(S, i)`, as
+`dsgnav eval`) calls `reset_episode`, then follows `episode/status` in lockstep until
+`done`. The per-episode records (actions from the statuses, metrics from the last one)
+and the report are `policy_node.evaluate`'s, so `dsgnav run` and
+`dsgnav eval --num-envs 1` print the same table for the same policy, scene and seeds.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dsg_node.observation import ObservationConfig
+from dsgnav import topics
+from dsgnav.config import ros_parameters
+from dsgnav.launch import Launch, NodeDied, NodeSpec
+from policy_node.evaluate import EpisodeRecord, episode_seed
+
+READY_TIMEOUT_S = 90.0
+STALL_TIMEOUT_S = 60.0
+ALL_SENSORS = ("rgb", "depth", "semantic", "esdf_crop")
+
+
+class NodeGraphError(RuntimeError):
+    """The node graph could not run (not ready, stalled, a reset refused)."""
+
+
+@dataclass
+class RunSpec:
+    """What `dsgnav run` launches."""
+
+    policy: str
+    scene: str = "office-5"
+    episodes: int = 1
+    seed: int = 0
+    greedy: bool = False
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    strict_observation: bool = True
+    record: Path | None = None
+    record_profile: str = "default"
+    sensors: tuple[str, ...] | None = None
+    dsg_source: str = "reveal"
+    log_dir: Path | None = None
+    cmd_vel: bool = False
+    extra_params: dict[str, dict[str, Any]] = field(default_factory=dict)
+
+    def node_specs(self) -> list[NodeSpec]:
+        obs = ros_parameters(self.observation, "observation.")
+        sensors = self.sensors if self.sensors is not None else (
+            ALL_SENSORS if self.record else ())
+        specs = []
+        if self.dsg_source == "reveal":
+            specs.append(NodeSpec("sim_node", "sim_node.node", {
+                "scene": self.scene, "seed": episode_seed(self.seed, 0), "mode": "lockstep",
+                "sensors": list(sensors), **self.extra_params.get("sim_node", {})}))
+        specs.append(NodeSpec("dsg_node", "dsg_node.node", {
+            "source": self.dsg_source, **obs, **self.extra_params.get("dsg_node", {})}))
+        specs.append(NodeSpec("policy_node", "policy_node.node", {
+            "policy": self.policy, "greedy": self.greedy, "seed": episode_seed(self.seed, 0),
+            "strict_observation": self.strict_observation, "cmd_vel": self.cmd_vel, **obs,
+            **self.extra_params.get("policy_node", {})}))
+        if self.record is not None:
+            specs.append(NodeSpec("recorder", "dsgnav.record", {
+                "profile": self.record_profile, "output": str(self.record),
+                **self.extra_params.get("recorder", {})}))
+        return specs
+
+
+class _Driver:
+    """The launcher's own rclpy node: resets episodes and follows their status."""
+
+    def __init__(self, launch: Launch, spec: RunSpec) -> None:
+        import rclpy
+        from dsgnav_msgs.msg import EpisodeStatus
+        from dsgnav_msgs.srv import ResetEpisode
+
+        self.rclpy = rclpy
+        self.launch, self.spec = launch, spec
+        self.node = rclpy.create_node("dsgnav_run")
+        self.reset = self.node.create_client(ResetEpisode, topics.RESET_EPISODE.name)
+        self.statuses: dict[int, list[Any]] = {}
+        self.last_progress = time.monotonic()
+        self.node.create_subscription(EpisodeStatus, topics.EPISODE_STATUS.name,
+                                      self._on_status, topics.qos(topics.EPISODE_STATUS.qos))
+        self.ResetEpisode = ResetEpisode
+
+    def _on_status(self, msg: Any) -> None:
+        self.statuses.setdefault(int(msg.episode_id), []).append(msg)
+        self.last_progress = time.monotonic()
+
+    def spin_until(self, done, timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not done():
+            self.launch.check()
+            if time.monotonic() > deadline:
+                raise NodeGraphError(f"timed out after {timeout:.0f} s waiting for {what}")
+            self.rclpy.spin_once(self.node, timeout_sec=0.02)
+
+    def wait_ready(self) -> None:
+        n = self.node
+        need_rec = self.spec.record is not None
+        ready = {
+            "sim_node's reset_episode service": self.reset.service_is_ready,
+            "dsg_node's graph_observation publisher":
+                lambda: n.count_publishers(topics.GRAPH_OBSERVATION.name) >= 1,
+            "policy_node's graph_observation subscription":
+                lambda: n.count_subscribers(topics.GRAPH_OBSERVATION.name) >= 1 + need_rec,
+            "sim_node's command subscription":
+                lambda: n.count_subscribers(topics.COMMAND.name) >= 1 + need_rec,
+        }
+        for what, ok in ready.items():
+            self.spin_until(ok, READY_TIMEOUT_S, what)
+
+    def run_episode(self, seed: int) -> EpisodeRecord:
+        req = self.ResetEpisode.Request(scene_name=self.spec.scene, seed=int(seed))
+        fut = self.reset.call_async(req)
+        self.spin_until(fut.done, READY_TIMEOUT_S, "the reset_episode answer")
+        resp = fut.result()
+        if not resp.success:
+            raise NodeGraphError(f"reset refused: {resp.message}")
+        ep = int(resp.info.episode_id)
+        self.last_progress = time.monotonic()
+
+        def finished() -> bool:
+            if time.monotonic() - self.last_progress > STALL_TIMEOUT_S:
+                raise NodeGraphError(f"episode {ep}: no status for {STALL_TIMEOUT_S:.0f} s")
+            return any(s.done for s in self.statuses.get(ep, ()))
+
+        self.spin_until(finished, 24 * 3600.0, f"episode {ep}")
+        from sim_node.ros_convert import metrics_from_status
+
+        by_step = {int(s.step): s for s in self.statuses.pop(ep)}
+        last = by_step[max(by_step)]
+        actions = [int(by_step[k].action) for k in sorted(by_step) if k > 0]
+        return EpisodeRecord(self.spec.scene, int(seed), actions,
+                             EpisodeRecord.measures(metrics_from_status(last)))
+
+    def close(self) -> None:
+        self.node.destroy_node()
+
+
+def run_node_graph(spec: RunSpec, on_episode=None) -> list[EpisodeRecord]:
+    """Launch the node graph, run `spec.episodes` episodes, stop it; NodeDied if one dies."""
+    import rclpy
+
+    launch = Launch(spec.node_specs(), spec.log_dir)
+    records: list[EpisodeRecord] = []
+    rclpy.init()
+    driver = None
+    try:
+        launch.start()
+        driver = _Driver(launch, spec)
+        driver.wait_ready()
+        for i in range(spec.episodes):
+            rec = driver.run_episode(episode_seed(spec.seed, i))
+            records.append(rec)
+            if on_episode is not None:
+                on_episode(rec)
+        if spec.record is not None:
+            time.sleep(0.5)  # let the recorder take the last messages in flight
+    finally:
+        if driver is not None:
+            driver.close()
+        launch.stop(order=["policy_node", "dsg_node", "sim_node", "recorder"])
+        rclpy.try_shutdown()
+    return records
+
+
+__all__ = ["NodeDied", "NodeGraphError", "RunSpec", "run_node_graph"]

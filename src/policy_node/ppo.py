@@ -1,0 +1,416 @@
+"""Proximal Policy Optimisation, CleanRL style, for any agent and observation type.
+
+Read top to bottom: the hyperparameters (`PPOConfig`, named configs `paper` and
+`default`), seeding, the rollout storage (`RolloutBuffer`), GAE (`compute_gae`), rollout
+collection over a vectorized environment (`RolloutCollector`), the learner update
+(`ppo_update`), and the loop that joins them (`train`).
+
+Collection and learning meet only in the buffer, so rollouts can later come from remote
+workers, and the buffer keeps its time-major `[T, N]` layout with episode starts so that
+recurrent baselines can cut it into sequences. Observations are never stacked here: the
+buffer keeps a list of per-environment observations (graph observations differ in size)
+and a `collate(list_of_obs)` function turns any subset into the agent's input, e.g.
+`policy_node.gcn.batch_graphs` for graphs or `np.stack` for vectors.
+
+The agent exposes CleanRL's API: `get_value(x) -> [B, 1]` and
+`get_action_and_value(x, action=None) -> (action, log_prob, entropy, value)`.
+The vectorized environment follows gymnasium's `VectorEnv` API with same-step autoreset
+(`autoreset_mode=AutoresetMode.SAME_STEP`: the observation after a finished episode is
+the next episode's first, and `infos["final_obs"]` holds the last one).
+"""
+
+from __future__ import annotations
+
+import random
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+import torch
+from torch import nn
+
+from dsgnav.config import replace, to_dict
+
+Collate = Callable[[list[Any]], Any]
+
+
+# ---- hyperparameters ----------------------------------------------------------------------
+
+@dataclass
+class PPOConfig:
+    """Every PPO hyperparameter, one field each (batch sizes count environment steps)."""
+
+    total_steps: int = 1_000_000
+    """Environment steps to train for, summed over all environments (paper: 10^6)."""
+    num_envs: int = 8
+    """Environments stepped together by the collector."""
+    batch_size: int = 4096
+    """Steps per update (= num_envs * rollout steps per env; paper: 4096)."""
+    minibatch_size: int = 128
+    """Steps per SGD minibatch (paper: 128)."""
+    update_epochs: int = 30
+    """SGD passes over each batch (paper: 30 SGD iterations)."""
+    learning_rate: float = 1e-4
+    """Adam step size (paper: 1e-4)."""
+    anneal_lr: bool = False
+    """Anneal the learning rate linearly to 0 over `total_steps`."""
+    adam_eps: float = 1e-5
+    """Adam epsilon (CleanRL's value)."""
+    gamma: float = 0.99
+    """Discount factor (paper: 0.99)."""
+    gae_lambda: float = 0.9
+    """GAE lambda (paper: 0.9)."""
+    clip_coef: float = 0.3
+    """Surrogate clipping epsilon for the probability ratio (authors' code: 0.3)."""
+    vf_clip: float | None = 25.0
+    """Value clipping: the new value may move at most this far (absolute, in return units)
+    from the value at collection time, RLlib's `vf_clip_param` (authors' code: 25);
+    None disables it."""
+    vf_coef: float = 0.25
+    """Weight of the value loss (authors' code: 0.25; the loss is the plain mean squared
+    error, RLlib's convention, without CleanRL's extra factor 0.5)."""
+    ent_coef: float = 0.01
+    """Weight of the entropy bonus (authors' code: 0.01)."""
+    norm_adv: bool = True
+    """Normalise advantages per minibatch to zero mean, unit std."""
+    max_grad_norm: float | None = 0.5
+    """Clip the global gradient norm to this (not given by the paper; CleanRL's 0.5)."""
+    target_kl: float | None = None
+    """Stop the epochs of an update early once the approximate KL exceeds this."""
+    bootstrap_truncated: bool = True
+    """On a time-limit truncation add gamma * V(final obs) to the last reward, so that the
+    400-step episode limit is not learned as a terminal state."""
+    seed: int = 0
+    """Seeds python, numpy, torch, the environments and the minibatch shuffling."""
+
+    def __post_init__(self) -> None:
+        if self.batch_size % self.num_envs:
+            raise ValueError(f"batch_size {self.batch_size} is not a multiple of num_envs "
+                             f"{self.num_envs}")
+        if self.minibatch_size > self.batch_size or self.minibatch_size < 1:
+            raise ValueError("minibatch_size must be in [1, batch_size]")
+
+    @property
+    def rollout_steps(self) -> int:
+        """Steps each environment contributes to one batch."""
+        return self.batch_size // self.num_envs
+
+    @property
+    def num_updates(self) -> int:
+        """Learner updates in the whole run."""
+        return max(1, self.total_steps // self.batch_size)
+
+
+PPO_CONFIGS: dict[str, PPOConfig] = {
+    # The paper's hyperparameters (and its authors' code for the ones the paper omits).
+    "paper": PPOConfig(),
+    # To be tuned by measurement (issue 5: fastest config that learns as well as `paper`);
+    # for now `paper` with larger minibatches and fewer SGD passes.
+    "default": PPOConfig(minibatch_size=512, update_epochs=8, learning_rate=3e-4),
+}
+
+
+def ppo_config(name: str, **overrides: Any) -> PPOConfig:
+    """A named config (`paper`, `default`) with field overrides."""
+    if name not in PPO_CONFIGS:
+        raise ValueError(f"unknown PPO config {name!r} (known: {', '.join(PPO_CONFIGS)})")
+    return replace(PPO_CONFIGS[name], **overrides)
+
+
+def hyperparameter_table(config: PPOConfig) -> str:
+    """The config as a markdown table, logged once as TensorBoard text."""
+    rows = "\n".join(f"|{k}|{v}|" for k, v in to_dict(config).items())
+    return "|param|value|\n|-|-|\n" + rows
+
+
+def seed_everything(seed: int) -> None:
+    """Seed python, numpy and torch in one place."""
+    random.seed(seed)
+    np.random.seed(seed)  # noqa: NPY002  (the legacy global, for third-party envs)
+    torch.manual_seed(seed)
+
+
+# ---- storage ------------------------------------------------------------------------------
+
+@dataclass
+class RolloutBuffer:
+    """One batch of experience, time-major `[T, N]`.
+
+    `episode_starts[t, e]` is True when `obs[t][e]` begins a new episode (CleanRL's
+    `dones`); `next_obs`/`next_episode_start`/`next_value` bootstrap the step after the
+    batch. `obs[t]` is the list of the N environments' observations at step t.
+    """
+
+    num_steps: int
+    num_envs: int
+    obs: list[list[Any]] = field(default_factory=list)
+    actions: np.ndarray = field(init=False)
+    logprobs: np.ndarray = field(init=False)
+    rewards: np.ndarray = field(init=False)
+    episode_starts: np.ndarray = field(init=False)
+    values: np.ndarray = field(init=False)
+    next_value: np.ndarray = field(init=False)
+    next_episode_start: np.ndarray = field(init=False)
+    advantages: np.ndarray | None = None
+    returns: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        shape = (self.num_steps, self.num_envs)
+        self.actions = np.zeros(shape, np.int64)
+        self.logprobs = np.zeros(shape, np.float32)
+        self.rewards = np.zeros(shape, np.float32)
+        self.episode_starts = np.zeros(shape, bool)
+        self.values = np.zeros(shape, np.float32)
+        self.next_value = np.zeros(self.num_envs, np.float32)
+        self.next_episode_start = np.zeros(self.num_envs, bool)
+
+    def clear(self) -> None:
+        self.obs = []
+        self.advantages = self.returns = None
+
+    def add(self, t: int, obs: list[Any], episode_start: np.ndarray, action: np.ndarray,
+            logprob: np.ndarray, value: np.ndarray, reward: np.ndarray) -> None:
+        """Store step t of every environment."""
+        if t != len(self.obs):
+            raise IndexError(f"RolloutBuffer.add: expected step {len(self.obs)}, got {t}")
+        self.obs.append(list(obs))
+        self.episode_starts[t] = episode_start
+        self.actions[t] = action
+        self.logprobs[t] = logprob
+        self.values[t] = value
+        self.rewards[t] = reward
+
+    def compute_advantages(self, gamma: float, gae_lambda: float) -> None:
+        self.advantages, self.returns = compute_gae(
+            self.rewards, self.values, self.episode_starts, self.next_value,
+            self.next_episode_start, gamma, gae_lambda)
+
+    def flat_obs(self) -> list[Any]:
+        """Observations in flat index order `t * N + e` (matches `.reshape(-1)`)."""
+        return [o for step in self.obs for o in step]
+
+
+def compute_gae(rewards: np.ndarray, values: np.ndarray, episode_starts: np.ndarray,
+                next_value: np.ndarray, next_episode_start: np.ndarray, gamma: float,
+                gae_lambda: float) -> tuple[np.ndarray, np.ndarray]:
+    """Generalised advantage estimation over `[T, N]` arrays; returns (advantages, returns).
+
+    A step whose successor starts a new episode does not bootstrap from the successor's
+    value (truncations are handled by the collector's reward bootstrap instead).
+    """
+    num_steps = rewards.shape[0]
+    advantages = np.zeros_like(rewards, dtype=np.float32)
+    last_gae = np.zeros(rewards.shape[1], np.float32)
+    for t in reversed(range(num_steps)):
+        if t == num_steps - 1:
+            next_nonterminal = 1.0 - next_episode_start.astype(np.float32)
+            next_values = next_value
+        else:
+            next_nonterminal = 1.0 - episode_starts[t + 1].astype(np.float32)
+            next_values = values[t + 1]
+        delta = rewards[t] + gamma * next_values * next_nonterminal - values[t]
+        last_gae = delta + gamma * gae_lambda * next_nonterminal * last_gae
+        advantages[t] = last_gae
+    return advantages, advantages + values
+
+
+# ---- rollout collection -------------------------------------------------------------------
+
+class Agent(Protocol):
+    def get_value(self, x: Any) -> torch.Tensor: ...
+
+    def get_action_and_value(self, x: Any, action: torch.Tensor | None = None
+                             ) -> tuple[torch.Tensor, ...]: ...
+
+
+class RolloutCollector:
+    """Steps a vectorized environment with the current policy and fills `RolloutBuffer`s.
+
+    Keeps the environments' state between batches; returns the episodes finished while
+    collecting (`{"return", "length"}` plus the env's `infos["episode_metrics"]` entry when
+    it provides one).
+    """
+
+    def __init__(self, envs: Any, agent: Agent, collate: Collate, config: PPOConfig) -> None:
+        mode = getattr(envs, "metadata", {}).get("autoreset_mode")
+        if mode is not None and getattr(mode, "name", str(mode)) != "SAME_STEP":
+            raise ValueError("RolloutCollector needs a vector env with same-step autoreset "
+                             f"(autoreset_mode=AutoresetMode.SAME_STEP), got {mode}")
+        self.envs, self.agent, self.collate, self.config = envs, agent, collate, config
+        obs, _ = envs.reset(seed=config.seed)
+        self.next_obs = list(obs)
+        self.next_episode_start = np.ones(config.num_envs, bool)
+        self.episode_return = np.zeros(config.num_envs)
+        self.episode_length = np.zeros(config.num_envs, np.int64)
+        self.global_step = 0
+
+    @torch.inference_mode()
+    def collect(self, buffer: RolloutBuffer) -> list[dict[str, Any]]:
+        """Fill `buffer` with `buffer.num_steps` steps of every environment."""
+        cfg, finished = self.config, []
+        buffer.clear()
+        for t in range(buffer.num_steps):
+            obs = self.next_obs
+            action, logprob, _, value = self.agent.get_action_and_value(self.collate(obs))
+            action_np = action.numpy()
+            next_obs, reward, terminated, truncated, infos = self.envs.step(action_np)
+            reward = np.asarray(reward, np.float32)
+            self.episode_return += reward
+            self.episode_length += 1
+            done = np.logical_or(terminated, truncated)
+            boot = reward.copy()
+            if cfg.bootstrap_truncated:
+                cut = np.flatnonzero(np.logical_and(truncated, np.logical_not(terminated)))
+                if len(cut):
+                    final = [infos["final_obs"][i] for i in cut]
+                    boot[cut] += cfg.gamma * self.agent.get_value(self.collate(final)
+                                                                  ).reshape(-1).numpy()
+            buffer.add(t, obs, self.next_episode_start, action_np, logprob.numpy(),
+                       value.reshape(-1).numpy(), boot)
+            for i in np.flatnonzero(done):
+                ep = {"return": float(self.episode_return[i]),
+                      "length": int(self.episode_length[i]), "env": int(i)}
+                metrics = infos.get("episode_metrics") if isinstance(infos, dict) else None
+                if metrics is not None and metrics[i] is not None:
+                    ep["metrics"] = metrics[i]
+                finished.append(ep)
+            self.episode_return[done] = 0.0
+            self.episode_length[done] = 0
+            self.next_obs = list(next_obs)
+            self.next_episode_start = done
+            self.global_step += cfg.num_envs
+        buffer.next_value = self.agent.get_value(self.collate(self.next_obs)).reshape(-1).numpy()
+        buffer.next_episode_start = self.next_episode_start.copy()
+        buffer.compute_advantages(cfg.gamma, cfg.gae_lambda)
+        return finished
+
+
+# ---- learner ------------------------------------------------------------------------------
+
+def ppo_update(agent: nn.Module, optimizer: torch.optim.Optimizer, buffer: RolloutBuffer,
+               config: PPOConfig, collate: Collate, rng: np.random.Generator
+               ) -> dict[str, float]:
+    """`update_epochs` passes of minibatch SGD on the clipped PPO objective.
+
+    Returns TensorBoard-ready scalars (`losses/...`).
+    """
+    if buffer.advantages is None or buffer.returns is None:
+        raise ValueError("ppo_update: buffer has no advantages (call compute_advantages)")
+    cfg = config
+    b_obs = buffer.flat_obs()
+    b_actions = torch.from_numpy(buffer.actions.reshape(-1))
+    b_logprobs = torch.from_numpy(buffer.logprobs.reshape(-1))
+    b_advantages = torch.from_numpy(buffer.advantages.reshape(-1))
+    b_returns = torch.from_numpy(buffer.returns.reshape(-1))
+    b_values = torch.from_numpy(buffer.values.reshape(-1))
+    n = len(b_obs)
+    clipfracs, approx_kl, old_approx_kl = [], torch.zeros(()), torch.zeros(())
+    pg_loss = v_loss = entropy_loss = torch.zeros(())
+    agent.train()
+    for _epoch in range(cfg.update_epochs):
+        order = rng.permutation(n)
+        for start in range(0, n, cfg.minibatch_size):
+            mb = order[start:start + cfg.minibatch_size]
+            mb_t = torch.from_numpy(mb)
+            x = collate([b_obs[i] for i in mb])
+            _, newlogprob, entropy, newvalue = agent.get_action_and_value(x, b_actions[mb_t])
+            logratio = newlogprob - b_logprobs[mb_t]
+            ratio = logratio.exp()
+            with torch.no_grad():  # diagnostics (CleanRL's k3 estimator)
+                old_approx_kl = (-logratio).mean()
+                approx_kl = ((ratio - 1) - logratio).mean()
+                clipfracs.append(((ratio - 1.0).abs() > cfg.clip_coef).float().mean().item())
+            mb_adv = b_advantages[mb_t]
+            if cfg.norm_adv and len(mb) > 1:
+                mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
+            # clipped surrogate objective
+            pg_loss = torch.max(-mb_adv * ratio,
+                                -mb_adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
+            # value loss, clipped around the value at collection time
+            newvalue = newvalue.reshape(-1)
+            v_unclipped = (newvalue - b_returns[mb_t]) ** 2
+            if cfg.vf_clip is not None:
+                v_clipped = b_values[mb_t] + (newvalue - b_values[mb_t]).clamp(-cfg.vf_clip,
+                                                                               cfg.vf_clip)
+                v_loss = torch.max(v_unclipped, (v_clipped - b_returns[mb_t]) ** 2).mean()
+            else:
+                v_loss = v_unclipped.mean()
+            entropy_loss = entropy.mean()
+            loss = pg_loss - cfg.ent_coef * entropy_loss + cfg.vf_coef * v_loss
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            if cfg.max_grad_norm is not None:
+                nn.utils.clip_grad_norm_(agent.parameters(), cfg.max_grad_norm)
+            optimizer.step()
+        if cfg.target_kl is not None and approx_kl.item() > cfg.target_kl:
+            break
+    y_pred, y_true = buffer.values.reshape(-1), buffer.returns.reshape(-1)
+    var_y = float(np.var(y_true))
+    explained_var = float("nan") if var_y == 0 else 1.0 - float(np.var(y_true - y_pred)) / var_y
+    return {
+        "losses/value_loss": float(v_loss.item()),
+        "losses/policy_loss": float(pg_loss.item()),
+        "losses/entropy": float(entropy_loss.item()),
+        "losses/old_approx_kl": float(old_approx_kl.item()),
+        "losses/approx_kl": float(approx_kl.item()),
+        "losses/clipfrac": float(np.mean(clipfracs)) if clipfracs else 0.0,
+        "losses/explained_variance": explained_var,
+    }
+
+
+def learning_rate_at(config: PPOConfig, update: int) -> float:
+    """Step size for update `update` (0-based): constant, or linear to 0 with `anneal_lr`."""
+    if not config.anneal_lr:
+        return config.learning_rate
+    return config.learning_rate * (1.0 - update / config.num_updates)
+
+
+# ---- the loop -----------------------------------------------------------------------------
+
+def train(config: PPOConfig, envs: Any, agent: nn.Module, collate: Collate,
+          optimizer: torch.optim.Optimizer | None = None, writer: Any = None,
+          on_update: Callable[[int, dict[str, float], Sequence[dict]], bool | None] | None = None,
+          start_update: int = 0, start_step: int = 0,
+          ) -> dict[str, float]:
+    """Collect, learn, repeat for `config.num_updates` updates; returns the last stats.
+
+    `writer` is anything with `add_scalar(tag, value, step)` (a TensorBoard
+    `SummaryWriter`); `on_update(update, stats, finished_episodes)` may return True to
+    stop early (evaluation, checkpointing and progress bars hook in there).
+    `start_update` / `start_step` continue a run (resume): the environments and the
+    minibatch order are then seeded from (seed, start_update), not replayed from 0.
+    """
+    if start_update:
+        config = replace(config, seed=config.seed * 1_000_003 + start_update)
+    seed_everything(config.seed)
+    optimizer = optimizer or torch.optim.Adam(agent.parameters(), lr=config.learning_rate,
+                                              eps=config.adam_eps)
+    collector = RolloutCollector(envs, agent, collate, config)
+    collector.global_step = start_step
+    buffer = RolloutBuffer(config.rollout_steps, config.num_envs)
+    rng = np.random.default_rng(config.seed)
+    if writer is not None and hasattr(writer, "add_text"):
+        writer.add_text("hyperparameters", hyperparameter_table(config))
+    stats: dict[str, float] = {}
+    t_start = time.perf_counter()
+    for update in range(start_update, config.num_updates):
+        lr = learning_rate_at(config, update)
+        for group in optimizer.param_groups:
+            group["lr"] = lr
+        agent.eval()
+        finished = collector.collect(buffer)
+        stats = ppo_update(agent, optimizer, buffer, config, collate, rng)
+        stats["charts/learning_rate"] = lr
+        stats["charts/global_step"] = collector.global_step
+        stats["charts/SPS"] = (collector.global_step - start_step) / (time.perf_counter() - t_start)
+        if finished:
+            stats["charts/episodic_return"] = float(np.mean([e["return"] for e in finished]))
+            stats["charts/episodic_length"] = float(np.mean([e["length"] for e in finished]))
+        if writer is not None:
+            for k, v in stats.items():
+                writer.add_scalar(k, v, collector.global_step)
+        if on_update is not None and on_update(update, stats, finished):
+            break
+    return stats

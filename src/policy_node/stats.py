@@ -1,0 +1,75 @@
+"""Evaluation statistics: per-metric mean and 95% bootstrap confidence interval.
+
+The paper reports each measure as mean (95% CI by bootstrap). One implementation here,
+used by in-process evaluation and by the ROS node graph alike: percentile bootstrap of
+the mean, 10,000 resamples drawn at once from a fixed-seed generator (so the same
+episodes always give the same interval), plus a markdown table renderer.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+# The paper's measures, in table order, with the headers the paper uses.
+METRICS: dict[str, str] = {
+    "targets_found_pct": "Targets found %",
+    "collisions": "Collisions",
+    "area_explored": "Area explored m^2",
+    "path_length": "Path length m",
+}
+BOOTSTRAP_RESAMPLES = 10_000
+BOOTSTRAP_SEED = 0
+
+
+def bootstrap_ci(values: Sequence[float] | np.ndarray, resamples: int = BOOTSTRAP_RESAMPLES,
+                 seed: int = BOOTSTRAP_SEED, level: float = 0.95) -> tuple[float, float]:
+    """Percentile bootstrap interval of the mean (vectorized over all resamples)."""
+    x = np.asarray(values, np.float64).reshape(-1)
+    if x.size == 0:
+        return (float("nan"), float("nan"))
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, x.size, size=(resamples, x.size))
+    means = x[idx].mean(axis=1)
+    alpha = (1.0 - level) / 2.0
+    lo, hi = np.quantile(means, [alpha, 1.0 - alpha])
+    return (float(lo), float(hi))
+
+
+def summarize(episodes: Mapping[str, Sequence[float]] | Sequence[Mapping[str, float]],
+              metrics: Sequence[str] = tuple(METRICS)) -> dict[str, Any]:
+    """`{metric: {mean, ci95: [lo, hi]}, ..., "episodes": n}` over per-episode values.
+
+    Accepts either a mapping metric -> per-episode values or a list of per-episode dicts.
+    """
+    if isinstance(episodes, Mapping):
+        columns = {k: np.asarray(episodes[k], np.float64) for k in metrics}
+    else:
+        columns = {k: np.asarray([ep[k] for ep in episodes], np.float64) for k in metrics}
+    sizes = {len(v) for v in columns.values()}
+    if len(sizes) > 1:
+        raise ValueError(f"summarize: metrics have different episode counts {sorted(sizes)}")
+    out: dict[str, Any] = {}
+    for k, v in columns.items():
+        lo, hi = bootstrap_ci(v)
+        out[k] = {"mean": float(v.mean()) if v.size else float("nan"), "ci95": [lo, hi]}
+    out["episodes"] = sizes.pop() if sizes else 0
+    return out
+
+
+def markdown_table(summaries: Mapping[str, Mapping[str, Any]],
+                   metrics: Sequence[str] = tuple(METRICS), digits: int = 1) -> str:
+    """A markdown table, one row per method: `mean (lo, hi)` per metric, like the paper's."""
+    header = "| Method | " + " | ".join(METRICS.get(m, m) for m in metrics) + " |"
+    rule = "|---|" + "---|" * len(metrics)
+    rows = [header, rule]
+    for name, summary in summaries.items():
+        cells = []
+        for m in metrics:
+            s = summary[m]
+            lo, hi = s["ci95"]
+            cells.append(f"{s['mean']:.{digits}f} ({lo:.{digits}f}, {hi:.{digits}f})")
+        rows.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(rows) + "\n"

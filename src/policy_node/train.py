@@ -1,0 +1,180 @@
+"""`dsgnav train`: PPO on the in-process environment, with logs, checkpoints and resume.
+
+A run directory holds `config.yaml` (the full `TrainConfig` it ran with),
+`train_log.csv` (one row per update: steps, steps/s, episode return, targets found,
+losses), TensorBoard events under `tb/`, and `checkpoint.pt` (latest; written
+atomically every `checkpoint_every_steps` and at the end), which `--resume` continues
+from. The learning algorithm is `policy_node.ppo`; this module only wires it to the
+environment, the GNN and the files.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from dsgnav.config import ConfigError, load_yaml, save_yaml, to_dict
+from policy_node.env import EnvConfig, ObjectSearchVectorEnv
+from policy_node.model import GraphPolicy, ModelConfig
+from policy_node.policies import load_checkpoint, save_checkpoint
+from policy_node.ppo import PPO_CONFIGS, PPOConfig, train
+
+LOG_FIELDS = ("update", "global_step", "wall_s", "sps", "episodes", "episodic_return",
+              "targets_found_pct", "collisions", "area_explored", "learning_rate",
+              "policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac")
+
+
+@dataclass
+class TrainConfig:
+    """Everything one training run needs (a YAML file of these fields, or a preset name)."""
+
+    ppo: PPOConfig = field(default_factory=lambda: PPO_CONFIGS["default"])
+    """PPO hyperparameters (presets: `paper`, `default`)."""
+    model: ModelConfig = field(default_factory=ModelConfig)
+    """The GNN (defaults: the paper's network)."""
+    env: EnvConfig = field(default_factory=EnvConfig)
+    """Training scenes (default office-1..4), task and observation."""
+    checkpoint_every_steps: int = 100_000
+    """Write checkpoint.pt every this many environment steps (and at the end)."""
+    torch_threads: int = 2
+    """Threads torch may use (the machine has 2 cores)."""
+
+
+def train_config(spec: str) -> TrainConfig:
+    """A preset name (`paper`, `default`) or the path of a TrainConfig YAML file."""
+    if spec in PPO_CONFIGS:
+        return TrainConfig(ppo=PPO_CONFIGS[spec])
+    if not Path(spec).is_file():
+        raise ConfigError(f"{spec}: neither a preset ({', '.join(PPO_CONFIGS)}) nor a config file")
+    return load_yaml(TrainConfig, spec)
+
+
+def _model_config(cfg: TrainConfig) -> ModelConfig:
+    obs = cfg.env.observation
+    if obs.no_action_layer and cfg.model.readout != "mean_pool":
+        raise ConfigError("env.observation.no_action_layer needs model.readout: mean_pool")
+    if not obs.no_action_layer and cfg.model.num_action_nodes != obs.num_action_nodes:
+        raise ConfigError("model.num_action_nodes must equal env.observation.num_action_nodes")
+    if obs.prune and obs.hops < cfg.model.gcn_layers:
+        raise ConfigError("env.observation.hops must be >= model.gcn_layers when pruning")
+    return cfg.model
+
+
+class _RunLog:
+    """CSV + TensorBoard + progress bar of one run."""
+
+    def __init__(self, out: Path, total_steps: int, start_step: int, quiet: bool) -> None:
+        from torch.utils.tensorboard import SummaryWriter
+        from tqdm import tqdm
+
+        self.csv_path = out / "train_log.csv"
+        new = not self.csv_path.exists() or start_step == 0
+        self._file = self.csv_path.open("w" if new else "a", newline="")
+        self._csv = csv.DictWriter(self._file, fieldnames=LOG_FIELDS)
+        if new:
+            self._csv.writeheader()
+        self.writer = SummaryWriter(str(out / "tb"), purge_step=start_step or None)
+        self.bar = tqdm(total=total_steps, initial=start_step, unit="step", disable=quiet,
+                        dynamic_ncols=True, desc="train")
+        self.t0 = time.perf_counter()
+        self.recent: list[dict[str, Any]] = []
+
+    def update(self, update: int, stats: dict[str, float], finished: list[dict[str, Any]],
+               global_step: int) -> None:
+        self.recent = (self.recent + finished)[-64:]
+        row: dict[str, Any] = {"update": update, "global_step": global_step,
+                               "wall_s": round(time.perf_counter() - self.t0, 2),
+                               "sps": round(stats.get("charts/SPS", 0.0), 1),
+                               "episodes": len(finished),
+                               "learning_rate": stats.get("charts/learning_rate")}
+        for k in ("policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac"):
+            row[k] = stats.get(f"losses/{k}")
+        if finished:
+            ms = [e["metrics"] for e in finished if "metrics" in e]
+            row["episodic_return"] = float(np.mean([e["return"] for e in finished]))
+            if ms:
+                row["targets_found_pct"] = float(np.mean([m.targets_found_pct for m in ms]))
+                row["collisions"] = float(np.mean([m.collisions for m in ms]))
+                row["area_explored"] = float(np.mean([m.area_explored_m2 for m in ms]))
+                for k in ("targets_found_pct", "collisions", "area_explored"):
+                    self.writer.add_scalar(f"charts/{k}", row[k], global_step)
+        self._csv.writerow(row)
+        self._file.flush()
+        for k, v in stats.items():
+            self.writer.add_scalar(k, v, global_step)
+        ret = [e["return"] for e in self.recent]
+        found = [e["metrics"].targets_found_pct for e in self.recent if "metrics" in e]
+        self.bar.set_postfix(sps=f"{stats.get('charts/SPS', 0):.0f}",
+                             ret=f"{np.mean(ret):.2f}" if ret else "-",
+                             found=f"{np.mean(found):.1f}%" if found else "-")
+        self.bar.n = global_step
+        self.bar.refresh()
+
+    def close(self) -> None:
+        self.bar.close()
+        self.writer.close()
+        self._file.close()
+
+
+def run_training(cfg: TrainConfig, out: str | Path, resume: bool = False,
+                 init_checkpoint: str | Path | None = None, quiet: bool = False
+                 ) -> dict[str, Any]:
+    """Train with PPO into run directory `out`; returns a summary of the run."""
+    out = Path(out)
+    ckpt_path = out / "checkpoint.pt"
+    torch.set_num_threads(max(1, cfg.torch_threads))
+    model = GraphPolicy(_model_config(cfg))
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.ppo.learning_rate,
+                                 eps=cfg.ppo.adam_eps)
+    start_update, start_step = 0, 0
+    if resume:
+        if not ckpt_path.is_file():
+            raise ConfigError(f"--resume: {ckpt_path} does not exist")
+        saved = load_yaml(TrainConfig, out / "config.yaml")
+        if to_dict(saved) != to_dict(cfg):
+            raise ConfigError(f"--resume: {out}/config.yaml differs from the given config")
+        ck = load_checkpoint(ckpt_path)
+        model.load_state_dict(ck.model.state_dict())
+        optimizer.load_state_dict(ck.raw["optimizer_state"])
+        start_update, start_step = int(ck.raw["update"]) + 1, int(ck.raw["global_step"])
+    elif init_checkpoint is not None:
+        ck = load_checkpoint(init_checkpoint)  # e.g. a behaviour-cloned warm start
+        model.load_state_dict(ck.model.state_dict())
+    out.mkdir(parents=True, exist_ok=True)
+    save_yaml(cfg, out / "config.yaml")
+
+    envs = ObjectSearchVectorEnv(cfg.ppo.num_envs, cfg.env)
+    log = _RunLog(out, cfg.ppo.total_steps, start_step, quiet)
+    state = {"last_ckpt": start_step, "global_step": start_step, "update": start_update - 1}
+
+    def checkpoint(update: int, global_step: int) -> None:
+        save_checkpoint(ckpt_path, model, cfg.env.observation, {
+            "optimizer_state": optimizer.state_dict(), "update": update,
+            "global_step": global_step, "train_config": to_dict(cfg)})
+
+    def on_update(update: int, stats: dict[str, float], finished: list[dict]) -> bool:
+        global_step = int(stats["charts/global_step"])
+        state.update(global_step=global_step, update=update)
+        log.update(update, stats, finished, global_step)
+        if global_step - state["last_ckpt"] >= cfg.checkpoint_every_steps:
+            checkpoint(update, global_step)
+            state["last_ckpt"] = global_step
+        return False
+
+    t0 = time.perf_counter()
+    try:
+        train(cfg.ppo, envs, model, model.collate, optimizer=optimizer,
+              writer=None, on_update=on_update, start_update=start_update,
+              start_step=start_step)
+    finally:
+        if state["update"] >= start_update:
+            checkpoint(state["update"], state["global_step"])
+        log.close()
+    return {"out": str(out), "global_step": state["global_step"],
+            "wall_s": time.perf_counter() - t0, "checkpoint": str(ckpt_path)}

@@ -1,0 +1,141 @@
+"""Commands of sim_node: `dsgnav scene list|export|plot` and `dsgnav bench sim`.
+
+Handlers import numpy, scipy, spark_dsg and matplotlib lazily so `dsgnav --help` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from dsgnav.cli import CliError
+
+
+def register(groups: dict[str, Any]) -> None:
+    """Add sim_node's subcommands to the `dsgnav` dispatcher."""
+    scene = groups["root"].add_parser("scene", help="office scenes: list, export, plot")
+    scene.set_defaults(func=lambda a: scene.print_help() or 2)
+    sub = scene.add_subparsers(title="scene commands", metavar="CMD")
+    p = sub.add_parser("list", help="the named scenes with floor area, rooms, objects, places")
+    p.add_argument("--json", action="store_true", help="one JSON line per scene")
+    p.set_defaults(func=_scene_list)
+    p = sub.add_parser("export", help="ground-truth DSG .json, occupancy/esdf .npy, metadata")
+    p.add_argument("name", help="office-1..office-7 or gen-<seed>")
+    p.add_argument("--out", required=True, help="output folder")
+    p.set_defaults(func=_scene_export)
+    p = sub.add_parser("plot", help="top-down floor plan PNG")
+    p.add_argument("name", help="office-1..office-7 or gen-<seed>")
+    p.add_argument("--out", required=True, help="output .png")
+    p.add_argument("--no-places", action="store_true", help="leave out the place graph")
+    p.set_defaults(func=_scene_plot)
+
+    b = groups["bench"].add_parser(
+        "sim", help="OfficeSim steps/s without and with rendering (one env, one core)",
+        description="Times OfficeSim.step with random actions (episode resets included), "
+        "without rendering and with RGB + depth + semantic each step; medians of repeats.")
+    b.add_argument("--json", action="store_true", help="print only the JSON line")
+    b.add_argument("--scene", default="office-6", help="scene to run in (office-6)")
+    b.add_argument("--steps", type=int, default=20_000, help="timed steps per repeat (20000)")
+    b.add_argument("--render-steps", type=int, default=2_000,
+                   help="timed rendered steps per repeat (2000)")
+    b.add_argument("--repeats", type=int, default=5, help="repeats, median reported (5)")
+    b.set_defaults(func=_bench_sim)
+
+
+def _scene(name: str):
+    from sim_node.scene import load_scene, parse_scene_name
+
+    try:
+        parse_scene_name(name)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+    return load_scene(name)
+
+
+def _scene_list(args: argparse.Namespace) -> int:
+    from collections import Counter
+
+    from tqdm import tqdm
+
+    from sim_node.scene import TRAIN_SCENES, load_scene, parse_scene_name
+
+    rows = []
+    for name in tqdm(TRAIN_SCENES + ("office-5", "office-6", "office-7"), disable=args.json,
+                     desc="scenes", file=sys.stderr, leave=False):
+        s, spec = load_scene(name), parse_scene_name(name)
+        kinds = Counter(r.kind for r in s.rooms)
+        rows.append({"name": name, "split": spec.split, "paper_area_m2": spec.area_m2,
+                     "floor_area_m2": round(s.floor_area_m2, 1), "rooms": len(s.rooms),
+                     "target_rooms": len(s.target_room_ids), "objects": len(s.objects),
+                     "places": len(s.place_xy), "room_types": dict(kinds)})
+    for r in rows:
+        if args.json:
+            print(json.dumps(r))
+        else:
+            err = 100 * (r["floor_area_m2"] / r["paper_area_m2"] - 1)
+            print(f"{r['name']:9s} {r['split']:5s} {r['floor_area_m2']:7.1f} m2 "
+                  f"(paper {r['paper_area_m2']:.0f}, {err:+.1f}%)  {r['rooms']:3d} rooms "
+                  f"({r['target_rooms']} target)  {r['objects']:3d} objects  "
+                  f"{r['places']:4d} places")
+    if not args.json:
+        print("gen-<seed>: a generated office of 800-1900 m2 for any integer seed")
+    return 0
+
+
+def _scene_export(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    s = _scene(args.name)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    s.gt_dsg().save(str(out / f"{s.name}_dsg.json"))
+    np.save(out / "occupancy.npy", s.occupancy)
+    np.save(out / "esdf.npy", s.esdf)
+    meta = {
+        "scene": s.name, "resolution": s.resolution, "origin": list(s.origin),
+        "shape": list(s.esdf.shape), "floor_area_m2": s.floor_area_m2,
+        "profile_z_m": [0.475, 0.925], "dsg": f"{s.name}_dsg.json",
+        "convention": "cell [r, c] covers x in [ox + c*res, ox + (c+1)*res), "
+                      "y in [oy + r*res, oy + (r+1)*res); esdf metres, negative inside",
+    }
+    (out / "metadata.json").write_text(json.dumps(meta, indent=2))
+    print(f"wrote {out}/{{{s.name}_dsg.json, occupancy.npy, esdf.npy, metadata.json}}")
+    return 0
+
+
+def _scene_plot(args: argparse.Namespace) -> int:
+    from sim_node.plot import plot_scene
+
+    if not str(args.out).endswith(".png"):
+        raise CliError(f"--out {args.out}: expected a .png file name")
+    path = plot_scene(_scene(args.name), args.out, show_places=not args.no_places)
+    print(f"wrote {path}")
+    return 0
+
+
+def _bench_sim(args: argparse.Namespace) -> int:
+    if args.steps < 1 or args.render_steps < 1 or args.repeats < 1:
+        raise CliError("--steps, --render-steps and --repeats must be >= 1")
+    from sim_node.scene import parse_scene_name
+
+    try:
+        parse_scene_name(args.scene)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+    from sim_node.bench import run_sim_bench
+
+    def say(msg: str) -> None:
+        if not args.json:
+            print(f"bench sim: {msg}", file=sys.stderr)
+
+    r = run_sim_bench(scene=args.scene, steps=args.steps, render_steps=args.render_steps,
+                      repeats=args.repeats, progress=say)
+    if not args.json:
+        print(f"{r['steps_per_s']:.0f} steps/s ({r['us_per_step']:.1f} us/step, goal >= "
+              f"{r['goal_steps_per_s']}); with rgb+depth+semantic {r['steps_per_s_render']:.0f} "
+              f"steps/s (goal >= {r['goal_steps_per_s_render']})")
+    print(json.dumps(r))
+    return 0

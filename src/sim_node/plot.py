@@ -1,0 +1,66 @@
+"""Top-down floor-plan figure of a scene, as the paper's environment figures."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from sim_node.scene import Scene
+from sim_node.semantics import CLASS_COLORS, CLASS_ID, ROOM_CLASSES
+
+
+def plot_scene(scene: Scene, out: str | Path, show_places: bool = True) -> Path:
+    """Rooms coloured by type (target rooms hatched), walls, objects and the place graph."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+    from matplotlib.patches import Patch, Rectangle
+
+    h, w = scene.occupancy.shape
+    res, (ox, oy) = scene.resolution, scene.origin
+    extent = (ox, ox + w * res, oy, oy + h * res)
+    fig_w = 14.0
+    fig, ax = plt.subplots(figsize=(fig_w, fig_w * h / w * 0.8 + 1.2))
+    for r in scene.rooms:
+        col = CLASS_COLORS[r.label] / 255.0
+        ax.add_patch(Rectangle((r.x0, r.y0), r.x1 - r.x0, r.y1 - r.y0, facecolor=col,
+                               edgecolor="none", hatch="//" if r.is_target else None, zorder=0))
+    walls = (scene.blocks == 1).astype(float)
+    ax.imshow(np.ma.masked_where(walls == 0, walls), origin="lower", extent=extent,
+              cmap="gray_r", vmin=0, vmax=1, interpolation="nearest", zorder=1)
+    for o in scene.objects:
+        col = CLASS_COLORS[o.label] / 255.0
+        ax.add_patch(Rectangle(o.box_min[:2], o.box_max[0] - o.box_min[0],
+                               o.box_max[1] - o.box_min[1], facecolor=col, edgecolor="k",
+                               linewidth=0.3, zorder=2))
+    if show_places and len(scene.place_xy):
+        segs = scene.place_xy[scene.place_edges]
+        ax.add_collection(LineCollection(segs, colors=(0.1, 0.3, 0.7, 0.35), linewidths=0.5,
+                                         zorder=3))
+        ax.scatter(scene.place_xy[:, 0], scene.place_xy[:, 1], s=2.5, c="#1f3f9f", zorder=4)
+    for r in scene.rooms:
+        if r.kind != "hallway":
+            ax.text(*r.centroid, r.kind.replace("_room", "").replace("_", " "), fontsize=5,
+                    ha="center", va="center", zorder=5, color="#333333")
+    handles = [Patch(facecolor=CLASS_COLORS[CLASS_ID[k]] / 255.0,
+                     hatch="//" if k in ("office", "conference_room") else None,
+                     label=k.replace("_", " ") + (" (target)" if k in ("office",
+                                                  "conference_room") else ""))
+               for k in ROOM_CLASSES]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8,
+              frameon=False, title="rooms (places: blue dots, edges: lines)", title_fontsize=8)
+    ax.set_xlim(extent[0], extent[1])
+    ax.set_ylim(extent[2], extent[3])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{scene.name}: {scene.floor_area_m2:.0f} m$^2$, {len(scene.rooms)} rooms, "
+                 f"{len(scene.objects)} objects, {len(scene.place_xy)} places")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return out

@@ -1,0 +1,173 @@
+"""Simulator core types -> ROS messages (the sim_node adapter's only message code).
+
+Every converter takes numpy / core values and a stamp in nanoseconds and fills the message
+from whole arrays (struct-of-arrays, never element by element). The yaw of a pose travels
+as a quaternion; `yaw_quaternion` picks the (z, w) pair, within one ulp of
+(sin(yaw/2), cos(yaw/2)), that `dsg_node.ros_convert.quaternion_yaw` decodes back to the
+very same float, so the node graph sees exactly the poses the in-process driver sees.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from dsgnav_msgs.msg import EpisodeInfo, EpisodeStatus, EsdfSlice
+from geometry_msgs.msg import Quaternion
+from hydra_msgs.msg import DsgUpdate
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import Image, Imu
+
+from dsgnav import topics
+from sim_node.metrics import EpisodeMetrics
+from sim_node.sim import EpisodeStart, ImuSample, SimConfig
+from sim_node.sim import Odometry as SimOdometry
+
+NO_ACTION = 255  # EpisodeStatus.action of the status published right after a reset
+
+# sensor name (SimConfig.sensors) -> (topic, encoding, bytes per pixel, frame)
+IMAGE_TOPICS = {
+    "rgb": (topics.RGB, "rgb8", 3, topics.CAMERA_FRAME),
+    "depth": (topics.DEPTH, "32FC1", 4, topics.CAMERA_FRAME),
+    "semantic": (topics.SEMANTIC, "mono8", 1, topics.CAMERA_FRAME),
+    "esdf_crop": (topics.ESDF_CROP, "32FC1", 4, topics.BASE_FRAME),
+}
+
+
+def time_msg(stamp_ns: int) -> Time:
+    """builtin_interfaces/Time of a stamp in nanoseconds."""
+    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nsec)
+
+
+def yaw_quaternion(yaw: float) -> tuple[float, float]:
+    """(z, w) of the rotation by `yaw` about +z such that 2*atan2(z, w) == yaw exactly
+    (for yaw in [-pi, pi]; nudges z by one ulp where the plain formula rounds off)."""
+    yaw = float(yaw)
+    z, w = math.sin(0.5 * yaw), math.cos(0.5 * yaw)
+    for zz in (z, math.nextafter(z, math.inf), math.nextafter(z, -math.inf)):
+        if 2.0 * math.atan2(zz, w) == yaw:
+            return zz, w
+    return z, w
+
+
+def quaternion_msg(yaw: float) -> Quaternion:
+    z, w = yaw_quaternion(yaw)
+    return Quaternion(x=0.0, y=0.0, z=z, w=w)
+
+
+def odometry_msg(odom: SimOdometry, stamp_ns: int) -> Odometry:
+    """nav_msgs/Odometry: pose in `odom` (= map in simulation), twist in `base_link`."""
+    msg = Odometry()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.header.frame_id = topics.ODOM_FRAME
+    msg.child_frame_id = topics.BASE_FRAME
+    p = msg.pose.pose
+    p.position.x, p.position.y, p.position.z = float(odom.x), float(odom.y), 0.0
+    p.orientation = quaternion_msg(odom.yaw)
+    t = msg.twist.twist
+    t.linear.x, t.linear.y, t.angular.z = float(odom.vx), float(odom.vy), float(odom.wz)
+    return msg
+
+
+def imu_msg(sample: ImuSample, yaw: float, stamp_ns: int) -> Imu:
+    """sensor_msgs/Imu in base_link; orientation is the true heading (no noise model)."""
+    msg = Imu()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.header.frame_id = topics.BASE_FRAME
+    msg.orientation = quaternion_msg(yaw)
+    a, w = sample.linear_acceleration, sample.angular_velocity
+    msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = map(float, a)
+    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = map(float, w)
+    return msg
+
+
+def image_msg(sensor: str, image: np.ndarray, stamp_ns: int) -> Image:
+    """sensor_msgs/Image of one rendered sensor (rgb8, 32FC1 depth, mono8 semantic, 32FC1
+    ESDF crop), row-major from the top-left pixel, little endian."""
+    _, encoding, bpp, frame = IMAGE_TOPICS[sensor]
+    dtype = np.float32 if encoding == "32FC1" else np.uint8
+    image = np.ascontiguousarray(image, dtype=dtype)
+    msg = Image()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.header.frame_id = frame
+    msg.height, msg.width = int(image.shape[0]), int(image.shape[1])
+    msg.encoding = encoding
+    msg.is_bigendian = 0
+    msg.step = msg.width * bpp
+    msg.data = image.tobytes()
+    return msg
+
+
+def esdf_slice_msg(esdf: np.ndarray, resolution: float, origin: tuple[float, float],
+                   z_range: tuple[float, float], stamp_ns: int) -> EsdfSlice:
+    """dsgnav_msgs/EsdfSlice of the scene's global ESDF grid (float32[H, W], map frame)."""
+    esdf = np.ascontiguousarray(esdf, dtype=np.float32)
+    msg = EsdfSlice()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.header.frame_id = topics.MAP_FRAME
+    msg.resolution = float(resolution)
+    msg.origin_x, msg.origin_y = float(origin[0]), float(origin[1])
+    msg.z_min, msg.z_max = float(z_range[0]), float(z_range[1])
+    msg.height, msg.width = int(esdf.shape[0]), int(esdf.shape[1])
+    msg.data = esdf.ravel()
+    return msg
+
+
+def episode_info_msg(start: EpisodeStart, episode_id: int, config: SimConfig,
+                     floor_area_m2: float, stamp_ns: int) -> EpisodeInfo:
+    """dsgnav_msgs/EpisodeInfo of a reset (stamp = the episode's step-0 stamp)."""
+    msg = EpisodeInfo()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.header.frame_id = topics.MAP_FRAME
+    msg.episode_id = int(episode_id)
+    msg.scene_name = start.scene
+    msg.seed = int(start.seed)
+    msg.start_pose.position.x, msg.start_pose.position.y = float(start.x), float(start.y)
+    msg.start_pose.orientation = quaternion_msg(start.yaw)
+    msg.max_steps = int(config.max_steps)
+    msg.collection_radius = float(config.collect_radius_m)
+    msg.target_ids = np.asarray(start.target_ids, dtype=np.uint32)
+    msg.target_positions = np.asarray(start.target_positions, dtype=np.float32).ravel()
+    msg.floor_area = float(floor_area_m2)
+    return msg
+
+
+def episode_status_msg(episode_id: int, action: int, reward: float, episode_return: float,
+                       collision: bool, done: bool, metrics: EpisodeMetrics,
+                       stamp_ns: int) -> EpisodeStatus:
+    """dsgnav_msgs/EpisodeStatus after a step (action NO_ACTION for the reset's status)."""
+    msg = EpisodeStatus()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.header.frame_id = topics.MAP_FRAME
+    msg.episode_id = int(episode_id)
+    msg.step = int(metrics.steps)
+    msg.action = int(action)
+    msg.reward = float(reward)
+    msg.episode_return = float(episode_return)
+    msg.targets_found = int(metrics.targets_found)
+    msg.targets_total = int(metrics.num_targets)
+    msg.collision = bool(collision)
+    msg.done = bool(done)
+    msg.collisions = int(metrics.collisions)
+    msg.area_explored = float(metrics.area_explored_m2)
+    msg.path_length = float(metrics.path_length_m)
+    return msg
+
+
+def metrics_from_status(msg) -> EpisodeMetrics:
+    """The EpisodeMetrics an EpisodeStatus carries (any object with the message's fields);
+    exactly those of `OfficeSim.metrics` (area and path length travel as float64)."""
+    return EpisodeMetrics(int(msg.step), int(msg.targets_found), int(msg.targets_total),
+                          int(msg.collisions), float(msg.area_explored), float(msg.path_length))
+
+
+def dsg_update_msg(payload: bytes, stamp_ns: int) -> DsgUpdate:
+    """hydra_msgs/DsgUpdate carrying a spark_dsg binary as a full snapshot, map frame."""
+    msg = DsgUpdate()
+    msg.header.stamp = time_msg(stamp_ns)
+    msg.header.frame_id = topics.MAP_FRAME
+    msg.layer_contents = bytes(payload)
+    msg.full_update = True
+    return msg

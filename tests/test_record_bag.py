@@ -1,0 +1,256 @@
+"""Issue 6: dsgnav-record (a real process over DDS) writes rosbag2 MCAP bags any reader decodes."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from collections import defaultdict
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+import yaml
+from record_peer import PROFILE, expected_messages
+from rosutil import TESTS, assert_plain_equal, to_plain
+
+pytestmark = pytest.mark.ros
+
+RECORD = Path(sys.executable).with_name("dsgnav-record")
+DSGNAV = Path(sys.executable).with_name("dsgnav")
+
+
+def _wait_line(proc: subprocess.Popen, prefix: str, timeout: float = 60.0) -> str:
+    """Read the process's output until a line starts with `prefix`; that line."""
+    seen = []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if not line and proc.poll() is not None:
+            raise RuntimeError(f"{proc.args[:2]} exited:\n{''.join(seen)}")
+        seen.append(line)
+        if line.startswith(prefix):
+            return line
+    raise TimeoutError(f"no {prefix!r} from {proc.args[:2]}:\n{''.join(seen)}")
+
+
+@contextlib.contextmanager
+def _process(cmd: list[str], ready: str) -> Iterator[subprocess.Popen]:
+    proc = subprocess.Popen([str(c) for c in cmd], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True)
+    try:
+        _wait_line(proc, ready)
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+
+
+def recorder(out: Path, *params: str):
+    """dsgnav-record via its entry point, writing the bag `out`."""
+    args = [RECORD, "--ros-args", "-p", f"output:={out}"]
+    for p in params:
+        args += ["-p", p]
+    return _process(args, "RECORDING")
+
+
+def publisher(episodes: int, steps: int, rate: float, at: int | None = None):
+    """The record_peer publisher process (every default-profile topic)."""
+    cmd = [sys.executable, TESTS / "record_peer.py", episodes, steps, rate]
+    return _process(cmd + ([at] if at else []), "READY")
+
+
+def stop(proc: subprocess.Popen, sig: int) -> str:
+    """Send `sig`, wait for a clean exit, return the rest of the output."""
+    proc.send_signal(sig)
+    out, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 0, out
+    return out
+
+
+def decode_both(bag: Path) -> tuple[dict[str, list], dict[str, list]]:
+    """Every message, per topic in bag order, decoded by rosbags and by mcap_ros2."""
+    from mcap_ros2.reader import read_ros2_messages
+    from rosbags.highlevel import AnyReader
+
+    by_rosbags: dict[str, list] = defaultdict(list)
+    with AnyReader([bag]) as reader:
+        for conn, _, raw in reader.messages():
+            by_rosbags[conn.topic].append(to_plain(reader.deserialize(raw, conn.msgtype)))
+    by_mcap: dict[str, list] = defaultdict(list)
+    for m in read_ros2_messages(str(next(bag.glob("*.mcap")))):
+        by_mcap[m.channel.topic].append(to_plain(m.ros_msg))
+    return by_rosbags, by_mcap
+
+
+def assert_prefixes(bag: Path, expected: dict[str, list]) -> int:
+    """Both readers agree, and each topic holds the first k published messages, no gaps."""
+    by_rosbags, by_mcap = decode_both(bag)
+    assert by_rosbags.keys() == by_mcap.keys()
+    total = 0
+    for name, sent in expected.items():
+        got_r, got_m = by_rosbags.get("/" + name, []), by_mcap.get("/" + name, [])
+        assert len(got_r) == len(got_m) <= len(sent), name
+        for i, (r, m) in enumerate(zip(got_r, got_m, strict=True)):
+            assert_plain_equal(r, m, f"/{name}[{i}] rosbags vs mcap_ros2")
+            assert_plain_equal(to_plain(sent[i]), r, f"/{name}[{i}] published vs recorded")
+        total += len(got_r)
+    return total
+
+
+EPISODES, STEPS = 2, 30
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> tuple[Path, str]:
+    """A bag of two short episodes of every default-profile topic, at 100 steps/s."""
+    out = tmp_path_factory.mktemp("rec") / "bag"
+    with recorder(out) as rec, publisher(EPISODES, STEPS, 100) as pub:
+        _wait_line(pub, "DONE")
+        time.sleep(0.5)
+        log = stop(rec, signal.SIGINT)
+    return out, log
+
+
+def test_bag_decodes_completely_with_both_readers(recorded):
+    """rosbags AnyReader and mcap_ros2 decode every message alike; counts = published."""
+    bag, log = recorded
+    expected = expected_messages(EPISODES, STEPS)
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    counts = {t["topic_metadata"]["name"]: t["message_count"]
+              for t in meta["topics_with_message_count"]}
+    assert counts == {"/" + n: len(v) for n, v in expected.items()}  # dropped = 0
+    assert meta["message_count"] == sum(len(v) for v in expected.values())
+    assert assert_prefixes(bag, expected) == meta["message_count"]
+    assert f"{meta['message_count']} messages" in log  # the shutdown summary
+
+
+def test_bag_has_the_jazzy_mcap_layout(recorded):
+    """ros2 profile, ros2msg schemas with dependencies, cdr channels with QoS, zstd, rosbag2."""
+    from mcap.reader import make_reader
+
+    bag, _ = recorded
+    with open(next(bag.glob("*.mcap")), "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_header().profile == "ros2"
+        summary = reader.get_summary()
+        assert summary.chunk_indexes and {c.compression for c in summary.chunk_indexes} == {"zstd"}
+        metas = {m.name: m.metadata for m in reader.iter_metadata()}
+    assert "rosbag2" in metas
+    inner = yaml.safe_load(metas["rosbag2"]["serialized_metadata"])
+    assert inner["storage_identifier"] == "mcap" and inner["message_count"] > 0
+    schemas = {s.name: s for s in summary.schemas.values()}
+    assert {s.encoding for s in schemas.values()} == {"ros2msg"}
+    obs = schemas["dsgnav_msgs/msg/GraphObservation"].data.decode()
+    assert obs.startswith("# The graph observation")
+    assert obs.count("\nMSG: std_msgs/msg/Header\n") == 1
+    assert obs.count("\nMSG: builtin_interfaces/msg/Time\n") == 1
+    assert ("=" * 80 + "\nMSG: geometry_msgs/msg/Pose\n"
+            in schemas["dsgnav_msgs/msg/EpisodeInfo"].data.decode())
+    channels = {c.topic: c for c in summary.channels.values()}
+    assert {c.message_encoding for c in channels.values()} == {"cdr"}
+    info_qos = yaml.safe_load(channels["/episode/info"].metadata["offered_qos_profiles"])
+    assert info_qos[0]["durability"] == "transient_local"
+    assert channels["/odom"].metadata["topic_type_hash"].startswith("RIHS01_")
+
+
+def test_read_episodes_groups_by_episode_and_step(recorded):
+    """read_episodes yields each episode with its info and every step of each topic."""
+    from dsgnav import topics as T
+    from dsgnav.bag import read_episodes
+
+    bag, _ = recorded
+    episodes = list(read_episodes(bag))
+    assert [e.episode_id for e in episodes] == list(range(1, EPISODES + 1))
+    for e in episodes:
+        assert e.info is not None and int(e.info.episode_id) == e.episode_id
+        assert sorted(e.by_step(T.GRAPH_OBSERVATION.name)) == list(range(STEPS))
+        assert sorted(e.by_step(T.COMMAND.name)) == list(range(STEPS))
+        stamps = [m.header.stamp.sec for m in e.topic(T.RGB.name)]  # no episode_id field
+        assert stamps == [e.episode_id * 100_000 + s for s in range(STEPS)]
+    only = list(read_episodes(bag, topics=[T.COMMAND.name]))
+    assert len(only) == EPISODES and set(only[0].messages) == {"/command", "/episode/info"}
+
+
+def test_bag_info_lists_topics_counts_and_episodes(recorded):
+    """`dsgnav bag info --json` reports every topic, its count and both episodes."""
+    bag, _ = recorded
+    r = subprocess.run([DSGNAV, "bag", "info", str(bag), "--json"], capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout.strip().splitlines()[-1])
+    expected = expected_messages(EPISODES, STEPS)
+    assert {t["name"]: t["count"] for t in info["topics"]} == \
+        {"/" + n: len(v) for n, v in expected.items()}
+    assert {t["type"] for t in info["topics"]} == {t.type for t in PROFILE}
+    eps = info["episodes"]
+    sent_info = expected["episode/info"]
+    assert [e["episode_id"] for e in eps] == [1, 2]
+    assert [(e["scene"], e["seed"]) for e in eps] == [(m.scene_name, m.seed) for m in sent_info]
+    assert all(e["steps"] == STEPS - 1 for e in eps)  # status.step of the last step
+    assert 0 < info["duration_s"] < 10
+    table = subprocess.run([DSGNAV, "bag", "info", str(bag)], capture_output=True, text=True)
+    assert table.returncode == 0 and "/graph_observation" in table.stdout
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_stop_mid_stream_leaves_a_readable_bag(tmp_path, sig):
+    """Ctrl-C / SIGTERM mid-episode: complete bag with every message received before it."""
+    out = tmp_path / "bag"
+    steps, at = 200, 700
+    with recorder(out) as rec, publisher(1, steps, 100, at=at) as pub:
+        _wait_line(pub, "AT")
+        log = stop(rec, sig)
+    assert (out / "metadata.yaml").is_file()
+    expected = expected_messages(1, steps)
+    total = assert_prefixes(out, expected)
+    received = int(re.search(r"\((\d+) received before the stop", log).group(1))
+    assert total == received  # every message received before the stop is in the bag
+    assert at * 0.8 <= total < sum(len(v) for v in expected.values())
+
+
+def test_sigkill_leaves_whole_chunks_that_recover_completes(tmp_path):
+    """SIGKILL: no metadata.yaml, but `dsgnav bag recover` keeps every flushed chunk."""
+    from dsgnav.bag import recover
+
+    out = tmp_path / "bag"
+    with recorder(out, "flush_period_s:=0.2") as rec, publisher(1, 200, 100, at=500) as pub:
+        _wait_line(pub, "AT")
+        time.sleep(0.6)  # > flush period: what came before is in closed chunks
+        rec.kill()
+        rec.wait()
+    assert not (out / "metadata.yaml").exists()
+    r = subprocess.run([DSGNAV, "bag", "info", str(out)], capture_output=True, text=True)
+    assert r.returncode == 2 and "recover" in r.stderr and "Traceback" not in r.stderr
+    kept = recover(out)
+    assert kept >= 400
+    assert assert_prefixes(out, expected_messages(1, 200)) == kept
+
+
+def test_bag_info_rejects_what_is_not_a_bag(tmp_path):
+    """A missing path, a non-MCAP file and an empty directory: one error line, exit 2."""
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not an mcap at all")
+    (tmp_path / "empty").mkdir()
+    for target in (tmp_path / "missing", junk, tmp_path / "empty"):
+        r = subprocess.run([DSGNAV, "bag", "info", str(target)], capture_output=True,
+                           text=True, timeout=60)
+        assert r.returncode == 2, target
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("dsgnav: error:"), r.stderr
+
+
+def test_recorder_refuses_unknown_profile_and_existing_output(tmp_path):
+    """A bad profile or an existing bag directory: an error and exit status 2, no bag."""
+    r = subprocess.run([RECORD, "--ros-args", "-p", f"output:={tmp_path / 'b'}",
+                        "-p", "profile:=nope"], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "nope" in r.stdout + r.stderr
+    assert not (tmp_path / "b").exists()
+    r = subprocess.run([RECORD, "--ros-args", "-p", f"output:={tmp_path}"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and "already exists" in r.stdout + r.stderr

@@ -1,0 +1,122 @@
+"""Issue 6: `dsgnav replay` publishes a bag's messages, byte for byte, in order, on time."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from record_peer import PROFILE, make_message, message_class, schedule
+
+pytestmark = pytest.mark.ros
+
+DSGNAV = Path(sys.executable).with_name("dsgnav")
+STEPS, STEP_NS = 40, 25_000_000  # a 1 s bag at 40 steps/s
+
+
+def write_bag(path: Path) -> dict[str, list[bytes]]:
+    """A bag of one episode of every default-profile topic; per-topic CDR in order."""
+    from rclpy.serialization import serialize_message
+
+    from dsgnav.bag import BagWriter, qos_profiles
+
+    w = BagWriter(path)
+    for t in PROFILE:
+        w.add_topic("/" + t.name, t.type, qos_profiles(t.qos))
+    sent: dict[str, list[bytes]] = {"/" + t.name: [] for t in PROFILE}
+    t0 = time.time_ns()
+    for e, s, tops in schedule(1, STEPS):
+        for i, t in enumerate(tops):
+            data = serialize_message(make_message(t, e, max(s, 0)))
+            w.write("/" + t.name, data, t0 + (s + 1) * STEP_NS + i * 1000)
+            sent["/" + t.name].append(data)
+    w.close()
+    return sent
+
+
+@pytest.fixture(scope="module")
+def ros():
+    import rclpy
+
+    rclpy.init()
+    node = rclpy.create_node("test_replay")
+    yield node
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+def test_replay_delivers_identical_messages_in_order(ros, tmp_path):
+    """A subscriber process gets every recorded message unchanged, per topic in order."""
+    from rosutil import spin_until
+
+    from dsgnav import topics as T
+
+    bag = tmp_path / "bag"
+    sent = write_bag(bag)
+    got: dict[str, list[bytes]] = {k: [] for k in sent}
+    times: list[float] = []
+
+    def on(topic: str):
+        def cb(data: bytes) -> None:
+            got[topic].append(bytes(data))
+            times.append(time.monotonic())
+        return cb
+
+    subs = [ros.create_subscription(message_class(t.type), t.name, on("/" + t.name),
+                                    T.qos(t.qos), raw=True) for t in PROFILE]
+    proc = subprocess.Popen([DSGNAV, "replay", str(bag), "--rate", "2", "--delay", "1.5"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        total = sum(len(v) for v in sent.values())
+        assert spin_until(ros, lambda: sum(map(len, got.values())) >= total, timeout=30), \
+            {k: (len(got[k]), len(v)) for k, v in sent.items()}
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for s in subs:
+            ros.destroy_subscription(s)
+    assert proc.returncode == 0, out
+    assert f"replayed {total} messages" in out
+    from rclpy.serialization import deserialize_message
+    from rosutil import assert_same
+
+    types = {"/" + t.name: message_class(t.type) for t in PROFILE}
+    for topic, msgs in sent.items():
+        assert len(got[topic]) == len(msgs), topic
+        for i, (a, b) in enumerate(zip(msgs, got[topic], strict=True)):
+            # the same CDR, up to the zero padding DDS adds to a 4-byte boundary
+            assert b[:len(a)] == a and set(b[len(a):]) <= {0} and len(b) - len(a) < 4, topic
+            assert_same(deserialize_message(a, types[topic]),
+                        deserialize_message(b, types[topic]), f"{topic}[{i}]")
+    span = times[-1] - times[0]  # the bag spans STEPS * 25 ms = 1 s; at --rate 2, 0.5 s
+    assert 0.35 < span < 1.2, span
+
+
+def test_replay_loop_stops_cleanly_on_ctrl_c(tmp_path):
+    """--loop runs until SIGINT, then exits 0 having published more than one pass."""
+    bag = tmp_path / "bag"
+    sent = write_bag(bag)
+    proc = subprocess.Popen([DSGNAV, "replay", str(bag), "--loop", "--rate", "4",
+                             "--topics", "odom", "command", "--delay", "0.1"],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    time.sleep(3.0)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 0, out
+    n = int(out.split("replayed ")[1].split()[0])
+    assert "(stopped)" in out and n > len(sent["/odom"]) + len(sent["/command"])
+
+
+def test_replay_rejects_a_missing_bag_and_unknown_topic(tmp_path):
+    """Bad bag path or a topic the bag lacks: one error line, exit 2."""
+    bag = tmp_path / "bag"
+    write_bag(bag)
+    for args in ([str(tmp_path / "nope")], [str(bag), "--topics", "not/recorded"]):
+        r = subprocess.run([DSGNAV, "replay", *args], capture_output=True, text=True,
+                           timeout=60)
+        assert r.returncode == 2, r.stderr
+        assert r.stderr.strip().startswith("dsgnav: error:") and "Traceback" not in r.stderr

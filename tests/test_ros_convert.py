@@ -1,0 +1,235 @@
+"""Core types <-> ROS messages (sim_node.ros_convert, dsg_node.ros_convert): round trips."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+SCENE, SEED = "office-1", 3
+
+
+@pytest.fixture(scope="module")
+def episode():
+    """An in-process episode a few steps in: sim, scene, builder, observation, graph."""
+    from dsg_node.dsg import SceneGraph
+    from dsg_node.free_space import EsdfFreeSpace
+    from dsg_node.observation import ObservationBuilder
+    from sim_node.sim import OfficeSim
+
+    sim = OfficeSim()
+    sim.reset(SCENE, SEED)
+    scene = sim.scene
+    graph = SceneGraph.from_binary(scene.gt_dsg_binary())
+    fs = EsdfFreeSpace(scene.esdf, scene.resolution, scene.origin)
+    builder = ObservationBuilder()
+    builder.reset(graph, fs, SEED)
+    for a in (0, 1, 1, 0, 0):
+        builder.observe(*sim.pose)
+        sim.step(a)
+    obs = builder.observe(*sim.pose)
+    return SimpleNamespace(sim=sim, scene=scene, graph=graph, fs=fs, builder=builder, obs=obs)
+
+
+def _plain(msg, as_list: bool = False):
+    """A rosbags-style stand-in: same attribute names, numpy (or list) arrays, no rclpy."""
+    if hasattr(msg, "get_fields_and_field_types"):
+        out = {}
+        for name, t in msg.get_fields_and_field_types().items():
+            v = getattr(msg, name)
+            if t.startswith("sequence<") and "/" not in t:
+                v = np.asarray(v) if not isinstance(v, bytes) else np.frombuffer(v, np.uint8)
+                out[name] = v.tolist() if as_list else v
+            else:
+                out[name] = _plain(v, as_list)
+        return SimpleNamespace(**out)
+    return msg
+
+
+def _check_obs_equal(a, b) -> None:
+    for name in ("features", "edge_index", "edge_weight", "node_layer", "node_ids"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert x.dtype == y.dtype and np.array_equal(x, y), name
+    assert (a.num_action_nodes, a.step, a.pruned) == (b.num_action_nodes, b.step, b.pruned)
+
+
+@pytest.mark.parametrize("as_list", [False, True])
+def test_graph_observation_round_trip(episode, as_list):
+    """Core observation -> msg -> core is exact, also read from a rosbags-like object."""
+    from dsg_node.ros_convert import observation_from_msg, observation_to_msg
+
+    obs = episode.obs
+    msg = observation_to_msg(obs, episode_id=9, stamp=123_000_000_456, hops=3)
+    assert (msg.episode_id, msg.step, msg.receptive_hops) == (9, obs.step, 3)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (123, 456)
+    assert msg.num_nodes == obs.num_nodes and msg.num_edges == obs.edge_index.shape[1]
+    _check_obs_equal(observation_from_msg(msg), obs)
+    _check_obs_equal(observation_from_msg(_plain(msg, as_list)), obs)
+
+
+def test_empty_edge_weight_gets_gcn_normalisation(episode):
+    """A message without edge_weight is read with self loops and 1/sqrt(deg_i deg_j)."""
+    from dsg_node.observation import ObservationBuilder, ObservationConfig
+    from dsg_node.ros_convert import observation_from_msg, observation_to_msg
+
+    b = ObservationBuilder(ObservationConfig(prune=False))
+    b.reset(episode.graph, episode.fs, SEED)
+    full = b.observe(*episode.sim.pose)
+    msg = observation_to_msg(full, 1, 0, hops=3)
+    loops = full.edge_index[0] == full.edge_index[1]
+    msg.edge_index = full.edge_index[:, ~loops].astype(np.uint32).ravel()
+    msg.num_edges = int((~loops).sum())
+    msg.edge_weight = []
+    got = observation_from_msg(msg)
+    got.check()
+    key = lambda ei: ei[0] * 100_000 + ei[1]  # noqa: E731
+    order_got, order_want = np.argsort(key(got.edge_index)), np.argsort(key(full.edge_index))
+    np.testing.assert_array_equal(got.edge_index[:, order_got], full.edge_index[:, order_want])
+    np.testing.assert_allclose(got.edge_weight[order_got], full.edge_weight[order_want],
+                               rtol=1e-6)
+
+
+def test_scene_graph_dsg_update_round_trip(episode):
+    """SceneGraph -> DsgUpdate -> SceneGraph keeps every array; the observed subgraph too."""
+    from dsg_node.ros_convert import scene_graph_from_msg, scene_graph_to_msg, subgraph
+
+    g = episode.graph
+    msg = scene_graph_to_msg(g, 5)
+    assert msg.full_update and msg.header.frame_id == "map"
+    for back in (scene_graph_from_msg(msg), scene_graph_from_msg(_plain(msg))):
+        for name in ("ids", "layer", "position", "semantic", "edges"):
+            np.testing.assert_array_equal(getattr(back, name), getattr(g, name), err_msg=name)
+        np.testing.assert_array_equal(back.clearance, g.clearance)
+    observed = episode.builder.source.observed
+    sub = subgraph(g, observed)
+    assert sub.num_nodes == observed.sum() > 0
+    ids = set(sub.ids[sub.edges.ravel()].tolist())
+    assert ids <= set(g.ids[observed].tolist())
+    want = int((observed[g.edges[:, 0]] & observed[g.edges[:, 1]]).sum())
+    back = scene_graph_from_msg(scene_graph_to_msg(sub, 0))
+    assert back.num_edges == sub.num_edges == want
+
+
+def test_esdf_slice_round_trip(episode):
+    """The sim's EsdfSlice gives dsg_node the very grid, resolution and origin of the scene."""
+    from dsg_node.ros_convert import esdf_slice_msg, free_space_from_esdf_slice
+    from sim_node import ros_convert as sim_conv
+    from sim_node.scene import PROFILE_Z
+
+    s = episode.scene
+    msg = sim_conv.esdf_slice_msg(s.esdf, s.resolution, s.origin, PROFILE_Z, 0)
+    assert (msg.height, msg.width) == s.esdf.shape
+    for m in (msg, _plain(msg)):
+        fs = free_space_from_esdf_slice(m)
+        assert np.array_equal(fs.esdf, s.esdf) and fs.esdf.dtype == np.float32
+        assert fs.resolution == s.resolution and fs.origin == tuple(s.origin)
+    again = free_space_from_esdf_slice(esdf_slice_msg(fs, 0, PROFILE_Z))
+    assert np.array_equal(again.esdf, fs.esdf) and again.origin == fs.origin
+
+
+def test_occupancy_grid_to_free_space():
+    """An OccupancyGrid becomes the same free space as EsdfFreeSpace.from_occupancy."""
+    from nav_msgs.msg import OccupancyGrid
+
+    from dsg_node.free_space import EsdfFreeSpace
+    from dsg_node.ros_convert import free_space_from_occupancy
+
+    rng = np.random.default_rng(1)
+    data = np.where(rng.random((30, 40)) < 0.1, 100, 0).astype(np.int8)
+    data[0, :5] = -1
+    msg = OccupancyGrid()
+    msg.info.resolution, msg.info.height, msg.info.width = 0.05, 30, 40
+    msg.info.origin.position.x, msg.info.origin.position.y = -1.0, 2.0
+    msg.info.origin.orientation.w = 1.0
+    msg.data = data.ravel()
+    fs = free_space_from_occupancy(msg)
+    want = EsdfFreeSpace.from_occupancy(data, 0.05, (-1.0, 2.0))
+    assert np.array_equal(fs.esdf, want.esdf) and fs.origin == (-1.0, 2.0)
+    msg.info.origin.orientation.z, msg.info.origin.orientation.w = 0.1, math.sqrt(0.99)
+    with pytest.raises(ValueError, match="rotated"):
+        free_space_from_occupancy(msg)
+
+
+def test_yaw_survives_the_quaternion_exactly():
+    """yaw -> quaternion -> yaw is bit-exact over the simulator's range; others decode too."""
+    from dsg_node.ros_convert import quaternion_yaw
+    from sim_node.ros_convert import quaternion_msg
+
+    yaws = np.concatenate([np.random.default_rng(0).uniform(-math.pi, math.pi, 20000),
+                           [math.pi, -math.pi, 0.0, 1e-300, -0.0]])
+    assert all(quaternion_yaw(quaternion_msg(float(y))) == y for y in yaws)
+    q = SimpleNamespace(x=0.0, y=0.0, z=-math.sin(0.6), w=-math.cos(0.6))  # -q, same rotation
+    assert quaternion_yaw(q) == pytest.approx(1.2)
+    r, p, y = 0.1, -0.2, 2.0  # a tilted orientation: the ZYX yaw
+    cr, sr, cp, sp, cy, sy = (math.cos(r / 2), math.sin(r / 2), math.cos(p / 2),
+                              math.sin(p / 2), math.cos(y / 2), math.sin(y / 2))
+    q = SimpleNamespace(x=sr * cp * cy - cr * sp * sy, y=cr * sp * cy + sr * cp * sy,
+                        z=cr * cp * sy - sr * sp * cy, w=cr * cp * cy + sr * sp * sy)
+    assert quaternion_yaw(q) == pytest.approx(y)
+
+
+def test_odometry_imu_and_images(episode):
+    """Odometry carries the exact pose; images have their encodings, steps and pixels."""
+    from dsg_node.ros_convert import odometry_pose
+    from sim_node import ros_convert as conv
+
+    sim = episode.sim
+    odom = conv.odometry_msg(sim.odometry(), 2_500_000_000)
+    assert odometry_pose(odom) == (2_500_000_000, *sim.pose)
+    assert (odom.header.frame_id, odom.child_frame_id) == ("odom", "base_link")
+    o = sim.odometry()
+    assert (odom.twist.twist.linear.x, odom.twist.twist.angular.z) == (o.vx, o.wz)
+    imu = conv.imu_msg(sim.imu(), sim.pose[2], 0)
+    assert imu.linear_acceleration.z == pytest.approx(9.81)
+    images = sim.render(("rgb", "depth", "semantic", "esdf_crop"))
+    for sensor, enc, dtype, ch in (("rgb", "rgb8", np.uint8, 3), ("depth", "32FC1", np.float32, 1),
+                                   ("semantic", "mono8", np.uint8, 1),
+                                   ("esdf_crop", "32FC1", np.float32, 1)):
+        img = images[sensor]
+        msg = conv.image_msg(sensor, img, 0)
+        assert msg.encoding == enc and (msg.height, msg.width) == img.shape[:2]
+        assert msg.step == img.shape[1] * ch * np.dtype(dtype).itemsize
+        back = np.frombuffer(bytes(msg.data), dtype).reshape(img.shape)
+        assert np.array_equal(back, img), sensor
+
+
+def test_episode_info_and_status(episode):
+    """EpisodeInfo carries the reset; EpisodeStatus the metrics, read back by the launcher."""
+    from sim_node import ros_convert as conv
+    from sim_node.sim import OfficeSim
+
+    sim = OfficeSim()
+    start = sim.reset(SCENE, SEED)
+    info = conv.episode_info_msg(start, 4, sim.config, sim.scene.floor_area_m2, 10)
+    assert (info.episode_id, info.scene_name, info.seed, info.max_steps) == (4, SCENE, SEED, 400)
+    np.testing.assert_array_equal(info.target_ids, start.target_ids)
+    np.testing.assert_array_equal(np.asarray(info.target_positions).reshape(-1, 3),
+                                  start.target_positions.astype(np.float32))
+    r = sim.step(0)
+    st = conv.episode_status_msg(4, 0, r.reward, r.reward, r.collision, r.done, r.metrics, 20)
+    assert (st.step, st.action, st.targets_total) == (1, 0, 30)
+    assert conv.metrics_from_status(_plain(st)) == r.metrics
+
+
+def test_markers_are_few_and_cover_the_observed_graph(episode):
+    """One SPHERE_LIST per layer, one LINE_LIST of edges and the Action layer's two markers."""
+    from visualization_msgs.msg import Marker
+
+    from dsg_node.dsg import OBJECTS, PLACES, ROOMS
+    from dsg_node.ros_convert import dsg_markers
+
+    g, observed, obs = episode.graph, episode.builder.source.observed, episode.obs
+    arr = dsg_markers(g, observed, 0, obs, episode.sim.pose)
+    assert len(arr.markers) == 7 and arr.markers[0].action == Marker.DELETEALL
+    by_ns = {m.ns: m for m in arr.markers[1:]}
+    for layer, ns in ((OBJECTS, "objects"), (PLACES, "places"), (ROOMS, "rooms")):
+        assert len(by_ns[ns].points) == int((observed & (g.layer == layer)).sum())
+    a = obs.num_action_nodes
+    assert len(by_ns["action_layer"].points) == a
+    src, dst = obs.edge_index
+    assert len(by_ns["action_edges"].points) == 2 * int(((src < a) & (dst >= a)).sum())
+    x, y, _ = episode.sim.pose
+    p0 = by_ns["action_layer"].points[0]  # action node 0 is 1 m ahead
+    assert math.hypot(p0.x - x, p0.y - y) == pytest.approx(1.0, abs=1e-6)

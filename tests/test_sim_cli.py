@@ -1,0 +1,55 @@
+"""`dsgnav scene ...` and `dsgnav bench sim` through the real argument parser."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import spark_dsg as sd
+
+from dsgnav.cli import CliError, build_parser
+
+
+def _run(argv):
+    args = build_parser().parse_args(argv)
+    return args.func(args)
+
+
+def test_scene_export_writes_dsg_grids_and_metadata(tmp_path):
+    """export writes the DSG .json, occupancy/esdf .npy and their resolution and origin."""
+    assert _run(["scene", "export", "office-2", "--out", str(tmp_path)]) == 0
+    meta = json.loads((tmp_path / "metadata.json").read_text())
+    esdf = np.load(tmp_path / "esdf.npy")
+    occ = np.load(tmp_path / "occupancy.npy")
+    assert meta["resolution"] == 0.1 and len(meta["origin"]) == 2
+    assert esdf.dtype == np.float32 and occ.dtype == bool and list(esdf.shape) == meta["shape"]
+    G = sd.DynamicSceneGraph.load(str(tmp_path / meta["dsg"]))
+    assert G.get_layer(4).num_nodes() > 10
+
+
+def test_scene_plot_and_list(tmp_path, capsys):
+    """plot writes a PNG; list prints the seven offices with their areas."""
+    out = tmp_path / "o1.png"
+    assert _run(["scene", "plot", "office-1", "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert _run(["scene", "list", "--json"]) == 0
+    rows = [json.loads(x) for x in capsys.readouterr().out.splitlines() if x.startswith("{")]
+    assert [r["name"] for r in rows] == [f"office-{k}" for k in range(1, 8)]
+
+
+def test_bad_scene_name_is_a_cli_error(tmp_path):
+    """A bad scene name or output name is one clear CliError, not a traceback."""
+    with pytest.raises(CliError, match="unknown scene"):
+        _run(["scene", "plot", "office-9", "--out", str(tmp_path / "x.png")])
+    with pytest.raises(CliError, match="png"):
+        _run(["scene", "plot", "office-1", "--out", str(tmp_path / "x.jpg")])
+
+
+def test_bench_sim_prints_json_last(capsys):
+    """bench sim prints one JSON line last with both rates."""
+    assert _run(["bench", "sim", "--json", "--steps", "500", "--render-steps", "50",
+                 "--repeats", "1", "--scene", "office-1"]) == 0
+    last = capsys.readouterr().out.strip().splitlines()[-1]
+    r = json.loads(last)
+    assert r["steps_per_s"] > 0 and r["steps_per_s_render"] > 0

@@ -1,0 +1,128 @@
+"""Scenes: names, the paper's areas, determinism and the invariants of generated offices."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from sim_node.layout import generate_layout
+from sim_node.physics import segments_clearance
+from sim_node.scene import (
+    OFFICE_AREAS_M2,
+    ROBOT_RADIUS,
+    TEST_SCENES,
+    TRAIN_SCENES,
+    load_scene,
+    parse_scene_name,
+)
+from sim_node.semantics import ROOM_CLASSES, TARGET_ROOM_CLASSES
+from sim_node.sim import OfficeSim
+
+GEN_SEEDS = [f"gen-{s}" for s in range(50)]
+
+
+def test_parse_scene_name_accepts_offices_and_gen():
+    """The parser knows office-1..7 and gen-<int> and rejects anything else."""
+    assert parse_scene_name("office-3").area_m2 == OFFICE_AREAS_M2[3]
+    assert parse_scene_name("office-5").split == "test"
+    assert parse_scene_name("gen-12").split == "gen"
+    assert parse_scene_name("gen--4").name == "gen--4"
+    for bad in ("office-0", "office-8", "gen-", "gen-x", "kitchen", ""):
+        with pytest.raises(ValueError, match="unknown scene"):
+            parse_scene_name(bad)
+    assert TRAIN_SCENES == ("office-1", "office-2", "office-3", "office-4")
+    assert TEST_SCENES == ("office-5", "office-6", "office-7")
+
+
+@pytest.mark.parametrize("k", range(1, 8))
+def test_office_areas_match_paper(k):
+    """office-k's interior floor area is within 5% of the paper's figure."""
+    s = load_scene(f"office-{k}")
+    assert abs(s.floor_area_m2 / OFFICE_AREAS_M2[k] - 1) < 0.05
+    # floor area = non-wall cells inside the building (rooms, corridors, door openings)
+    assert abs((~(s.blocks == 1)).sum() * s.resolution**2 - s.floor_area_m2) < 1e-6
+
+
+def test_generation_is_deterministic():
+    """The same seed gives the same rooms and furniture; another seed does not."""
+    a, b, c = generate_layout(7, 1000.0), generate_layout(7, 1000.0), generate_layout(8, 1000.0)
+    assert a.rooms == b.rooms and a.boxes == b.boxes and a.doors == b.doors
+    assert a.rooms != c.rooms
+
+
+def test_grid_conventions():
+    """Cell [r, c] covers x in [ox + c res, ...), y in [oy + r res, ...); ESDF is signed."""
+    s = load_scene("office-1")
+    assert s.esdf.dtype == np.float32 and s.occupancy.dtype == bool
+    assert s.esdf.shape == s.occupancy.shape == s.room_map.shape
+    assert np.all(s.esdf[s.occupancy] < 0) and np.all(s.esdf[~s.occupancy] > 0)
+    r = s.rooms[0]
+    rc = s.world_to_cell(np.array([[r.x0 + 0.05, r.y0 + 0.05]]))[0]
+    assert s.room_map[rc[0], rc[1]] == r.index
+    assert s.room_map[rc[0] - 1, rc[1]] == -1 and s.room_map[rc[0], rc[1] - 1] == -1
+    assert np.allclose(s.cell_centers(rc[None]), [[r.x0 + 0.05, r.y0 + 0.05]])
+
+
+def test_room_mix_is_plausible():
+    """Every room type occurs; offices are the most common room; furniture fits the type."""
+    s = load_scene("office-6")
+    kinds = [r.kind for r in s.rooms]
+    assert set(kinds) == set(ROOM_CLASSES)
+    assert max(set(kinds), key=kinds.count) == "office"
+    by_room = {}
+    for o in s.objects:
+        by_room.setdefault(s.rooms[o.room].kind, set()).add(o.kind)
+    assert {"desk", "chair"} <= by_room["office"]
+    assert "conference_table" in by_room["conference_room"]
+    assert "toilet" in by_room["bathroom"]
+    assert "shelf" in by_room["storage_room"]
+
+
+def _check_scene(name: str) -> None:
+    s = load_scene(name)
+    assert 800 <= s.floor_area_m2 <= 1900, s.floor_area_m2
+    ox, oy = s.origin
+    # every place in free space and inside exactly one room; room boxes contain their places
+    xy = s.place_xy
+    clearance = segments_clearance(s.esdf, ox, oy, s.resolution, xy, xy, 1.0)
+    assert np.all(clearance > ROBOT_RADIUS)
+    box = np.array([(r.x0, r.y0, r.x1, r.y1) for r in s.rooms])
+    inside = ((xy[:, :1] >= box[:, 0]) & (xy[:, :1] < box[:, 2]) & (xy[:, 1:] >= box[:, 1])
+              & (xy[:, 1:] < box[:, 3]))  # [P, rooms]
+    assert np.all(inside.sum(axis=1) == 1)
+    assert np.array_equal(np.argmax(inside, axis=1), s.place_room)
+    assert len(np.unique(s.place_room)) == len(s.rooms)  # every room has places
+    # every place-place edge is free for the robot; its weight is the min clearance
+    a, b = s.place_xy[s.place_edges[:, 0]], s.place_xy[s.place_edges[:, 1]]
+    clear = segments_clearance(s.esdf, ox, oy, s.resolution, a, b, 0.02)
+    assert np.all(clear > ROBOT_RADIUS - 0.01)
+    assert np.allclose(clear, s.place_edge_weight, atol=0.02)
+    # objects are linked to a place in their own room
+    assert np.all(s.place_room[s.object_place] == [o.room for o in s.objects])
+    # every room is reachable by the capsule from the episode's start pose
+    sim = OfficeSim()
+    ep = sim.reset(name, 3)
+    labels, _ = ndimage.label(s.esdf > ROBOT_RADIUS)
+    r0, c0 = s.world_to_cell(np.array([[ep.x, ep.y]]))[0]
+    comp = labels == labels[r0, c0]
+    assert labels[r0, c0] > 0
+    reached = np.unique(s.room_map[comp])
+    assert set(range(len(s.rooms))) <= set(reached.tolist())
+    # targets only in target rooms, in free space
+    rooms = s.room_of(ep.target_positions[:, :2])
+    assert all(s.rooms[i].kind in TARGET_ROOM_CLASSES for i in rooms)
+    txy = ep.target_positions[:, :2]
+    assert np.all(segments_clearance(s.esdf, ox, oy, s.resolution, txy, txy, 1.0) > ROBOT_RADIUS)
+
+
+def test_generated_scenes_invariants():
+    """Over 50 gen-* seeds: reachability, places, edges, room boxes and targets hold."""
+    for name in GEN_SEEDS:
+        _check_scene(name)
+
+
+def test_office_scenes_invariants():
+    """The paper's seven offices satisfy the same invariants as generated ones."""
+    for name in TRAIN_SCENES + TEST_SCENES:
+        _check_scene(name)
