@@ -49,6 +49,7 @@ def test_lockstep_observations_equal_in_process(ros):
     from dsgnav_msgs.msg import DiscreteCommand, GraphObservation
     from dsgnav_msgs.srv import ResetEpisode
     from hydra_msgs.msg import DsgUpdate
+    from visualization_msgs.msg import MarkerArray
 
     from dsg_node.dsg import SceneGraph
     from dsg_node.free_space import EsdfFreeSpace
@@ -73,8 +74,11 @@ def test_lockstep_observations_equal_in_process(ros):
 
     sub = ros.create_subscription(GraphObservation, topics.GRAPH_OBSERVATION.name, policy, q)
     accumulated: list = []
-    dsg_sub = ros.create_subscription(DsgUpdate, topics.ACCUMULATED_DSG.name, accumulated.append,
-                                      topics.qos(topics.LATCHED_QOS))
+    markers: list = []
+    dsg_subs = [ros.create_subscription(DsgUpdate, topics.ACCUMULATED_DSG.name,
+                                        accumulated.append, topics.qos(topics.LATCHED_QOS)),
+                ros.create_subscription(MarkerArray, topics.DSG_MARKERS.name, markers.append,
+                                        topics.qos(topics.LATCHED_QOS))]
     cmd_pub = ros.create_publisher(DiscreteCommand, topics.COMMAND.name, q)
     client = ros.create_client(ResetEpisode, topics.RESET_EPISODE.name)
     episodes = []
@@ -102,7 +106,9 @@ def test_lockstep_observations_equal_in_process(ros):
         assert spin_until(ros, lambda: any(stamp_ns(m.header.stamp) == last
                                            for m in accumulated), timeout=5)
     ros.destroy_subscription(sub)
-    ros.destroy_subscription(dsg_sub)
+    for m in dsg_subs:
+        ros.destroy_subscription(m)
+    assert markers and {m.ns for m in markers[-1].markers} >= {"places", "action_layer"}
     print(f"\nlockstep sim_node + dsg_node driven from the test: "
           f"{episodes[0][3]:.1f} steps/s ({episodes[0][2]} steps)")
 

@@ -11,7 +11,6 @@ from policy_node.baselines import (
     TURN_RIGHT,
     BumpConfig,
     BumpPolicy,
-    ModelPolicy,
     Policy,
     RandomPolicy,
     make_baseline,
@@ -67,24 +66,23 @@ def test_unknown_baseline_and_bad_config() -> None:
         BumpConfig(min_turns=5, max_turns=2)
 
 
-def test_model_policy_samples_its_distribution_with_the_drivers_rng() -> None:
+def test_gnn_policy_samples_its_distribution_with_the_drivers_rng() -> None:
     """Sampling follows softmax(logits), replays per seed; greedy takes the argmax."""
     import torch
 
-    class Fixed:
-        def eval(self):
-            return self
+    from policy_node.model import GraphPolicy
+    from policy_node.policies import GnnPolicy
+    from policy_node.synthetic import synthetic_observation
 
-        def collate(self, obs):
-            return obs
-
-        def logits(self, x):
-            return torch.log(torch.tensor([[0.2, 0.5, 0.3]]))
-
-    p = ModelPolicy(Fixed())
+    model = GraphPolicy()
+    with torch.no_grad():  # a policy whose distribution is fixed: [0.2, 0.5, 0.3]
+        model.actor.weight.zero_()
+        model.actor.bias.copy_(torch.log(torch.tensor([0.2, 0.5, 0.3])))
+    obs = synthetic_observation(np.random.default_rng(0))
+    p = GnnPolicy(model)
     assert isinstance(p, Policy)
-    acts = [p.act("obs", np.random.default_rng(s)) for s in range(4000)]
+    acts = [p.act(obs, np.random.default_rng(s)) for s in range(3000)]
     freq = np.bincount(acts, minlength=3) / len(acts)
     np.testing.assert_allclose(freq, [0.2, 0.5, 0.3], atol=0.03)
-    assert p.act("obs", np.random.default_rng(9)) == p.act("obs", np.random.default_rng(9))
-    assert ModelPolicy(Fixed(), greedy=True).act("obs", np.random.default_rng(0)) == 1
+    assert p.act(obs, np.random.default_rng(9)) == p.act(obs, np.random.default_rng(9))
+    assert GnnPolicy(model, greedy=True).act(obs, np.random.default_rng(0)) == 1

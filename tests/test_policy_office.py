@@ -37,6 +37,6 @@ def test_real_observations_fit_the_policy(office_obs) -> None:
         pb = Batch.from_data_list(to_pyg(full))
         diff = ours.action_embeddings(b) - pyg.node_embeddings(pb)[pyg.action_rows(pb)]
     assert float(diff.abs().max()) < 1e-5
-    from policy_node.baselines import ModelPolicy
+    from policy_node.policies import GnnPolicy
 
-    assert ModelPolicy(ours).act(pruned[0], np.random.default_rng(0)) in (0, 1, 2)
+    assert GnnPolicy(ours).act(pruned[0], np.random.default_rng(0)) in (0, 1, 2)

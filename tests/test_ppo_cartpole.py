@@ -73,11 +73,19 @@ CARTPOLE = PPOConfig(total_steps=MAX_STEPS, num_envs=8, batch_size=256, minibatc
                      max_grad_norm=0.5)
 
 
+@pytest.fixture
+def one_torch_thread():
+    """Tiny models run fastest single-threaded (and the 2 shared cores stay usable)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
-def test_ppo_solves_cartpole(seed: int) -> None:
+def test_ppo_solves_cartpole(seed: int, one_torch_thread) -> None:
     """PPO + MLP reaches a greedy mean return >= 475 on CartPole-v1 within 10^5 steps."""
-    torch.set_num_threads(1)
     config = replace(CARTPOLE, seed=seed)
     envs = make_envs(config.num_envs)
     torch.manual_seed(seed)

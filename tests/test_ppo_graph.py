@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from policy_node.model import GraphPolicy, ModelConfig
@@ -42,10 +43,18 @@ class ActionNodeBandit:
         return self._draw(), reward, done, np.zeros(self.num_envs, bool), {}
 
 
-def test_ppo_learns_to_read_the_action_nodes() -> None:
+@pytest.fixture
+def one_torch_thread():
+    """Tiny models run fastest single-threaded (and the 2 shared cores stay usable)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def test_ppo_learns_to_read_the_action_nodes(one_torch_thread) -> None:
     """PPO teaches the GNN policy to pick the action whose action node is flagged."""
     torch.manual_seed(0)
-    torch.set_num_threads(1)
     model = GraphPolicy(ModelConfig(gcn_channels=16, mlp_hidden=(64,)))
     cfg = PPOConfig(total_steps=3072, num_envs=8, batch_size=128, minibatch_size=64,
                     update_epochs=4, learning_rate=3e-3, ent_coef=0.0, vf_clip=None)

@@ -162,7 +162,7 @@ def test_bag_has_the_jazzy_mcap_layout(recorded):
 def test_read_episodes_groups_by_episode_and_step(recorded):
     """read_episodes yields each episode with its info and every step of each topic."""
     from dsgnav import topics as T
-    from dsgnav.bag import read_episodes
+    from dsgnav.bag import read_episodes, transitions
 
     bag, _ = recorded
     episodes = list(read_episodes(bag))
@@ -173,6 +173,10 @@ def test_read_episodes_groups_by_episode_and_step(recorded):
         assert sorted(e.by_step(T.COMMAND.name)) == list(range(STEPS))
         stamps = [m.header.stamp.sec for m in e.topic(T.RGB.name)]  # no episode_id field
         assert stamps == [e.episode_id * 100_000 + s for s in range(STEPS)]
+        # (observation s, command s, status s + 1): the last step has no status after it
+        tr = transitions(e)
+        assert [t.step for t in tr] == list(range(STEPS - 1))
+        assert all(t.observation.step == t.command.step == t.status.step - 1 for t in tr)
     only = list(read_episodes(bag, topics=[T.COMMAND.name]))
     assert len(only) == EPISODES and set(only[0].messages) == {"/command", "/episode/info"}
 

@@ -67,7 +67,7 @@ def test_replay_delivers_identical_messages_in_order(ros, tmp_path):
 
     subs = [ros.create_subscription(message_class(t.type), t.name, on("/" + t.name),
                                     T.qos(t.qos), raw=True) for t in PROFILE]
-    proc = subprocess.Popen([DSGNAV, "replay", str(bag), "--rate", "2", "--delay", "1.5"],
+    proc = subprocess.Popen([DSGNAV, "replay", str(bag), "--rate", "2", "--delay", "15"],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         total = sum(len(v) for v in sent.values())

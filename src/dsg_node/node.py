@@ -77,7 +77,6 @@ class DsgNode(Node):
         from dsgnav.config import ConfigError, declare_ros_parameters
 
         self.conv = ros_convert
-        self.topics = topics
         source = self.declare_parameter("source", "reveal").value
         free_space = self.declare_parameter("free_space", "auto").value
         odom_topic = self.declare_parameter("odom_topic", "").value or topics.ODOM.name
@@ -121,8 +120,9 @@ class DsgNode(Node):
         self.recent: deque = deque(maxlen=KEEP)  # odometry observed in the current episode
         self.next_step = 0
         self.dirty = False
-        self.last_obs = None
+        self.last_obs = None  # the latest observation, its map pose and stamp (markers)
         self.last_pose = None
+        self.last_stamp = 0
 
         step_q, latched_q = topics.qos(topics.STEP_QOS), topics.qos(topics.LATCHED_QOS)
         self.obs_pub = self.create_publisher(GraphObservationMsg, topics.GRAPH_OBSERVATION.name,

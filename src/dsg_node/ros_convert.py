@@ -22,7 +22,7 @@ import numpy as np
 from dsg_node.dsg import OBJECTS, PLACES, ROOMS, SceneGraph
 from dsg_node.free_space import EsdfFreeSpace
 from dsg_node.labels import LabelMap
-from dsg_node.observation import NUM_FEATURES, GraphObservation
+from dsg_node.observation import GraphObservation
 from dsgnav import topics
 
 
@@ -282,10 +282,3 @@ def dsg_markers(graph: SceneGraph, observed: np.ndarray, stamp: int,
         out.markers.append(_marker("action_edges", 0, Marker.LINE_LIST, ends, LAYER_COLORS[0],
                                    0.02, stamp))
     return out
-
-
-def check_features(obs: GraphObservation) -> None:
-    """ValueError unless the observation has the paper's feature width and its contract."""
-    if obs.features.shape[1] != NUM_FEATURES:
-        raise ValueError(f"expected {NUM_FEATURES} features, got {obs.features.shape[1]}")
-    obs.check()

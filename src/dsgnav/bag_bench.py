@@ -158,7 +158,10 @@ def publish_main(argv: list[str]) -> int:
     import rclpy
 
     steps, rate, episodes = int(argv[0]), float(argv[1]), int(argv[2])
+    from dsgnav.dds import ensure_profile
+
     plans = [episode_payloads(steps, e, seed=e) for e in range(1, episodes + 1)]
+    ensure_profile()
     rclpy.init()
     node = rclpy.create_node("bench_record_publisher")
     pubs = {}

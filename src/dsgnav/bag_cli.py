@@ -95,8 +95,9 @@ def register(groups: dict) -> None:
     p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC",
                    help="only these topics (recorded or dsgnav.topics names)")
     p.add_argument("--loop", action="store_true", help="start over at the end, until Ctrl-C")
-    p.add_argument("--delay", type=float, default=1.0,
-                   help="seconds to wait for subscribers before the first message")
+    p.add_argument("--delay", type=float, default=3.0,
+                   help="wait at most this many seconds for every topic to have a subscriber "
+                        "before the first message")
     p.set_defaults(func=cmd_replay)
 
     p = groups["bench"].add_parser(

@@ -43,6 +43,10 @@ def _die_with_parent() -> None:
         pass
 
 
+def _yaml_str(s: str) -> str:
+    return "'" + s.replace("'", "''") + "'"
+
+
 def ros_args(params: dict[str, Any]) -> list[str]:
     """`--ros-args -p name:=value ...` for a dict of ROS parameters (YAML-style values)."""
     out = ["--ros-args"]
@@ -50,9 +54,12 @@ def ros_args(params: dict[str, Any]) -> list[str]:
         if isinstance(v, bool):
             text = "true" if v else "false"
         elif isinstance(v, list | tuple):
-            text = "[" + ", ".join(repr(x) if isinstance(x, str) else str(x) for x in v) + "]"
+            text = "[" + ", ".join(_yaml_str(x) if isinstance(x, str) else str(x)
+                                   for x in v) + "]"
         elif isinstance(v, float):
             text = repr(v) if v == v else ".nan"
+        elif isinstance(v, str):
+            text = _yaml_str(v)  # quoted: "" stays a string, "true" / "1.5" are not retyped
         else:
             text = str(v)
         out += ["-p", f"{k}:={text}"]

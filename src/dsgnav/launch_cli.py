@@ -35,6 +35,15 @@ def register(groups: dict[str, Any]) -> None:
     p.add_argument("--dsg-source", default="reveal", metavar="SRC",
                    help="reveal (simulator), hydra (/hydra/backend/dsg, no simulator), "
                    "or file:PATH (no simulator)")
+    p.add_argument("--free-space", default="auto",
+                   choices=("auto", "esdf", "occupancy", "place_balls"),
+                   help="free space for a real source: place balls (auto) or an "
+                   "OccupancyGrid on `occupancy`")
+    p.add_argument("--odom-topic", default="", help="odometry topic of a real robot (odom)")
+    p.add_argument("--map-from-odom", default="0,0,0", metavar="X,Y,YAW",
+                   help="fixed map <- odom offset (default: frames equal)")
+    p.add_argument("--duration", type=float, metavar="S",
+                   help="with a real source: stop after S seconds (default: until Ctrl-C)")
     p.add_argument("--cmd-vel", action="store_true",
                    help="policy_node also publishes timed geometry_msgs/Twist primitives")
     p.add_argument("--json", metavar="OUT", help="write the full report (every episode) here")
@@ -97,5 +106,38 @@ def _run(args: argparse.Namespace) -> int:
 
 
 def _run_external_source(args: argparse.Namespace) -> int:
-    """Hydra / file sources: dsg_node + policy_node only, until Ctrl-C."""
-    raise CliError("--dsg-source hydra / file:PATH: not built yet (issue 6, Hydra swap)")
+    """Hydra / file sources: dsg_node + policy_node only, until Ctrl-C (or --duration)."""
+    from policy_node.cli_learning import build_policy, observation_overrides
+    from policy_node.node_graph import ExternalSpec, NodeDied, run_external
+
+    src = args.dsg_source
+    if src != "hydra" and not src.startswith("file:"):
+        raise CliError(f"--dsg-source: {src!r} is not reveal, hydra or file:PATH")
+    if src.startswith("file:") and not Path(src[5:]).is_file():
+        raise CliError(f"--dsg-source: {src[5:]} is not a file")
+    if args.record:
+        raise CliError("--record with --dsg-source: record with dsgnav-record beside it")
+    try:
+        offset = tuple(float(v) for v in args.map_from_odom.split(","))
+    except ValueError:
+        offset = ()
+    if len(offset) != 3:
+        raise CliError("--map-from-odom: expected X,Y,YAW (metres, metres, radians)")
+    overrides = observation_overrides(args)
+    _, obs = build_policy(args.policy, args.greedy, overrides)
+    spec = ExternalSpec(policy=args.policy, dsg_source=src, free_space=args.free_space,
+                        odom_topic=args.odom_topic, map_from_odom=offset, seed=args.seed,
+                        greedy=args.greedy, cmd_vel=args.cmd_vel, observation=obs,
+                        strict_observation=not overrides,
+                        log_dir=Path(args.logs) if args.logs else None)
+    print(f"dsgnav run: dsg_node ({src}) + policy_node; Ctrl-C to stop", file=sys.stderr)
+    try:
+        counts = run_external(spec, args.duration)
+    except NodeDied as e:
+        print(f"dsgnav run: {e}; stopped the other nodes", file=sys.stderr)
+        return EXIT_NODE_DIED
+    except KeyboardInterrupt:
+        print("dsgnav run: interrupted; stopped every node", file=sys.stderr)
+        return 130
+    print(json.dumps(counts))
+    return 0

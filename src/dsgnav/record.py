@@ -156,6 +156,7 @@ def run(args: list[str] | None = None) -> int:
     from rclpy.signals import SignalHandlerOptions
 
     from dsgnav.config import ConfigError, declare_ros_parameters
+    from dsgnav.dds import ensure_profile
 
     stop = threading.Event()
     rec: Recorder | None = None
@@ -167,6 +168,7 @@ def run(args: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    ensure_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("dsgnav_record")
     log = node.get_logger()

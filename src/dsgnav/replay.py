@@ -28,8 +28,20 @@ def replay_qos(name: str, recorded_qos: list | None) -> T.QosSpec:
     return spec_from_profiles(recorded_qos) or T.STEP_QOS
 
 
+def wait_for_subscribers(pubs: list, timeout: float, stop: threading.Event) -> None:
+    """Discovery: wait until every publisher has a subscriber, at most `timeout` seconds
+    (matching takes up to ~2.5 s on a busy machine), then a little more, because the
+    subscriber's side of the match completes after the publisher's."""
+    deadline = time.monotonic() + timeout
+    while any(p.get_subscription_count() == 0 for p in pubs) and not stop.is_set():
+        if time.monotonic() >= deadline:
+            return
+        stop.wait(0.02)
+    stop.wait(min(0.3, max(0.0, deadline - time.monotonic())))
+
+
 def replay(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = None,
-           loop: bool = False, delay: float = 1.0, stop: threading.Event | None = None,
+           loop: bool = False, delay: float = 3.0, stop: threading.Event | None = None,
            progress: bool = True) -> int:
     """Publish the bag; returns the number of messages published (stops early on `stop`)."""
     import importlib
@@ -48,6 +60,9 @@ def replay(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = N
     stop = stop or threading.Event()
     own_context = not rclpy.ok()
     if own_context:
+        from dsgnav.dds import ensure_profile
+
+        ensure_profile()
         rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("dsgnav_replay")
     pubs = {}
@@ -59,7 +74,7 @@ def replay(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = N
     published = 0
     bar = tqdm(total=total, unit="msg", disable=not progress or not sys.stderr.isatty())
     try:
-        stop.wait(delay)  # discovery: let subscribers match before the first message
+        wait_for_subscribers(list(pubs.values()), delay, stop)
         while not stop.is_set():
             t0 = wall0 = None
             for m in read_raw(path, names):

@@ -7,7 +7,7 @@ A `Policy` is called once per step with the latest observation and the episode's
 simulator, the collision flag of the last step on the node graph; False on the first
 step). `reset(seed)` starts an episode; all randomness a policy uses comes from the
 `rng` it is handed (seeded per episode by the driver), so any driver replays the same
-episode. Learned policies (GNN checkpoints, image baselines) implement the same protocol.
+episode. Learned policies implement the same protocol (`policy_node.policies.GnnPolicy`).
 """
 
 from __future__ import annotations
@@ -87,36 +87,6 @@ class BumpPolicy:
             self._turns_left -= 1
             return self._turn_action
         return FORWARD
-
-
-class ModelPolicy:
-    """A trained actor-critic (e.g. `policy_node.model.GraphPolicy`) on the Policy interface.
-
-    Actions are sampled from the policy's distribution with the driver's `rng` (the
-    paper evaluates the stochastic policy), so an episode replays exactly under any
-    driver; `greedy=True` takes the most probable action instead.
-    """
-
-    name = "model"
-
-    def __init__(self, model: Any, greedy: bool = False) -> None:
-        self.model = model.eval()
-        self.greedy = greedy
-
-    def reset(self, seed: int) -> None:
-        pass
-
-    def act(self, obs: Any, rng: np.random.Generator, collided: bool = False) -> int:
-        import torch
-
-        with torch.inference_mode():
-            logits = self.model.logits(self.model.collate([obs]))[0].double().numpy()
-        if self.greedy:
-            return int(np.argmax(logits))
-        p = np.exp(logits - logits.max())
-        cdf = np.cumsum(p)
-        return int(min(np.searchsorted(cdf, rng.random() * cdf[-1], side="right"),
-                       len(p) - 1))
 
 
 BASELINES = {"random": RandomPolicy, "bump": BumpPolicy}

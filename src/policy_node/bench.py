@@ -174,6 +174,15 @@ def run_policy_bench(batch: int = 128, repeats: int = 20, infer_calls: int = 200
                      threads: int = 1, source: str = "auto", seed: int = 0,
                      progress: Callable[[str], None] | None = None) -> dict[str, Any]:
     """All measurements of `dsgnav bench policy` as one dict."""
+    threads_before = torch.get_num_threads()
+    try:
+        return _run_policy_bench(batch, repeats, infer_calls, threads, source, seed, progress)
+    finally:
+        torch.set_num_threads(threads_before)
+
+
+def _run_policy_bench(batch: int, repeats: int, infer_calls: int, threads: int, source: str,
+                      seed: int, progress: Callable[[str], None] | None) -> dict[str, Any]:
     from torch_geometric.data import Batch
 
     say = progress or (lambda _msg: None)

@@ -8,12 +8,18 @@ adjacency whose row i holds the in-edges of node i, and one GCN layer is
 `torch.sparse.mm`. Because the coefficients are those of the full graph, a pruned
 observation (only the K-hop field of the action nodes) gives exactly the same action-node
 embeddings after K layers as the full one.
+
+Two things make it fast on a CPU beyond that: a receptive-field plan (layer l computes
+only the nodes within K - l hops of an action node, so the last layer computes the action
+nodes alone), and a backward pass that reuses prebuilt CSR transposes (the full graph's
+adjacency is symmetric and is its own) instead of torch's per-call transposition.
 """
 
 from __future__ import annotations
 
 import functools
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
@@ -223,7 +229,8 @@ def is_symmetric(obs: Any, atol: float = 1e-6) -> bool:
                 and np.allclose(w[forward], w[backward], atol=atol, rtol=0.0))
 
 
-def batch_graphs(obs_list: list[Any], readout_layers: int | None = 3) -> GraphBatch:
+def batch_graphs(obs_list: Sequence[GraphObservationLike],
+                 readout_layers: int | None = 3) -> GraphBatch:
     """Stack observations block-diagonally into one CSR adjacency (rows = targets i).
 
     The coefficients are taken as given (no normalisation recomputed). NaN feature values

@@ -177,14 +177,14 @@ def _make_node(cfg_override: PolicyNodeConfig | None = None):
 
         def start_primitive(self, action: int) -> None:
             """Publish a Twist for as long as the primitive takes, then a zero Twist."""
-            from sim_node.actions import FORWARD, FORWARD_M, TURN_LEFT, TURN_RAD
+            from sim_node.actions import FORWARD_M, TURN_RAD, Action
 
             tw = Twist()
-            if action == FORWARD:
+            if action == Action.FORWARD:
                 tw.linear.x = self.cfg.cmd_vel_linear
                 duration = FORWARD_M / self.cfg.cmd_vel_linear
             else:
-                sign = 1.0 if action == TURN_LEFT else -1.0
+                sign = 1.0 if action == Action.TURN_LEFT else -1.0
                 tw.angular.z = sign * self.cfg.cmd_vel_angular
                 duration = TURN_RAD / self.cfg.cmd_vel_angular
             if self._twist_timer is not None:

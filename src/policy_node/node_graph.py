@@ -24,6 +24,7 @@ from policy_node.evaluate import EpisodeRecord, episode_seed
 
 READY_TIMEOUT_S = 90.0
 STALL_TIMEOUT_S = 60.0
+MATCH_SETTLE_S = 0.5
 ALL_SENSORS = ("rgb", "depth", "semantic", "esdf_crop")
 
 
@@ -104,18 +105,28 @@ class _Driver:
 
     def wait_ready(self) -> None:
         n = self.node
-        need_rec = self.spec.record is not None
-        ready = {
-            "sim_node's reset_episode service": self.reset.service_is_ready,
-            "dsg_node's graph_observation publisher":
-                lambda: n.count_publishers(topics.GRAPH_OBSERVATION.name) >= 1,
-            "policy_node's graph_observation subscription":
-                lambda: n.count_subscribers(topics.GRAPH_OBSERVATION.name) >= 1 + need_rec,
-            "sim_node's command subscription":
-                lambda: n.count_subscribers(topics.COMMAND.name) >= 1 + need_rec,
+        rec = int(self.spec.record is not None)
+        # Step 0's messages are volatile: every subscriber must be matched before a reset.
+        subs = {  # topic -> subscribers expected (the recorder takes every topic)
+            topics.ODOM: 1 + rec,  # dsg_node
+            topics.EPISODE_INFO: 2 + rec,  # dsg_node, policy_node
+            topics.EPISODE_STATUS: 2 + rec,  # policy_node, this launcher
+            topics.GRAPH_OBSERVATION: 1 + rec,  # policy_node
+            topics.COMMAND: 1 + rec,  # sim_node
         }
+        ready = {"sim_node's reset_episode service": self.reset.service_is_ready,
+                 "dsg_node's graph_observation publisher":
+                     lambda: n.count_publishers(topics.GRAPH_OBSERVATION.name) >= 1,
+                 "policy_node's command publisher":
+                     lambda: n.count_publishers(topics.COMMAND.name) >= 1}
+        for t, k in subs.items():
+            ready[f"{k} subscriber(s) of {t.name}"] = (
+                lambda t=t, k=k: n.count_subscribers(t.name) >= k)
         for what, ok in ready.items():
             self.spin_until(ok, READY_TIMEOUT_S, what)
+        # discovery says who exists; give the reliable writers a moment to match readers
+        settle = time.monotonic() + MATCH_SETTLE_S
+        self.spin_until(lambda: time.monotonic() > settle, MATCH_SETTLE_S + 5, "settling")
 
     def run_episode(self, seed: int) -> EpisodeRecord:
         req = self.ResetEpisode.Request(scene_name=self.spec.scene, seed=int(seed))
@@ -172,4 +183,70 @@ def run_node_graph(spec: RunSpec, on_episode=None) -> list[EpisodeRecord]:
     return records
 
 
-__all__ = ["NodeDied", "NodeGraphError", "RunSpec", "run_node_graph"]
+@dataclass
+class ExternalSpec:
+    """`dsgnav run --dsg-source hydra|file:PATH`: a real DSG source, no simulator."""
+
+    policy: str
+    dsg_source: str = "hydra"
+    free_space: str = "auto"
+    odom_topic: str = ""
+    map_from_odom: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    seed: int = 0
+    greedy: bool = False
+    cmd_vel: bool = False
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    strict_observation: bool = True
+    log_dir: Path | None = None
+
+    def node_specs(self) -> list[NodeSpec]:
+        obs = ros_parameters(self.observation, "observation.")
+        ox, oy, oyaw = self.map_from_odom
+        return [
+            NodeSpec("dsg_node", "dsg_node.node", {
+                "source": self.dsg_source, "free_space": self.free_space,
+                "odom_topic": self.odom_topic, "seed": self.seed, "map_from_odom.x": ox,
+                "map_from_odom.y": oy, "map_from_odom.yaw": oyaw, **obs}),
+            NodeSpec("policy_node", "policy_node.node", {
+                "policy": self.policy, "greedy": self.greedy, "seed": self.seed,
+                "wait_for_status": False, "strict_observation": self.strict_observation,
+                "cmd_vel": self.cmd_vel, **obs}),
+        ]
+
+
+def run_external(spec: ExternalSpec, duration_s: float | None = None) -> dict[str, int]:
+    """dsg_node + policy_node on a real DSG source until Ctrl-C or `duration_s`.
+
+    Returns counts of the observations and commands seen; NodeDied if a node dies.
+    """
+    import rclpy
+    from dsgnav_msgs.msg import DiscreteCommand, GraphObservation
+
+    launch = Launch(spec.node_specs(), spec.log_dir)
+    counts = {"graph_observations": 0, "commands": 0}
+    rclpy.init()
+    node = None
+    try:
+        launch.start()
+        node = rclpy.create_node("dsgnav_run_external")
+        node.create_subscription(GraphObservation, topics.GRAPH_OBSERVATION.name,
+                                 lambda m: counts.__setitem__("graph_observations",
+                                                              counts["graph_observations"] + 1),
+                                 topics.qos(topics.GRAPH_OBSERVATION.qos))
+        node.create_subscription(DiscreteCommand, topics.COMMAND.name,
+                                 lambda m: counts.__setitem__("commands", counts["commands"] + 1),
+                                 topics.qos(topics.COMMAND.qos))
+        end = None if duration_s is None else time.monotonic() + duration_s
+        while end is None or time.monotonic() < end:
+            launch.check()
+            rclpy.spin_once(node, timeout_sec=0.05)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        launch.stop(order=["policy_node", "dsg_node"])
+        rclpy.try_shutdown()
+    return counts
+
+
+__all__ = ["ExternalSpec", "NodeDied", "NodeGraphError", "RunSpec", "run_external",
+           "run_node_graph"]

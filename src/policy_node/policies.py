@@ -112,12 +112,17 @@ class GnnPolicy:
 
     name = "gnn"
 
-    def __init__(self, checkpoint: Checkpoint, greedy: bool = False) -> None:
-        self.model = checkpoint.model
-        self.observation_config = checkpoint.observation
+    def __init__(self, model: GraphPolicy, observation: ObservationConfig | None = None,
+                 greedy: bool = False) -> None:
+        self.model = model.eval()
+        self.observation_config = observation
         self.greedy = greedy
         self.last_probs = np.full(3, np.nan, np.float32)
         self.last_value = math.nan
+
+    @classmethod
+    def from_checkpoint(cls, checkpoint: Checkpoint, greedy: bool = False) -> GnnPolicy:
+        return cls(checkpoint.model, checkpoint.observation, greedy)
 
     def reset(self, seed: int) -> None:
         pass
@@ -157,7 +162,7 @@ def make_policy(spec: str, greedy: bool = False) -> Policy:
     if not Path(spec).exists():
         raise CheckpointError(f"{spec}: neither a policy name ({', '.join(POLICY_NAMES)}) "
                               "nor a checkpoint file")
-    return GnnPolicy(load_checkpoint(spec), greedy=greedy)
+    return GnnPolicy.from_checkpoint(load_checkpoint(spec), greedy=greedy)
 
 
 def required_observation(policy: Policy) -> ObservationConfig | None:

@@ -1,0 +1,162 @@
+"""Issue 5: the in-process environment, evaluation, checkpoints and training plumbing."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from dsg_node.observation import ObservationConfig
+from policy_node.env import ENV_ID, EnvConfig, ObjectSearchEnv, ObjectSearchVectorEnv
+from policy_node.evaluate import episode_seed, evaluation_report, run_episodes
+from policy_node.model import GraphPolicy, ModelConfig
+from policy_node.policies import (
+    CheckpointError,
+    GnnPolicy,
+    load_checkpoint,
+    make_policy,
+    policy_rng,
+    sample_action,
+    save_checkpoint,
+)
+from sim_node.sim import SimConfig
+
+BIN = Path(sys.executable).parent
+SHORT = EnvConfig(scenes=("office-1",), sim=SimConfig(sensors=(), max_steps=60))
+
+
+def _episode(env: ObjectSearchEnv, seed: int, actions: np.ndarray):
+    obs, _ = env.reset(seed=seed, options={"scene": "office-1"})
+    out = [obs]
+    for a in actions:
+        obs, r, term, trunc, info = env.step(int(a))
+        out.append(obs)
+        if term or trunc:
+            return out, info["episode_metrics"]
+    return out, None
+
+
+def test_env_is_registered_and_deterministic():
+    """Same scene, seed and actions give identical observations and metrics."""
+    env = gym.make(ENV_ID, config=SHORT).unwrapped
+    actions = np.random.default_rng(0).integers(0, 3, 60)
+    a, ma = _episode(env, 7, actions)
+    b, mb = _episode(ObjectSearchEnv(SHORT), 7, actions)
+    assert ma == mb and ma is not None and ma.steps == 60
+    for x, y in zip(a, b, strict=True):
+        assert np.array_equal(x.features, y.features)
+        assert np.array_equal(x.edge_index, y.edge_index)
+    c, mc = _episode(ObjectSearchEnv(SHORT), 8, actions)
+    assert not all(np.array_equal(x.features, y.features) for x, y in zip(a, c, strict=True))
+
+
+def test_vector_env_same_step_autoreset():
+    """A finished episode returns the next one's first observation and the final one apart."""
+    venv = ObjectSearchVectorEnv(2, SHORT)
+    obs, _ = venv.reset(seed=3)
+    assert len(obs) == 2
+    done_seen = 0
+    for _ in range(61):
+        obs, rew, term, trunc, infos = venv.step(np.zeros(2, np.int64))
+        for i in np.flatnonzero(term | trunc):
+            done_seen += 1
+            assert infos["final_obs"][i] is not None
+            assert infos["episode_metrics"][i].steps == 60
+            assert obs[i] is not infos["final_obs"][i]
+    assert done_seen == 2
+
+
+def test_policy_sampling_is_seeded():
+    """policy_rng(seed) + sample_action reproduce the same draws, and follow the probabilities."""
+    p = np.array([0.2, 0.5, 0.3], np.float32)
+    a = [sample_action(p, r) for r in [policy_rng(5)] for _ in range(1)]
+    r1, r2 = policy_rng(5), policy_rng(5)
+    draws1 = [sample_action(p, r1) for _ in range(3000)]
+    draws2 = [sample_action(p, r2) for _ in range(3000)]
+    assert draws1 == draws2 and a[0] == draws1[0]
+    freq = np.bincount(draws1, minlength=3) / 3000
+    np.testing.assert_allclose(freq, p, atol=0.03)
+
+
+def test_run_episodes_batched_equals_single_for_scripted():
+    """Scripted policies give the same episodes whatever --num-envs is."""
+    seeds = [episode_seed(2, i) for i in range(3)]
+    one = run_episodes(lambda: make_policy("bump"), "office-1", seeds, SHORT, num_envs=1)
+    many = run_episodes(lambda: make_policy("bump"), "office-1", seeds, SHORT, num_envs=3)
+    assert [r.actions for r in one] == [r.actions for r in many]
+    assert [r.metrics for r in one] == [r.metrics for r in many]
+    report = evaluation_report("bump", one)
+    assert report["overall"]["episodes"] == 3
+    lo, hi = report["overall"]["targets_found_pct"]["ci95"]
+    assert lo <= report["overall"]["targets_found_pct"]["mean"] <= hi
+
+
+def test_checkpoint_round_trip_and_refusals(tmp_path):
+    """A checkpoint restores weights and observation config; corrupt files give one error."""
+    model = GraphPolicy(ModelConfig())
+    obs_cfg = ObservationConfig(no_memory=True)
+    path = tmp_path / "ck.pt"
+    save_checkpoint(path, model, obs_cfg, {"global_step": 5})
+    ck = load_checkpoint(path)
+    assert ck.observation == obs_cfg and ck.raw["global_step"] == 5
+    for k, v in model.state_dict().items():
+        assert (ck.model.state_dict()[k] == v).all()
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError, match="not a readable checkpoint"):
+        load_checkpoint(bad)
+    with pytest.raises(CheckpointError, match="neither a policy name"):
+        make_policy(str(tmp_path / "missing.pt"))
+    assert isinstance(make_policy(str(path)), GnnPolicy)
+
+
+def test_eval_cli_writes_report_and_rejects_bad_input(tmp_path):
+    """`dsgnav eval` writes the JSON report; a bad scene or policy is one line, exit 2."""
+    out = tmp_path / "r.json"
+    r = subprocess.run([str(BIN / "dsgnav"), "eval", "--policy", "random", "--scenes",
+                        "office-1", "--episodes", "2", "--json", str(out), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    rep = json.loads(out.read_text())
+    assert set(rep["overall"]["targets_found_pct"]) == {"mean", "ci95"}
+    assert [e["seed"] for e in rep["episodes"]] == [0, 1]
+    assert "| random office-1 |" in r.stdout
+    for argv, needle in ((["--scenes", "office-99"], "office-99"),
+                         (["--policy", "nope"], "nope")):
+        args = ["eval", "--policy", "random", "--episodes", "1", *argv]
+        r = subprocess.run([str(BIN / "dsgnav"), *args], capture_output=True, text=True,
+                           timeout=120)
+        assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr
+
+
+def test_train_smoke_and_resume(tmp_path):
+    """`dsgnav train` writes log, config and an atomic checkpoint; --resume continues it."""
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("torch_threads: 1\nppo: {num_envs: 2, batch_size: 64, minibatch_size: 32,"
+                   " update_epochs: 1, total_steps: 128}\nenv: {scenes: [office-1]}\n")
+    run = tmp_path / "run"
+    dsgnav = str(BIN / "dsgnav")
+    r = subprocess.run([dsgnav, "train", str(cfg), "--out", str(run), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout.strip().splitlines()[-1])["global_step"] == 128
+    ck = load_checkpoint(run / "checkpoint.pt")
+    assert ck.raw["global_step"] == 128 and ck.raw["update"] == 1
+    r = subprocess.run([dsgnav, "train", str(cfg), "--out", str(run), "--resume", "--steps",
+                        "256", "--quiet"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 2 and "differs" in r.stderr  # the config changed: refused
+    cfg.write_text(cfg.read_text().replace("total_steps: 128", "total_steps: 256"))
+    (run / "config.yaml").write_text((run / "config.yaml").read_text().replace(
+        "total_steps: 128", "total_steps: 256"))
+    r = subprocess.run([dsgnav, "train", str(cfg), "--out", str(run), "--resume", "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert load_checkpoint(run / "checkpoint.pt").raw["global_step"] == 256
+    rows = (run / "train_log.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 4  # header + 2 updates + 2 resumed updates
+    assert not list(run.glob(".checkpoint.pt.*"))  # no temp file left behind
