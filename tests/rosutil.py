@@ -161,7 +161,8 @@ def to_plain(msg):
 
 
 def assert_plain_equal(a, b, path: str = "") -> None:
-    """Exact equality of two `to_plain` trees (array dtypes may differ, values may not)."""
+    """Exact equality of two `to_plain` trees (array dtypes may differ, values may not;
+    NaN equals NaN, e.g. the `value` of a command from a policy without a critic)."""
     if isinstance(a, dict):
         assert isinstance(b, dict) and a.keys() == b.keys(), f"{path}: fields differ"
         for k in a:
@@ -172,7 +173,9 @@ def assert_plain_equal(a, b, path: str = "") -> None:
             assert_plain_equal(x, y, f"{path}[{i}]")
     elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         na, nb = np.asarray(a), np.asarray(b)
-        assert na.size == nb.size and np.array_equal(na.ravel(), nb.ravel()), \
+        nan = na.dtype.kind == nb.dtype.kind == "f"
+        assert na.size == nb.size and np.array_equal(na.ravel(), nb.ravel(), equal_nan=nan), \
             f"{path}: arrays differ"
     else:
-        assert a == b, f"{path}: {a!r} != {b!r}"
+        both_nan = isinstance(a, float) and isinstance(b, float) and a != a and b != b
+        assert a == b or both_nan, f"{path}: {a!r} != {b!r}"

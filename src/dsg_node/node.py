@@ -390,6 +390,9 @@ def main(args=None) -> int:
     ensure_messages(PROG)
     argv = remove_ros_args(sys.argv if args is None else args)
     argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0]).parse_args(argv[1:])
+    from dsgnav.dds import ensure_profile
+
+    ensure_profile()
     rclpy.init(args=args)
     try:
         node = DsgNode()

@@ -89,7 +89,9 @@ class Launch:
         self.logs: dict[str, Path] = {}
 
     def start(self) -> None:
-        env = dict(os.environ)
+        from dsgnav.dds import profile_env
+
+        env = profile_env()  # every node with the Fast DDS profile the recorder needs
         env.setdefault("PYTHONUNBUFFERED", "1")
         for spec in self.specs:
             if self.log_dir is not None:

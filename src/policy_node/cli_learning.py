@@ -83,6 +83,9 @@ def _register_train(root: Any) -> None:
     p.add_argument("--seed", type=int, help="override ppo.seed")
     p.add_argument("--num-envs", type=int, help="override ppo.num_envs")
     p.add_argument("--scenes", help="override env.scenes (comma-separated)")
+    p.add_argument("--offline", metavar="FILE",
+                   help="behaviour cloning on a `dsgnav dataset` file instead of PPO (CONFIG's "
+                   "bc: section); the checkpoint is an --init for PPO")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_train)
 
@@ -103,6 +106,17 @@ def _train(args: argparse.Namespace) -> int:
         cfg = replace(cfg, env=replace(cfg.env, scenes=list(parse_scenes(args.scenes))))
     if args.resume and args.init:
         raise CliError("--resume and --init exclude each other")
+    if args.offline:
+        from policy_node.offline import DatasetError, run_behaviour_cloning
+
+        if args.resume:
+            raise CliError("--offline and --resume exclude each other")
+        try:
+            summary = run_behaviour_cloning(cfg, args.offline, args.out, args.init, args.quiet)
+        except DatasetError as e:
+            raise CliError(str(e)) from e
+        print(json.dumps(summary))
+        return 0
     summary = run_training(cfg, args.out, resume=args.resume, init_checkpoint=args.init,
                            quiet=args.quiet)
     print(json.dumps(summary))

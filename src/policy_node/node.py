@@ -219,7 +219,11 @@ def main(args: list[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException
 
     from dsgnav.config import ConfigError
+    from dsgnav.dds import ensure_profile
     from policy_node.policies import CheckpointError
+
+
+    ensure_profile()
 
     rclpy.init(args=argv)
     node = None

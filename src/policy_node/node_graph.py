@@ -51,15 +51,28 @@ class RunSpec:
     cmd_vel: bool = False
     extra_params: dict[str, dict[str, Any]] = field(default_factory=dict)
 
+    def sim_sensors(self) -> tuple[str, ...]:
+        """Sensors sim_node renders: `sensors`, else those the record profile holds (images
+        cost most of a step, so none without --record)."""
+        if self.sensors is not None:
+            return tuple(self.sensors)
+        if self.record is None:
+            return ()
+        from sim_node.ros_convert import IMAGE_TOPICS
+
+        wanted = topics.RECORD_PROFILES.get(self.record_profile, ())
+        return tuple(s for s in ALL_SENSORS if IMAGE_TOPICS[s][0] in wanted)
+
     def node_specs(self) -> list[NodeSpec]:
         obs = ros_parameters(self.observation, "observation.")
-        sensors = self.sensors if self.sensors is not None else (
-            ALL_SENSORS if self.record else ())
         specs = []
         if self.dsg_source == "reveal":
+            # no start-up episode: the launcher resets each one once every subscriber is
+            # matched, so a bag holds exactly the episodes that ran
             specs.append(NodeSpec("sim_node", "sim_node.node", {
                 "scene": self.scene, "seed": episode_seed(self.seed, 0), "mode": "lockstep",
-                "sensors": list(sensors), **self.extra_params.get("sim_node", {})}))
+                "reset_on_start": False, "sensors": list(self.sim_sensors()),
+                **self.extra_params.get("sim_node", {})}))
         specs.append(NodeSpec("dsg_node", "dsg_node.node", {
             "source": self.dsg_source, **obs, **self.extra_params.get("dsg_node", {})}))
         specs.append(NodeSpec("policy_node", "policy_node.node", {
@@ -105,15 +118,23 @@ class _Driver:
 
     def wait_ready(self) -> None:
         n = self.node
-        rec = int(self.spec.record is not None)
         # Step 0's messages are volatile: every subscriber must be matched before a reset.
-        subs = {  # topic -> subscribers expected (the recorder takes every topic)
-            topics.ODOM: 1 + rec,  # dsg_node
-            topics.EPISODE_INFO: 2 + rec,  # dsg_node, policy_node
-            topics.EPISODE_STATUS: 2 + rec,  # policy_node, this launcher
-            topics.GRAPH_OBSERVATION: 1 + rec,  # policy_node
-            topics.COMMAND: 1 + rec,  # sim_node
+        subs = {  # topic -> subscribers expected besides the recorder
+            topics.ODOM: 1,  # dsg_node
+            topics.EPISODE_INFO: 2,  # dsg_node, policy_node
+            topics.EPISODE_STATUS: 2,  # policy_node, this launcher
+            topics.GRAPH_OBSERVATION: 1,  # policy_node
+            topics.COMMAND: 1,  # sim_node
+            topics.IMU: 0,
         }
+        if self.spec.record is not None:  # the recorder takes its profile's topics
+            from sim_node.ros_convert import IMAGE_TOPICS
+
+            for sensor in self.spec.sim_sensors():
+                subs[IMAGE_TOPICS[sensor][0]] = 0
+            profile = topics.RECORD_PROFILES.get(self.spec.record_profile, ())
+            subs = {t: k + (t in profile) for t, k in subs.items()}
+        subs = {t: k for t, k in subs.items() if k > 0}
         ready = {"sim_node's reset_episode service": self.reset.service_is_ready,
                  "dsg_node's graph_observation publisher":
                      lambda: n.count_publishers(topics.GRAPH_OBSERVATION.name) >= 1,
@@ -162,6 +183,9 @@ def run_node_graph(spec: RunSpec, on_episode=None) -> list[EpisodeRecord]:
 
     launch = Launch(spec.node_specs(), spec.log_dir)
     records: list[EpisodeRecord] = []
+    from dsgnav.dds import ensure_profile
+
+    ensure_profile()
     rclpy.init()
     driver = None
     try:
@@ -224,6 +248,9 @@ def run_external(spec: ExternalSpec, duration_s: float | None = None) -> dict[st
 
     launch = Launch(spec.node_specs(), spec.log_dir)
     counts = {"graph_observations": 0, "commands": 0}
+    from dsgnav.dds import ensure_profile
+
+    ensure_profile()
     rclpy.init()
     node = None
     try:

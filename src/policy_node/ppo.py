@@ -106,9 +106,13 @@ class PPOConfig:
 PPO_CONFIGS: dict[str, PPOConfig] = {
     # The paper's hyperparameters (and its authors' code for the ones the paper omits).
     "paper": PPOConfig(),
-    # To be tuned by measurement (issue 5: fastest config that learns as well as `paper`);
-    # for now `paper` with larger minibatches and fewer SGD passes.
-    "default": PPOConfig(minibatch_size=512, update_epochs=8, learning_rate=3e-4),
+    # The fastest config that learned at least as well as `paper` over the same steps
+    # (2-core sweep, 150k-300k steps on office-1..4, see models/dsgnav_gcn/README.md):
+    # 4x larger minibatches and 7.5x fewer SGD passes make an update ~5x cheaper; the
+    # higher step size makes up for fewer steps, and a 3x entropy bonus keeps the policy
+    # from collapsing onto "forward" in the first 100k steps (seen with 0.01).
+    "default": PPOConfig(minibatch_size=1024, update_epochs=4, learning_rate=5e-4,
+                         ent_coef=0.03),
 }
 
 

@@ -22,6 +22,7 @@ import torch
 from dsgnav.config import ConfigError, load_yaml, save_yaml, to_dict
 from policy_node.env import EnvConfig, ObjectSearchVectorEnv
 from policy_node.model import GraphPolicy, ModelConfig
+from policy_node.offline import BCConfig
 from policy_node.policies import load_checkpoint, save_checkpoint
 from policy_node.ppo import PPO_CONFIGS, PPOConfig, train
 
@@ -44,6 +45,8 @@ class TrainConfig:
     """Write checkpoint.pt every this many environment steps (and at the end)."""
     torch_threads: int = 2
     """Threads torch may use (the machine has 2 cores)."""
+    bc: BCConfig = field(default_factory=BCConfig)
+    """Behaviour cloning for `dsgnav train CONFIG --offline FILE` (policy_node.offline)."""
 
 
 def train_config(spec: str) -> TrainConfig:
@@ -175,6 +178,9 @@ def run_training(cfg: TrainConfig, out: str | Path, resume: bool = False,
     finally:
         if state["update"] >= start_update:
             checkpoint(state["update"], state["global_step"])
+            # weights + configs only (no optimizer state): small enough to commit
+            save_checkpoint(out / "policy.pt", model, cfg.env.observation, {
+                "global_step": state["global_step"], "train_config": to_dict(cfg)})
         log.close()
     return {"out": str(out), "global_step": state["global_step"],
             "wall_s": time.perf_counter() - t0, "checkpoint": str(ckpt_path)}

@@ -13,7 +13,8 @@ docs/interfaces.md: every message of one step carries the same simulated stamp
   the step clock, started at the wall-clock time of the reset. With `auto_reset` a finished
   episode is followed by the next seed on the same scene.
 
-Parameters: scene, seed, mode (lockstep | realtime), rate, auto_reset, and every field of
+Parameters: scene, seed, mode (lockstep | realtime), rate, auto_reset, reset_on_start
+(false: no start-up episode; the first `reset_episode` starts episode 1), and every field of
 `SimConfig` under its own name (`sensors`, `max_steps`, `step_dt_s`, ...).
 """
 
@@ -59,6 +60,9 @@ class SimNode(Node):
         self.mode = self.declare_parameter("mode", "lockstep").value
         self.rate = float(self.declare_parameter("rate", 2.0).value)
         self.auto_reset = bool(self.declare_parameter("auto_reset", False).value)
+        # a launcher that resets every episode itself turns the start-up episode off, so a
+        # recording holds only the episodes it ran (no abandoned episode 1 of step 0 only)
+        reset_on_start = bool(self.declare_parameter("reset_on_start", True).value)
         try:
             self.config = declare_ros_parameters(self, SimConfig())
         except ConfigError as e:
@@ -102,10 +106,11 @@ class SimNode(Node):
                                              self.on_reset_episode)
         self.timer = (self.create_timer(1.0 / self.rate, self.on_timer)
                       if self.mode == "realtime" else None)
-        try:
-            self.reset(self.scene_name, self.seed)
-        except ValueError as e:
-            raise ParameterError(f"scene: {e}") from e
+        if reset_on_start:
+            try:
+                self.reset(self.scene_name, self.seed)
+            except ValueError as e:
+                raise ParameterError(f"scene: {e}") from e
         self.get_logger().info(
             f"{self.mode} on {self.scene_name} seed {self.seed}, sensors "
             f"{','.join(self.config.sensors) or 'none'}")
@@ -200,6 +205,8 @@ class SimNode(Node):
         if self.mode == "realtime":
             self.latest_action = action
             return
+        if self.episode_id == 0:
+            return  # no episode yet (reset_on_start:=false): nothing to step
         if (msg.episode_id != self.episode_id or msg.step != self.sim.metrics.steps
                 or self.sim.done):
             return  # stale, duplicate or after the end: the protocol ignores it
@@ -207,6 +214,8 @@ class SimNode(Node):
 
     def on_timer(self) -> None:
         """Realtime: one step with the latest command; after the end, optionally reset."""
+        if self.episode_id == 0:
+            return  # no episode yet (reset_on_start:=false)
         if self.sim.done:
             if self.auto_reset:
                 self.reset(self.scene_name, self.seed + 1)
@@ -224,6 +233,9 @@ def main(args=None) -> int:
     ensure_messages(PROG)
     argv = remove_ros_args(sys.argv if args is None else args)
     argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0]).parse_args(argv[1:])
+    from dsgnav.dds import ensure_profile
+
+    ensure_profile()
     rclpy.init(args=args)
     try:
         node = SimNode()

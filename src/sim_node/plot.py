@@ -16,14 +16,30 @@ def plot_scene(scene: Scene, out: str | Path, show_places: bool = True) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
+    h, w = scene.occupancy.shape
+    fig_w = 14.0
+    fig, ax = plt.subplots(figsize=(fig_w, fig_w * h / w * 0.8 + 1.2))
+    draw_scene(ax, scene, show_places=show_places)
+    ax.set_title(f"{scene.name}: {scene.floor_area_m2:.0f} m$^2$, {len(scene.rooms)} rooms, "
+                 f"{len(scene.objects)} objects, {len(scene.place_xy)} places")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+def draw_scene(ax, scene: Scene, show_places: bool = True, legend: bool = True,
+               room_labels: bool = True) -> None:
+    """Draw the floor plan into a matplotlib axes (shared by the scene and trajectory
+    figures): rooms by type, target rooms hatched, walls, objects, the place graph."""
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Patch, Rectangle
 
     h, w = scene.occupancy.shape
     res, (ox, oy) = scene.resolution, scene.origin
     extent = (ox, ox + w * res, oy, oy + h * res)
-    fig_w = 14.0
-    fig, ax = plt.subplots(figsize=(fig_w, fig_w * h / w * 0.8 + 1.2))
     for r in scene.rooms:
         col = CLASS_COLORS[r.label] / 255.0
         ax.add_patch(Rectangle((r.x0, r.y0), r.x1 - r.x0, r.y1 - r.y0, facecolor=col,
@@ -41,7 +57,7 @@ def plot_scene(scene: Scene, out: str | Path, show_places: bool = True) -> Path:
         ax.add_collection(LineCollection(segs, colors=(0.1, 0.3, 0.7, 0.35), linewidths=0.5,
                                          zorder=3))
         ax.scatter(scene.place_xy[:, 0], scene.place_xy[:, 1], s=2.5, c="#1f3f9f", zorder=4)
-    for r in scene.rooms:
+    for r in scene.rooms if room_labels else ():
         if r.kind != "hallway":
             ax.text(*r.centroid, r.kind.replace("_room", "").replace("_", " "), fontsize=5,
                     ha="center", va="center", zorder=5, color="#333333")
@@ -50,17 +66,12 @@ def plot_scene(scene: Scene, out: str | Path, show_places: bool = True) -> Path:
                      label=k.replace("_", " ") + (" (target)" if k in ("office",
                                                   "conference_room") else ""))
                for k in ROOM_CLASSES]
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8,
-              frameon=False, title="rooms (places: blue dots, edges: lines)", title_fontsize=8)
+    if legend:
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8,
+                  frameon=False, title="rooms (places: blue dots, edges: lines)",
+                  title_fontsize=8)
     ax.set_xlim(extent[0], extent[1])
     ax.set_ylim(extent[2], extent[3])
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(f"{scene.name}: {scene.floor_area_m2:.0f} m$^2$, {len(scene.rooms)} rooms, "
-                 f"{len(scene.objects)} objects, {len(scene.place_xy)} places")
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return out

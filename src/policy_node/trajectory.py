@@ -1,0 +1,132 @@
+"""Trajectory figures of recorded episodes, as the paper's: the robot's top-down path over the
+office, with the targets, those it found filled.
+
+Everything comes from the bag: the scene from `EpisodeInfo.scene_name` (rebuilt with
+`sim_node.scene.load_scene`, which is deterministic), the targets and collection radius
+from `EpisodeInfo`, the path from the odometry of the episode, and the found count from
+the last `EpisodeStatus`. Which targets were found is the simulator's rule (a target within
+the collection radius of a post-step position) applied to the recorded path.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from dsgnav import topics as T
+
+
+@dataclass
+class EpisodeTrajectory:
+    """One recorded episode's path and targets (map frame, metres)."""
+
+    episode_id: int
+    scene: str
+    seed: int
+    path_xy: np.ndarray  # float64[S + 1, 2], step 0 first
+    targets_xy: np.ndarray  # float32[T, 2]
+    found: np.ndarray  # bool[T]
+    collect_radius: float
+    targets_found: int  # from the last EpisodeStatus (-1 if none)
+    steps: int
+    done: bool
+
+
+def found_targets(path_xy: np.ndarray, targets_xy: np.ndarray, radius: float) -> np.ndarray:
+    """bool[T]: targets within `radius` of any post-step position (steps 1.., as the sim)."""
+    if len(path_xy) < 2 or len(targets_xy) == 0:
+        return np.zeros(len(targets_xy), bool)
+    d2 = ((path_xy[1:, None, :] - targets_xy[None, :, :].astype(np.float64)) ** 2).sum(-1)
+    return (d2 <= radius * radius).any(axis=0)
+
+
+def read_trajectories(bag: str | Path, max_episodes: int | None = None
+                      ) -> list[EpisodeTrajectory]:
+    """The bag's episodes that took at least one step, in order (the first `max_episodes`)."""
+    from dsgnav.bag import BagError, bag_topics, read_episodes
+
+    recorded = {t.type: t.name for t in bag_topics(bag)}
+    need = (T.ODOM, T.EPISODE_INFO, T.EPISODE_STATUS)
+    missing = [t.name for t in need if t.type not in recorded]
+    if missing:
+        raise BagError(f"{bag}: no {', '.join(missing)} topic(s) in the bag (needed for the "
+                       "trajectory)")
+    out: list[EpisodeTrajectory] = []
+    names = [recorded[T.ODOM.type], recorded[T.EPISODE_STATUS.type]]
+    for ep in read_episodes(bag, names):
+        info, statuses = ep.info, ep.topic(names[1])
+        odom = ep.topic(names[0])
+        if info is None or not statuses or max(int(s.step) for s in statuses) < 1:
+            continue
+        t0 = info.header.stamp.sec * 10**9 + info.header.stamp.nanosec
+        xy = np.array([(m.pose.pose.position.x, m.pose.pose.position.y) for m in odom
+                       if m.header.stamp.sec * 10**9 + m.header.stamp.nanosec >= t0],
+                      np.float64).reshape(-1, 2)
+        targets = np.asarray(info.target_positions, np.float32).reshape(-1, 3)[:, :2]
+        radius = float(info.collection_radius)
+        last = max(statuses, key=lambda s: int(s.step))
+        out.append(EpisodeTrajectory(
+            ep.episode_id, str(info.scene_name), int(info.seed), xy, targets,
+            found_targets(xy, targets, radius), radius, int(last.targets_found),
+            int(last.step), bool(last.done)))
+        if max_episodes is not None and len(out) >= max_episodes:
+            break
+    return out
+
+
+def plot_trajectories(trajectories: list[EpisodeTrajectory], out: str | Path,
+                      title: str = "") -> Path:
+    """One panel per episode: floor plan, path coloured by time, start/end, targets."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    from sim_node.plot import draw_scene
+    from sim_node.scene import load_scene
+
+    n = len(trajectories)
+    cols = 1 if n == 1 else 2
+    rows = (n + cols - 1) // cols
+    scenes = {t.scene: load_scene(t.scene) for t in trajectories}
+    h, w = next(iter(scenes.values())).occupancy.shape
+    panel_w = 12.0 if cols == 1 else 8.0
+    fig, axes = plt.subplots(rows, cols, figsize=(panel_w * cols, panel_w * h / w * rows + 1.5),
+                             squeeze=False)
+    for ax in axes.ravel()[n:]:
+        ax.set_axis_off()
+    for ax, tr in zip(axes.ravel(), trajectories, strict=False):
+        draw_scene(ax, scenes[tr.scene], show_places=False, legend=False)
+        p = tr.path_xy
+        if len(p) >= 2:
+            segs = np.stack([p[:-1], p[1:]], axis=1)
+            lc = LineCollection(segs, cmap="viridis", linewidths=1.8, zorder=6)
+            lc.set_array(np.arange(len(segs), dtype=float))
+            ax.add_collection(lc)
+        if len(p):
+            ax.plot(*p[0], marker="o", ms=8, mfc="white", mec="k", zorder=8, ls="none",
+                    label="start")
+            ax.plot(*p[-1], marker="s", ms=7, mfc="k", mec="k", zorder=8, ls="none",
+                    label="end")
+        t = tr.targets_xy
+        ax.scatter(t[~tr.found, 0], t[~tr.found, 1], marker="*", s=70, facecolors="none",
+                   edgecolors="#c0392b", linewidths=0.9, zorder=7, label="target (missed)")
+        ax.scatter(t[tr.found, 0], t[tr.found, 1], marker="*", s=110, c="#f1c40f",
+                   edgecolors="k", linewidths=0.6, zorder=7, label="target (found)")
+        path_m = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
+        ax.set_title(f"{tr.scene}, seed {tr.seed} (episode {tr.episode_id}): "
+                     f"{tr.targets_found}/{len(t)} targets found, {tr.steps} steps, "
+                     f"{path_m:.0f} m", fontsize=9)
+    axes.ravel()[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8,
+                           frameon=False, title="path colour: step (dark = early)",
+                           title_fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return out
