@@ -132,12 +132,15 @@ def test_replayed_sim_topics_reproduce_observations_and_commands(recorded, tmp_p
     try:
         launch.start()
         deadline = time.monotonic() + 30
-        while not (node.count_subscribers("odom") >= 1 and node.count_subscribers(
-                "episode/status") >= 2 and node.count_publishers("command") >= 1):
+        expected = {"odom": 1, "esdf/slice": 1, "dsg/ground_truth": 1, "episode/info": 2,
+                    "episode/status": 2}  # dsg_node's and policy_node's subscriptions
+        while not (all(node.count_subscribers(t) >= k for t, k in expected.items())
+                   and node.count_publishers("command") >= 1):
             launch.check()
             assert time.monotonic() < deadline, "dsg_node / policy_node not ready"
             rclpy.spin_once(node, timeout_sec=0.05)
-        replay = subprocess.Popen([str(DSGNAV), "replay", str(bag), "--topics", *SIM_TOPICS],
+        replay = subprocess.Popen([str(DSGNAV), "replay", str(bag), "--delay", "20",
+                                   "--topics", *SIM_TOPICS],
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         deadline = time.monotonic() + 30
         while (len(got["command"]) < len(want["command"]) or replay.poll() is None) and (
@@ -157,7 +160,33 @@ def test_replayed_sim_topics_reproduce_observations_and_commands(recorded, tmp_p
         rclpy.try_shutdown()
     assert len(want["command"]) > 10  # the recording has a real episode to reproduce
     for name, cls in (("graph_observation", GraphObservation), ("command", DiscreteCommand)):
-        assert len(got[name]) == len(want[name]), name
+        assert len(got[name]) == len(want[name]), (name, {k: len(v) for k, v in got.items()})
         for i, (g, w) in enumerate(zip(got[name], want[name], strict=True)):
             assert_plain_equal(to_plain(deserialize_message(g, cls)),
                                to_plain(deserialize_message(w, cls)), f"{name}[{i}]")
+
+
+def test_bench_loop_counts_a_missing_message_as_dropped(recorded, tmp_path):
+    """`dsgnav bench loop`'s bag count: the launcher's bag drops none; a copy without one
+    camera image and one command drops exactly two, and the steady rate is measured."""
+    from dsgnav.bag import BagWriter, bag_topics, read_raw
+    from policy_node.cli_bench_loop import count_bag
+    from sim_node.sim import SimConfig
+
+    bag, records = recorded
+    steps, dt = [len(r.actions) for r in records], SimConfig().step_dt_s
+    full = count_bag(bag, steps, dt)
+    assert full["dropped"] == 0, full["dropped_per_topic"]
+    assert full["steady_steps"] > 0 and full["steady_s"] > 0
+    copy = BagWriter(tmp_path / "copy")
+    for t in bag_topics(bag):
+        copy.add_topic(t.name, t.type, t.qos)
+    skip = {("/camera/depth/image_raw", 7), ("/command", 3)}
+    seen: dict[str, int] = {}
+    for m in read_raw(bag):
+        i = seen[m.topic] = seen.get(m.topic, -1) + 1
+        if (m.topic, i) not in skip:
+            copy.write(m.topic, m.data, m.log_time, m.publish_time)
+    copy.close()
+    cut = count_bag(tmp_path / "copy", steps, dt)
+    assert cut["dropped_per_topic"] == {"camera/depth/image_raw": 1, "command": 1}

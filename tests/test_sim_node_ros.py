@@ -109,7 +109,7 @@ def test_bad_parameter_is_one_line_and_exit_code_2():
     """An unknown mode or sensor stops dsgnav-sim with one clear line and exit code 2."""
     r = run_node("sim_node.node", "mode:=fast")
     assert r.returncode == 2, r.stderr
-    assert r.stderr.strip().splitlines() == ["dsgnav-sim: mode: 'fast' is not one of "
+    assert r.stderr.strip().splitlines() == ["dsgnav-sim: error: mode: 'fast' is not one of "
                                              "['lockstep', 'realtime']"]
 
 

@@ -26,15 +26,12 @@ and as a `visualization_msgs/MarkerArray`. Every ObservationConfig field is a pa
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from collections import deque
 from dataclasses import dataclass
 
-import rclpy
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 PROG = "dsgnav-dsg"
@@ -383,31 +380,9 @@ class DsgNode(Node):
 
 def main(args=None) -> int:
     """Entry point of `dsgnav-dsg` (ROS arguments: `--ros-args -p source:=hydra ...`)."""
-    from rclpy.utilities import remove_ros_args
+    from dsgnav.rosnode import run_node
 
-    from dsgnav.msgcheck import ensure_messages
-
-    ensure_messages(PROG)
-    argv = remove_ros_args(sys.argv if args is None else args)
-    argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0]).parse_args(argv[1:])
-    from dsgnav.dds import ensure_profile
-
-    ensure_profile()
-    rclpy.init(args=args)
-    try:
-        node = DsgNode()
-    except ParameterError as e:
-        print(f"{PROG}: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(PROG, __doc__, DsgNode, args)
 
 
 if __name__ == "__main__":

@@ -18,7 +18,7 @@ from dsgnav.config import ConfigError
 
 # Packages that contribute subcommands, in the order their commands appear in --help.
 COMMAND_MODULES = ("sim_node.cli", "dsg_node.cli", "policy_node.cli", "policy_node.cli_learning",
-                   "policy_node.cli_dsg", "policy_node.cli_offline",
+                   "policy_node.cli_dsg", "policy_node.cli_bench_loop", "policy_node.cli_offline",
                    "dsgnav.bag_cli", "dsgnav.launch_cli")
 
 EXIT_USAGE = 2

@@ -28,12 +28,19 @@ def replay_qos(name: str, recorded_qos: list | None) -> T.QosSpec:
     return spec_from_profiles(recorded_qos) or T.STEP_QOS
 
 
-def wait_for_subscribers(pubs: list, timeout: float, stop: threading.Event) -> None:
-    """Discovery: wait until every publisher has a subscriber, at most `timeout` seconds
-    (matching takes up to ~2.5 s on a busy machine), then a little more, because the
-    subscriber's side of the match completes after the publisher's."""
+def wait_for_subscribers(node, pubs: dict, timeout: float, stop: threading.Event) -> None:
+    """Discovery: wait until every publisher has a subscriber and has matched every
+    subscriber that discovery knows of on its topic (a node with several subscriptions, or
+    several nodes, match one by one), at most `timeout` seconds (matching takes up to
+    ~2.5 s on a busy machine), then a little more, because the subscriber's side of the
+    match completes after the publisher's."""
+
+    def matched(name: str, pub) -> bool:
+        n = pub.get_subscription_count()
+        return n > 0 and n >= node.count_subscribers(name)
+
     deadline = time.monotonic() + timeout
-    while any(p.get_subscription_count() == 0 for p in pubs) and not stop.is_set():
+    while not all(matched(n, p) for n, p in pubs.items()) and not stop.is_set():
         if time.monotonic() >= deadline:
             return
         stop.wait(0.02)
@@ -74,7 +81,7 @@ def replay(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = N
     published = 0
     bar = tqdm(total=total, unit="msg", disable=not progress or not sys.stderr.isatty())
     try:
-        wait_for_subscribers(list(pubs.values()), delay, stop)
+        wait_for_subscribers(node, pubs, delay, stop)
         while not stop.is_set():
             t0 = wall0 = None
             for m in read_raw(path, names):

@@ -28,7 +28,6 @@ from typing import Any
 from dsg_node.observation import ObservationConfig
 from dsgnav.config import to_dict
 
-EXIT_BAD_INPUT = 2
 # Observation fields that change what the network sees (a checkpoint must match them);
 # the reveal range / field of view and the noise of the studies may differ at evaluation.
 STRUCTURAL_FIELDS = ("num_action_nodes", "action_radius", "free_threshold",
@@ -205,41 +204,10 @@ def _make_node(cfg_override: PolicyNodeConfig | None = None):
 
 
 def main(args: list[str] | None = None) -> int:
-    from dsgnav.msgcheck import ensure_messages
+    """Entry point of `dsgnav-policy` (`--ros-args -p policy:=PATH|random|bump|explorer`)."""
+    from dsgnav.rosnode import run_node
 
-    ensure_messages("dsgnav-policy")
-    argv = list(args if args is not None else sys.argv)
-    own = argv[1:argv.index("--ros-args")] if "--ros-args" in argv else argv[1:]
-    if "-h" in own or "--help" in own:
-        print(__doc__)
-        print("usage: dsgnav-policy --ros-args -p policy:=PATH|random|bump|explorer "
-              "[-p greedy:=true] [-p observation.<field>:=value ...]")
-        return 0
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-
-    from dsgnav.config import ConfigError
-    from dsgnav.dds import ensure_profile
-    from policy_node.policies import CheckpointError
-
-
-    ensure_profile()
-
-    rclpy.init(args=argv)
-    node = None
-    try:
-        node = _make_node()()
-        rclpy.spin(node)
-    except (CheckpointError, ConfigError, ValueError) as e:
-        print(f"dsgnav-policy: error: {e}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node("dsgnav-policy", __doc__, lambda: _make_node()(), args)
 
 
 if __name__ == "__main__":

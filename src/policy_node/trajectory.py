@@ -95,7 +95,7 @@ def plot_trajectories(trajectories: list[EpisodeTrajectory], out: str | Path,
     h, w = next(iter(scenes.values())).occupancy.shape
     panel_w = 12.0 if cols == 1 else 8.0
     fig, axes = plt.subplots(rows, cols, figsize=(panel_w * cols, panel_w * h / w * rows + 1.5),
-                             squeeze=False)
+                             squeeze=False, layout="constrained")
     for ax in axes.ravel()[n:]:
         ax.set_axis_off()
     for ax, tr in zip(axes.ravel(), trajectories, strict=False):
@@ -120,9 +120,9 @@ def plot_trajectories(trajectories: list[EpisodeTrajectory], out: str | Path,
         ax.set_title(f"{tr.scene}, seed {tr.seed} (episode {tr.episode_id}): "
                      f"{tr.targets_found}/{len(t)} targets found, {tr.steps} steps, "
                      f"{path_m:.0f} m", fontsize=9)
-    axes.ravel()[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8,
-                           frameon=False, title="path colour: step (dark = early)",
-                           title_fontsize=8)
+    handles, labels = axes.ravel()[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=8,
+               frameon=False, title="path colour: step (dark = early)", title_fontsize=8)
     if title:
         fig.suptitle(title, fontsize=10)
     out = Path(out)

@@ -20,12 +20,9 @@ Parameters: scene, seed, mode (lockstep | realtime), rate, auto_reset, reset_on_
 
 from __future__ import annotations
 
-import argparse
 import sys
 
-import rclpy
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 PROG = "dsgnav-sim"
@@ -226,31 +223,9 @@ class SimNode(Node):
 
 def main(args=None) -> int:
     """Entry point of `dsgnav-sim` (ROS arguments: `--ros-args -p scene:=office-5 ...`)."""
-    from rclpy.utilities import remove_ros_args
+    from dsgnav.rosnode import run_node
 
-    from dsgnav.msgcheck import ensure_messages
-
-    ensure_messages(PROG)
-    argv = remove_ros_args(sys.argv if args is None else args)
-    argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0]).parse_args(argv[1:])
-    from dsgnav.dds import ensure_profile
-
-    ensure_profile()
-    rclpy.init(args=args)
-    try:
-        node = SimNode()
-    except ParameterError as e:
-        print(f"{PROG}: {e}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(PROG, __doc__, SimNode, args)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,53 @@
+"""The one `main()` of every dsgnav node: checks, init, spin, quiet shutdown.
+
+ros2/examples style: refuse stale or missing message packages with one line, answer
+`--help`, use the Fast DDS profile, init rclpy, build the node (a `ValueError`, which
+covers bad parameters, config errors and unusable checkpoints, is one error line and
+exit status 2), spin until Ctrl-C / SIGTERM / external shutdown, destroy the node and
+shut down quietly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+from typing import Any
+
+EXIT_BAD_INPUT = 2
+
+
+def run_node(prog: str, description: str, make_node: Callable[[], Any],
+             args: list[str] | None = None) -> int:
+    """Run the node `make_node()` builds, as the entry point `prog`; returns the exit status."""
+    from dsgnav.msgcheck import ensure_messages
+
+    ensure_messages(prog)
+    from rclpy.utilities import remove_ros_args
+
+    argv = sys.argv if args is None else args
+    parser = argparse.ArgumentParser(
+        prog=prog, description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Parameters are ROS parameters: --ros-args -p name:=value ...")
+    parser.parse_args(remove_ros_args(argv)[1:])
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    from dsgnav.dds import ensure_profile
+
+    ensure_profile()
+    rclpy.init(args=argv)
+    try:
+        node = make_node()
+    except ValueError as e:
+        print(f"{prog}: error: {e}", file=sys.stderr)
+        rclpy.try_shutdown()
+        return EXIT_BAD_INPUT
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,148 @@
+"""`dsgnav bench loop`: the lockstep closed loop through ROS while recording (issue 6 item 9).
+
+Runs `dsgnav run`'s node graph (sim_node, dsg_node, policy_node and the recorder with the
+default profile, so every sensor is rendered) for a few episodes and reads the bag back:
+
+- `steps_per_s`: the steady-state lockstep rate, from the recorder's receive times of
+  `episode/status`, step `WARMUP_STEPS` to the last step of each episode (the launch,
+  discovery and each reset are left out); `wall_steps_per_s` is the whole run for scale;
+- `dropped`: messages the publishers sent minus those in the bag. Every per-step message
+  carries its step in its stamp, and the lockstep clock makes the stamps of a run
+  `k * step_dt` for k = 0 .. sum(steps + 1) - 1 (each episode starts one step after the
+  last stamp of the one before), so each per-step topic must hold exactly those stamps;
+  per episode also one EpisodeInfo and one ground-truth DSG, and one ESDF slice per run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import struct
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+WARMUP_STEPS = 10
+# Every per-step stream of the default record profile; all lead with a std_msgs/Header.
+PER_STEP_TOPICS = ("odom", "imu", "camera/color/image_raw", "camera/depth/image_raw",
+                   "camera/semantic/image_raw", "esdf/crop", "graph_observation", "command",
+                   "episode/status")
+
+
+def header_stamp_ns(cdr: bytes) -> int:
+    """The header stamp of a CDR message that starts with std_msgs/Header (no decoding:
+    4 bytes of encapsulation, then int32 sec, uint32 nanosec, little endian)."""
+    sec, nsec = struct.unpack_from("<iI", cdr, 4)
+    return sec * 1_000_000_000 + nsec
+
+
+def count_bag(bag: Path, steps: list[int], step_dt_s: float) -> dict[str, Any]:
+    """Dropped messages and the steady-state rate of a recorded lockstep run."""
+    from dsgnav.bag import read_raw
+
+    dt = round(step_dt_s * 1e9)
+    expected = {k * dt for k in range(sum(s + 1 for s in steps))}
+    stamps: dict[str, set[int]] = defaultdict(set)
+    counts: dict[str, int] = defaultdict(int)
+    status_times: list[tuple[int, int]] = []  # (stamp, receive time)
+    for m in read_raw(bag):
+        name = m.topic.lstrip("/")
+        counts[name] += 1
+        if name in PER_STEP_TOPICS or name in ("episode/info", "dsg/ground_truth"):
+            stamp = header_stamp_ns(m.data)
+            stamps[name].add(stamp)
+            if name == "episode/status":
+                status_times.append((stamp, m.log_time))
+    dropped = {t: len(expected - stamps[t]) for t in PER_STEP_TOPICS}
+    starts, k = set(), 0
+    for s in steps:
+        starts.add(k * dt)
+        k += s + 1
+    for t in ("episode/info", "dsg/ground_truth"):
+        dropped[t] = len(starts - stamps[t])
+    dropped["esdf/slice"] = max(0, 1 - counts["esdf/slice"])
+    # steady state: per episode, status WARMUP_STEPS .. last, by the recorder's clock
+    by_stamp = dict(status_times)
+    n, secs, k = 0, 0.0, 0
+    for s in steps:
+        a, b = (k + min(WARMUP_STEPS, s - 1)) * dt, (k + s) * dt
+        if a in by_stamp and b in by_stamp and b > a:
+            n += (b - a) // dt
+            secs += (by_stamp[b] - by_stamp[a]) / 1e9
+        k += s + 1
+    return {"dropped": sum(dropped.values()),
+            "dropped_per_topic": {t: d for t, d in dropped.items() if d},
+            "steady_steps": int(n), "steady_s": secs, "counts": dict(counts)}
+
+
+def run_bench_loop(policy: str = "random", scene: str = "office-5", episodes: int = 3,
+                   steps: int = 400, seed: int = 0, out: str | None = None,
+                   logs: str | None = None) -> dict[str, Any]:
+    """One recorded node-graph run; the numbers of `dsgnav bench loop`."""
+    from tqdm import tqdm
+
+    from policy_node.cli_learning import build_policy
+    from policy_node.node_graph import RunSpec, run_node_graph
+    from sim_node.sim import SimConfig
+
+    _, obs = build_policy(policy, False, {})
+    tmp = tempfile.TemporaryDirectory(prefix="dsgnav_bench_loop_")
+    bag = Path(out) if out else Path(tmp.name) / "bag"
+    spec = RunSpec(policy=policy, scene=scene, episodes=episodes, seed=seed, observation=obs,
+                   record=bag, log_dir=Path(logs) if logs else None,
+                   extra_params={"sim_node": {"max_steps": steps}})
+    bar = tqdm(total=episodes, unit="episode", disable=not sys.stderr.isatty())
+    t0 = time.monotonic()
+    try:
+        records = run_node_graph(spec, on_episode=lambda r: bar.update())
+    finally:
+        bar.close()
+    wall = time.monotonic() - t0
+    ran = [len(r.actions) for r in records]
+    c = count_bag(bag, ran, SimConfig().step_dt_s)
+    size = sum(f.stat().st_size for f in bag.glob("*.mcap"))
+    result = {
+        "bench": "loop", "policy": policy, "scene": scene, "episodes": episodes,
+        "steps": sum(ran), "profile": "default",
+        "steps_per_s": round(c["steady_steps"] / c["steady_s"], 1) if c["steady_s"] else 0.0,
+        "wall_steps_per_s": round(sum(ran) / wall, 1), "wall_s": round(wall, 1),
+        "dropped": c["dropped"], "dropped_per_topic": c["dropped_per_topic"],
+        "recorded": sum(c["counts"].values()),
+        "bag_mb_per_episode": round(size / max(1, episodes) / 1e6, 2),
+    }
+    tmp.cleanup()
+    return result
+
+
+def _cmd_bench_loop(args: argparse.Namespace) -> int:
+    from dsgnav.cli import CliError
+
+    if args.episodes < 1 or args.steps < WARMUP_STEPS + 2:
+        raise CliError(f"--episodes must be >= 1 and --steps >= {WARMUP_STEPS + 2}")
+    if args.out and Path(args.out).exists():
+        raise CliError(f"--out: {args.out} exists (choose a new bag path)")
+    result = run_bench_loop(args.policy, args.scene, args.episodes, args.steps, args.seed,
+                            args.out, args.logs)
+    print(json.dumps(result))
+    return 0
+
+
+def register(groups: dict[str, Any]) -> None:
+    """`dsgnav bench loop`."""
+    p = groups["bench"].add_parser(
+        "loop", help="lockstep steps/s through ROS while recording; messages dropped",
+        description="Runs the node graph (sim, dsg, policy, recorder: default profile) for "
+        "a few episodes and prints steady-state lockstep steps/s and the messages the "
+        "publishers sent that are missing from the bag (one JSON line last).")
+    p.add_argument("--policy", default="random", help="random | bump | explorer | checkpoint")
+    p.add_argument("--scene", default="office-5")
+    p.add_argument("--episodes", type=int, default=3)
+    p.add_argument("--steps", type=int, default=400, help="steps per episode (max_steps)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None, help="keep the bag here (default: a temp dir)")
+    p.add_argument("--logs", default=None, help="keep each node's output in DIR/NAME.log")
+    p.add_argument("--json", action="store_true", help="(the JSON line is always printed)")
+    p.set_defaults(func=_cmd_bench_loop)
