@@ -64,3 +64,23 @@ def test_pruned_gcn_equals_full_gcnconv():
         assert torch.allclose(x_full[:a], x_pr[:a], atol=1e-5, rtol=0)
         reduced += pruned.num_nodes < full.num_nodes
     assert reduced > len(pairs) // 2  # pruning actually removes nodes
+
+
+def test_pruned_observation_reports_full_graph_size():
+    """A pruned observation carries the node and edge counts of the unpruned one."""
+    import numpy as np
+
+    from dsg_node.observation import ObservationBuilder, ObservationConfig
+    from policy_node.cli_dsg import scene_observation_inputs
+
+    graph, free = scene_observation_inputs("office-1")[:2]
+    full, pruned = ObservationBuilder(ObservationConfig(prune=False)), ObservationBuilder()
+    full.reset(graph, free, 0)
+    pruned.reset(graph, free, 0)
+    rng = np.random.default_rng(0)
+    pose = np.array(graph.position[np.flatnonzero(graph.layer == 3)[0], :2])
+    for _ in range(5):
+        a, b = full.observe(pose[0], pose[1], 0.3), pruned.observe(pose[0], pose[1], 0.3)
+        assert b.pruned and b.num_nodes <= a.num_nodes
+        assert (b.full_num_nodes, b.full_num_edges) == (a.num_nodes, a.edge_index.shape[1])
+        pose = pose + rng.normal(0, 0.3, 2)

@@ -118,6 +118,8 @@ class GraphObservation:
     node_ids: np.ndarray  # uint64[N]
     step: int
     pruned: bool
+    full_num_nodes: int = 0  # nodes / directed edges (self loops included) before pruning;
+    full_num_edges: int = 0  # 0 = unknown (e.g. an observation read from a message without)
 
     @property
     def num_nodes(self) -> int:
@@ -336,7 +338,7 @@ class ObservationBuilder:
             cfg.free_threshold,
             not cfg.no_occlusion_check,
         )
-        keep, edge_index, edge_weight = assemble_observation_graph(
+        keep, edge_index, edge_weight, full_edges = assemble_observation_graph(
             sel, local, self._indptr, self._indices, a, src, dst, cfg.hops, self._prune
         )
         n_act = a  # action nodes are hop 0: always kept, always first
@@ -367,6 +369,8 @@ class ObservationBuilder:
             node_ids=ids,
             step=self.step,
             pruned=self._prune,
+            full_num_nodes=a + sel.size,
+            full_num_edges=int(full_edges),
         )
         self.step += 1
         return obs

@@ -42,7 +42,9 @@ def assemble_observation_graph(
     Returns:
         keep: int64[n] observation-graph nodes kept (0..A-1 action, A + s for sel[s]),
         edge_index: int64[2, E] in new numbering (row 0 source, row 1 target), grouped by
-            target with its self loop first; edge_weight: float32[E].
+            target with its self loop first; edge_weight: float32[E];
+        full_edges: directed edges of the full observation graph, self loops included
+            (what the message reports as `full_num_edges` when pruned).
     """
     s_count = sel.shape[0]
     n_full = num_action + s_count
@@ -175,7 +177,7 @@ def assemble_observation_graph(
                         edge_index[1, e] = t
                         edge_weight[e] = inv_u / np.sqrt(deg[v])
                         e += 1
-    return keep, edge_index, edge_weight
+    return keep, edge_index, edge_weight, deg.sum()
 
 
 def gcn_coefficients(edge_index: np.ndarray, num_nodes: int) -> np.ndarray:

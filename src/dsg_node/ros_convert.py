@@ -93,7 +93,8 @@ def observation_to_msg(obs: GraphObservation, episode_id: int, stamp: int, hops:
     msg.pruned = bool(obs.pruned)
     msg.receptive_hops = int(hops) if obs.pruned else 0
     if full_num_nodes is None:
-        full_num_nodes, full_num_edges = (0, 0) if obs.pruned else (n, e)
+        full_num_nodes, full_num_edges = ((obs.full_num_nodes, obs.full_num_edges) if obs.pruned
+                                          else (n, e))
     msg.full_num_nodes = int(full_num_nodes)
     msg.full_num_edges = int(full_num_edges or 0)
     return msg
@@ -128,6 +129,8 @@ def observation_from_msg(msg: Any) -> GraphObservation:
         node_ids=as_array(msg.node_ids, np.uint64),
         step=int(msg.step),
         pruned=bool(msg.pruned),
+        full_num_nodes=int(msg.full_num_nodes),
+        full_num_edges=int(msg.full_num_edges),
     )
 
 
