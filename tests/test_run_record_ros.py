@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import threading
 import time
 from collections import defaultdict
 from pathlib import Path
@@ -105,8 +106,9 @@ def test_bag_info_lists_the_recorded_episode(recorded):
 
 
 def test_replayed_sim_topics_reproduce_observations_and_commands(recorded, tmp_path):
-    """`dsgnav replay --topics <sim_node's>` into a fresh dsg_node + policy_node: the graph
-    observations and commands they publish equal the recorded ones, field for field.
+    """Replaying the sim_node topics of the bag (`dsgnav replay BAG --topics ...`) into a
+    fresh dsg_node + policy_node (separate processes): the graph observations and
+    commands they publish equal the recorded ones, field for field.
 
     (Not byte for byte: Fast CDR leaves alignment padding uninitialised, so two
     serialisations of one message may differ in their padding bytes.)"""
@@ -117,6 +119,7 @@ def test_replayed_sim_topics_reproduce_observations_and_commands(recorded, tmp_p
     from dsgnav.bag import read_raw
     from dsgnav.dds import ensure_profile
     from dsgnav.launch import Launch
+    from dsgnav.replay import replay as replay_bag
 
     bag, _ = recorded
     want = {n: [m.data for m in read_raw(bag, [n])] for n in ("graph_observation", "command")}
@@ -126,38 +129,45 @@ def test_replayed_sim_topics_reproduce_observations_and_commands(recorded, tmp_p
     rclpy.init()
     node = rclpy.create_node("test_replay_reproduce")
     got: dict[str, list[bytes]] = {"graph_observation": [], "command": []}
-    for name, cls in (("graph_observation", GraphObservation), ("command", DiscreteCommand)):
-        node.create_subscription(cls, name, got[name].append, T.qos(T.STEP_QOS), raw=True)
-    replay = None
+    subs = [node.create_subscription(cls, name, got[name].append, T.qos(T.STEP_QOS), raw=True)
+            for name, cls in (("graph_observation", GraphObservation),
+                              ("command", DiscreteCommand))]
+    replay, result, stop = None, [], threading.Event()
+    sent = {n: list(read_raw(bag, [n])) for n in SIM_TOPICS}
     try:
         launch.start()
         deadline = time.monotonic() + 30
         expected = {"odom": 1, "esdf/slice": 1, "dsg/ground_truth": 1, "episode/info": 2,
                     "episode/status": 2}  # dsg_node's and policy_node's subscriptions
         while not (all(node.count_subscribers(t) >= k for t, k in expected.items())
-                   and node.count_publishers("command") >= 1):
+                   and all(s.get_publisher_count() >= 1 for s in subs)):
             launch.check()
             assert time.monotonic() < deadline, "dsg_node / policy_node not ready"
             rclpy.spin_once(node, timeout_sec=0.05)
-        replay = subprocess.Popen([str(DSGNAV), "replay", str(bag), "--delay", "20",
-                                   "--topics", *SIM_TOPICS],
-                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        # discovery between the two nodes (graph_observation) is not visible from here
+        settle = time.monotonic() + 2.0
+        while time.monotonic() < settle:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        # `dsgnav replay`'s code, in this process: its publishers join a participant that
+        # has already discovered both nodes, so no step is published before they match
+        replay = threading.Thread(target=lambda: result.append(replay_bag(
+            bag, topics=SIM_TOPICS, delay=20.0, stop=stop, progress=False)))
+        replay.start()
         deadline = time.monotonic() + 30
-        while (len(got["command"]) < len(want["command"]) or replay.poll() is None) and (
+        while (len(got["command"]) < len(want["command"]) or replay.is_alive()) and (
                 time.monotonic() < deadline):
             launch.check()
             rclpy.spin_once(node, timeout_sec=0.05)
-        out = replay.communicate(timeout=10)[0]
-        assert replay.returncode == 0, out
         for _ in range(10):  # anything still in flight
             rclpy.spin_once(node, timeout_sec=0.05)
     finally:
-        if replay is not None and replay.poll() is None:
-            replay.kill()
-            replay.wait()
+        stop.set()
+        if replay is not None:
+            replay.join(10)
         node.destroy_node()
         launch.stop()
         rclpy.try_shutdown()
+    assert result and result[0] == sum(len(v) for v in sent.values())  # every sim message
     assert len(want["command"]) > 10  # the recording has a real episode to reproduce
     for name, cls in (("graph_observation", GraphObservation), ("command", DiscreteCommand)):
         assert len(got[name]) == len(want[name]), (name, {k: len(v) for k, v in got.items()})

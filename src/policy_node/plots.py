@@ -49,7 +49,10 @@ def plot_learning_curves(runs: list[Path], labels: list[str], out: Path) -> None
         ax.set_title(title)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle("dsgnav plot curve " + " ".join(str(r) for r in runs), fontsize=9)
+    import textwrap
+
+    cmd = "dsgnav plot curve " + " ".join(str(r) for r in runs)
+    fig.suptitle("\n".join(textwrap.wrap(cmd, 180)), fontsize=8)
     fig.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=110)

@@ -45,7 +45,8 @@ def found_targets(path_xy: np.ndarray, targets_xy: np.ndarray, radius: float) ->
 def read_trajectories(bag: str | Path, max_episodes: int | None = None
                       ) -> list[EpisodeTrajectory]:
     """The bag's episodes that took at least one step, in order (the first `max_episodes`)."""
-    from dsgnav.bag import BagError, bag_topics, read_episodes
+    from dsgnav.bag import BagError, bag_topics, read_messages
+    from policy_node.offline import episodes_by_id
 
     recorded = {t.type: t.name for t in bag_topics(bag)}
     need = (T.ODOM, T.EPISODE_INFO, T.EPISODE_STATUS)
@@ -53,17 +54,26 @@ def read_trajectories(bag: str | Path, max_episodes: int | None = None
     if missing:
         raise BagError(f"{bag}: no {', '.join(missing)} topic(s) in the bag (needed for the "
                        "trajectory)")
+    status_topic = recorded[T.EPISODE_STATUS.type]
+    episodes = [ep for ep in episodes_by_id(bag, [recorded[T.EPISODE_INFO.type], status_topic])
+                if ep.info is not None]
+    # odometry carries no episode id: an episode owns the stamps from its EpisodeInfo's to
+    # the next one's (the simulated clock only moves forward), whatever the arrival order
+    starts = np.array([_ns(ep.info.header.stamp) for ep in episodes], np.int64)
+    paths: list[list[tuple[int, float, float]]] = [[] for _ in episodes]
+    for _, _, m in read_messages(bag, [recorded[T.ODOM.type]]):
+        k = int(np.searchsorted(starts, _ns(m.header.stamp), side="right")) - 1
+        if k >= 0:
+            p = m.pose.pose.position
+            paths[k].append((_ns(m.header.stamp), p.x, p.y))
     out: list[EpisodeTrajectory] = []
-    names = [recorded[T.ODOM.type], recorded[T.EPISODE_STATUS.type]]
-    for ep in read_episodes(bag, names):
-        info, statuses = ep.info, ep.topic(names[1])
-        odom = ep.topic(names[0])
-        if info is None or not statuses or max(int(s.step) for s in statuses) < 1:
+    for ep, path in zip(episodes, paths, strict=True):
+        statuses = ep.topic(status_topic)
+        if not statuses or max(int(s.step) for s in statuses) < 1:
             continue
-        t0 = info.header.stamp.sec * 10**9 + info.header.stamp.nanosec
-        xy = np.array([(m.pose.pose.position.x, m.pose.pose.position.y) for m in odom
-                       if m.header.stamp.sec * 10**9 + m.header.stamp.nanosec >= t0],
-                      np.float64).reshape(-1, 2)
+        info = ep.info
+        path.sort()
+        xy = np.array([(x, y) for _, x, y in path], np.float64).reshape(-1, 2)
         targets = np.asarray(info.target_positions, np.float32).reshape(-1, 3)[:, :2]
         radius = float(info.collection_radius)
         last = max(statuses, key=lambda s: int(s.step))
@@ -74,6 +84,10 @@ def read_trajectories(bag: str | Path, max_episodes: int | None = None
         if max_episodes is not None and len(out) >= max_episodes:
             break
     return out
+
+
+def _ns(stamp) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def plot_trajectories(trajectories: list[EpisodeTrajectory], out: str | Path,
