@@ -24,7 +24,9 @@ from policy_node.evaluate import EpisodeRecord, episode_seed
 
 READY_TIMEOUT_S = 90.0
 STALL_TIMEOUT_S = 60.0
-MATCH_SETTLE_S = 0.5
+MATCH_SETTLE_S = 1.5
+STEP0_TIMEOUT_S = 15.0
+STEP0_RETRIES = 3
 ALL_SENSORS = ("rgb", "depth", "semantic", "esdf_crop")
 
 
@@ -149,15 +151,32 @@ class _Driver:
         settle = time.monotonic() + MATCH_SETTLE_S
         self.spin_until(lambda: time.monotonic() > settle, MATCH_SETTLE_S + 5, "settling")
 
-    def run_episode(self, seed: int) -> EpisodeRecord:
+    def _reset(self, seed: int) -> int:
         req = self.ResetEpisode.Request(scene_name=self.spec.scene, seed=int(seed))
         fut = self.reset.call_async(req)
         self.spin_until(fut.done, READY_TIMEOUT_S, "the reset_episode answer")
         resp = fut.result()
         if not resp.success:
             raise NodeGraphError(f"reset refused: {resp.message}")
-        ep = int(resp.info.episode_id)
         self.last_progress = time.monotonic()
+        return int(resp.info.episode_id)
+
+    def run_episode(self, seed: int) -> EpisodeRecord:
+        ep = self._reset(seed)
+        for _ in range(STEP0_RETRIES):
+            # Discovery shows endpoints, not which pairs have matched: if a volatile step-0
+            # message was lost, the lockstep never starts. The episode is a function of its
+            # seed, so resetting again with the same seed replays the same episode.
+            started = time.monotonic()
+            self.spin_until(lambda ep=ep, started=started: len(self.statuses.get(ep, ())) > 1
+                            or time.monotonic() - started > STEP0_TIMEOUT_S,
+                            STEP0_TIMEOUT_S + 5, f"episode {ep} step 1")
+            if len(self.statuses.get(ep, ())) > 1:
+                break
+            self.node.get_logger().warning(
+                f"episode {ep} did not start within {STEP0_TIMEOUT_S:.0f} s; resetting again")
+            self.statuses.pop(ep, None)
+            ep = self._reset(seed)
 
         def finished() -> bool:
             if time.monotonic() - self.last_progress > STALL_TIMEOUT_S:

@@ -99,8 +99,8 @@ class PPOConfig:
 
     @property
     def num_updates(self) -> int:
-        """Learner updates in the whole run."""
-        return max(1, self.total_steps // self.batch_size)
+        """Learner updates in the whole run (enough for at least `total_steps`)."""
+        return max(1, -(-self.total_steps // self.batch_size))  # ceil: at least total_steps
 
 
 PPO_CONFIGS: dict[str, PPOConfig] = {
