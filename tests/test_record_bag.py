@@ -258,3 +258,27 @@ def test_recorder_refuses_unknown_profile_and_existing_output(tmp_path):
     r = subprocess.run([RECORD, "--ros-args", "-p", f"output:={tmp_path}"],
                        capture_output=True, text=True, timeout=60)
     assert r.returncode == 2 and "already exists" in r.stdout + r.stderr
+
+
+def test_read_episodes_keeps_a_late_message_in_its_own_episode(tmp_path):
+    """A command of episode 1 that the recorder got after episode 2's EpisodeInfo stays in 1."""
+    from dsgnav_msgs.msg import DiscreteCommand, EpisodeInfo
+    from rclpy.serialization import serialize_message
+
+    from dsgnav import topics as T
+    from dsgnav.bag import BagWriter, qos_profiles, read_episodes
+
+    w = BagWriter(tmp_path / "bag")
+    for t in (T.EPISODE_INFO, T.COMMAND):
+        w.add_topic(t.name, t.type, qos_profiles(t.qos))
+    clock = iter(range(1, 100))
+    w.write(T.EPISODE_INFO.name, serialize_message(EpisodeInfo(episode_id=1)), next(clock))
+    w.write(T.COMMAND.name, serialize_message(DiscreteCommand(episode_id=1, step=0)), next(clock))
+    w.write(T.EPISODE_INFO.name, serialize_message(EpisodeInfo(episode_id=2)), next(clock))
+    w.write(T.COMMAND.name, serialize_message(DiscreteCommand(episode_id=1, step=1)), next(clock))
+    w.write(T.COMMAND.name, serialize_message(DiscreteCommand(episode_id=2, step=0)), next(clock))
+    w.close()
+    eps = list(read_episodes(tmp_path / "bag"))
+    assert [e.episode_id for e in eps] == [1, 2]
+    assert sorted(eps[0].by_step(T.COMMAND.name)) == [0, 1]
+    assert sorted(eps[1].by_step(T.COMMAND.name)) == [0]

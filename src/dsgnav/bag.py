@@ -575,44 +575,34 @@ def transitions(episode: Episode, observation: str = T.GRAPH_OBSERVATION.name,
 
 
 def read_episodes(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[Episode]:
-    """Decode a bag and yield it episode by episode, in order (for offline training).
+    """Decode a bag and yield it episode by episode, in episode-id order (offline training).
 
-    An episode is yielded once the EpisodeInfo of the next one arrives (or the bag ends);
-    a message of an already yielded episode that arrives later is dropped.
+    A message that carries `episode_id` joins that episode wherever it arrived (the
+    recorder may receive an episode's last command after the next EpisodeInfo); the others
+    (odometry, images, IMU, markers, DSG snapshots) join the episode whose EpisodeInfo
+    arrived last before them. The selected topics are decoded before the first yield.
     """
     info_type = T.EPISODE_INFO.type
-    current: Episode | None = None
-    done: set[int] = set()
     names = None if topics is None else list(topics)
     if names is not None:  # always bring the episode boundaries along
         names += [t.name for t in bag_topics(path) if t.type == info_type]
-    pending: dict[int, Episode] = {}
+    episodes: dict[int, Episode] = {}
+    current: Episode | None = None
     for topic, t, msg in read_messages(path, None if names is None else sorted(set(names))):
-        is_info = type(msg).__msgtype__ == info_type
         eid = getattr(msg, "episode_id", None)
         if eid is None:
             ep = current
-        else:
-            eid = int(eid)
-            if eid in done:
-                continue
-            ep = pending.get(eid)
             if ep is None:
-                ep = pending[eid] = Episode(eid)
-        if is_info:
-            ep.info = msg
-            if current is not None and current is not ep:
-                done.add(current.episode_id)
-                yield pending.pop(current.episode_id)
-            current = ep
-        if ep is None:
-            continue  # before any episode
-        if current is None:
-            current = ep
+                continue  # before any episode
+        else:
+            ep = episodes.setdefault(int(eid), Episode(int(eid)))
+            if type(msg).__msgtype__ == info_type:
+                ep.info = msg
+                current = ep
         ep.messages.setdefault(topic, []).append(msg)
         ep.log_times.setdefault(topic, []).append(t)
-    for eid in sorted(pending):
-        yield pending[eid]
+    for eid in sorted(episodes):
+        yield episodes[eid]
 
 
 # ---- recovery of a killed recording ----------------------------------------------------

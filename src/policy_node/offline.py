@@ -121,32 +121,13 @@ def _offsets(sizes: Sequence[int]) -> np.ndarray:
     return np.concatenate([[0], np.cumsum(np.asarray(sizes, np.int64))]).astype(np.int64)
 
 
-def episodes_by_id(bag: str | Path, names: list[str]) -> list:
-    """The bag's episodes (`dsgnav.bag.Episode`), grouped by the `episode_id` every one of
-    these topics carries, in id order. Unlike grouping by arrival, a message that the
-    recorder received after the next episode's EpisodeInfo (e.g. the last command of an
-    episode) still joins its own episode."""
-    from dsgnav.bag import Episode, read_messages
-
-    eps: dict[int, Episode] = {}
-    info_type = T.EPISODE_INFO.type
-    for topic, t, msg in read_messages(bag, [n for n in names if n]):
-        eid = int(msg.episode_id)
-        ep = eps.setdefault(eid, Episode(eid))
-        if type(msg).__msgtype__ == info_type:
-            ep.info = msg
-        ep.messages.setdefault(topic, []).append(msg)
-        ep.log_times.setdefault(topic, []).append(t)
-    return [eps[k] for k in sorted(eps)]
-
-
 def extract_dataset(bags: Iterable[str | Path], progress: bool = False) -> OfflineDataset:
     """Every complete step of every episode of the bags: the policy's graph observation,
     the command that answered it, and the reward / done of the status that followed."""
     from tqdm import tqdm
 
     from dsg_node.ros_convert import observation_from_msg
-    from dsgnav.bag import BagError, bag_topics, transitions
+    from dsgnav.bag import BagError, bag_topics, read_episodes, transitions
 
     cols: dict[str, list] = {k: [] for k in (
         "features", "node_layer", "node_ids", "edge_index", "edge_weight", "n", "e",
@@ -165,7 +146,7 @@ def extract_dataset(bags: Iterable[str | Path], progress: bool = False) -> Offli
             raise DatasetError(f"{bag}: no {', '.join(missing)} topic(s) in the bag (record "
                                "with the `default` or `training` profile)")
         names = [recorded[t.type] for t in NEEDED_TOPICS]
-        for ep in episodes_by_id(bag, names + [recorded.get(T.EPISODE_INFO.type, "")]):
+        for ep in read_episodes(bag, [n for n in names if n]):
             steps = transitions(ep, *names)
             if not steps:
                 continue  # the launcher's start-up episode, or cut before its first step

@@ -45,8 +45,7 @@ def found_targets(path_xy: np.ndarray, targets_xy: np.ndarray, radius: float) ->
 def read_trajectories(bag: str | Path, max_episodes: int | None = None
                       ) -> list[EpisodeTrajectory]:
     """The bag's episodes that took at least one step, in order (the first `max_episodes`)."""
-    from dsgnav.bag import BagError, bag_topics, read_messages
-    from policy_node.offline import episodes_by_id
+    from dsgnav.bag import BagError, bag_topics, read_episodes, read_messages
 
     recorded = {t.type: t.name for t in bag_topics(bag)}
     need = (T.ODOM, T.EPISODE_INFO, T.EPISODE_STATUS)
@@ -55,7 +54,7 @@ def read_trajectories(bag: str | Path, max_episodes: int | None = None
         raise BagError(f"{bag}: no {', '.join(missing)} topic(s) in the bag (needed for the "
                        "trajectory)")
     status_topic = recorded[T.EPISODE_STATUS.type]
-    episodes = [ep for ep in episodes_by_id(bag, [recorded[T.EPISODE_INFO.type], status_topic])
+    episodes = [ep for ep in read_episodes(bag, [status_topic])
                 if ep.info is not None]
     # odometry carries no episode id: an episode owns the stamps from its EpisodeInfo's to
     # the next one's (the simulated clock only moves forward), whatever the arrival order
