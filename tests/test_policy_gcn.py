@@ -8,7 +8,7 @@ import torch
 
 from policy_node.gcn import batch_graphs
 from policy_node.model import GraphPolicy, ModelConfig
-from policy_node.synthetic import gcn_coefficients, prune_k_hop, synthetic_observations
+from policy_node.synthetic import prune_k_hop, synthetic_observations
 
 
 def _dense(obs) -> np.ndarray:
@@ -50,8 +50,6 @@ def test_synthetic_coefficients_are_gcn_norm() -> None:
     ours = {(int(s), int(t)): float(x) for s, t, x in triples}
     assert ours.keys() == ref.keys()
     assert max(abs(ours[k] - ref[k]) for k in ref) < 1e-6
-    np.testing.assert_allclose(gcn_coefficients(o.edge_index, o.features.shape[0]),
-                               o.edge_weight)
 
 
 def test_pruned_action_embeddings_match_pyg_full() -> None:

@@ -23,6 +23,7 @@ from dsg_node.dsg import OBJECTS, PLACES, ROOMS, SceneGraph
 from dsg_node.free_space import EsdfFreeSpace
 from dsg_node.labels import LabelMap
 from dsg_node.observation import GraphObservation
+from dsg_node.prune import gcn_coefficients
 from dsgnav import topics
 
 
@@ -105,11 +106,9 @@ def gcn_weights(edge_index: np.ndarray, num_nodes: int) -> tuple[np.ndarray, np.
     of the graph as given: for messages that leave `edge_weight` empty."""
     src, dst = edge_index
     loops = np.setdiff1d(np.arange(num_nodes), src[src == dst])
-    src = np.concatenate([src, loops])
-    dst = np.concatenate([dst, loops])
-    deg = np.bincount(dst, minlength=num_nodes).astype(np.float64)
-    w = (1.0 / np.sqrt(deg[src] * deg[dst])).astype(np.float32)
-    return np.stack([src, dst]).astype(np.int64), w
+    edge_index = np.stack([np.concatenate([src, loops]),
+                           np.concatenate([dst, loops])]).astype(np.int64)
+    return edge_index, gcn_coefficients(edge_index, num_nodes)
 
 
 def observation_from_msg(msg: Any) -> GraphObservation:

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from dsg_node.prune import gcn_coefficients  # the one GCN normalisation
+
 NUM_FEATURES = 10
 NUM_ACTION_NODES = 8
 LAYER_ACTION, LAYER_OBJECT, LAYER_PLACE, LAYER_ROOM = 0, 2, 3, 4
@@ -30,13 +32,6 @@ class SyntheticObservation:
     node_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint64))
     step: int = 0
     pruned: bool = False
-
-
-def gcn_coefficients(edge_index: np.ndarray, num_nodes: int) -> np.ndarray:
-    """`1/sqrt(deg_i deg_j)` per edge, deg counting in-edges (self loops included)."""
-    deg = np.bincount(edge_index[1], minlength=num_nodes).astype(np.float64)
-    inv = np.where(deg > 0, 1.0 / np.sqrt(np.maximum(deg, 1.0)), 0.0)
-    return (inv[edge_index[0]] * inv[edge_index[1]]).astype(np.float32)
 
 
 def _undirected_with_self_loops(pairs: np.ndarray, num_nodes: int,
