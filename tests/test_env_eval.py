@@ -165,13 +165,13 @@ def test_train_smoke_and_resume(tmp_path):
 def test_committed_model_matches_its_config_and_eval():
     """models/dsgnav_gcn/policy.pt loads, was trained from configs/gcn_default.yaml for 10^6
     steps, and its eval JSON holds 50 episodes on each of office-5..7."""
-    from dsgnav.config import load_yaml, to_dict
+    from dsgnav.config import from_dict, load_yaml
     from policy_node.train import TrainConfig
 
     repo = Path(__file__).resolve().parents[1]
     ck = load_checkpoint(repo / "models/dsgnav_gcn/policy.pt")
     cfg = load_yaml(TrainConfig, repo / "configs/gcn_default.yaml")
-    assert ck.raw["train_config"] == to_dict(cfg)
+    assert from_dict(TrainConfig, ck.raw["train_config"]) == cfg  # typed: new fields default
     assert ck.raw["global_step"] >= cfg.ppo.total_steps
     assert ck.observation == cfg.env.observation
     rep = json.loads((repo / "models/dsgnav_gcn/eval_office5-7.json").read_text())

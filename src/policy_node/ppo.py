@@ -40,7 +40,11 @@ Collate = Callable[[list[Any]], Any]
 
 @dataclass
 class PPOConfig:
-    """Every PPO hyperparameter, one field each (batch sizes count environment steps)."""
+    """Every PPO hyperparameter, one field each (batch sizes count environment steps).
+
+    The field defaults are the `default` preset, so a partial config file changes only
+    what it names; `PPO_CONFIGS["paper"]` holds the paper's values.
+    """
 
     total_steps: int = 1_000_000
     """Environment steps to train for, summed over all environments (paper: 10^6)."""
@@ -48,11 +52,11 @@ class PPOConfig:
     """Environments stepped together by the collector."""
     batch_size: int = 4096
     """Steps per update (= num_envs * rollout steps per env; paper: 4096)."""
-    minibatch_size: int = 128
+    minibatch_size: int = 1024
     """Steps per SGD minibatch (paper: 128)."""
-    update_epochs: int = 30
+    update_epochs: int = 4
     """SGD passes over each batch (paper: 30 SGD iterations)."""
-    learning_rate: float = 1e-4
+    learning_rate: float = 5e-4
     """Adam step size (paper: 1e-4)."""
     anneal_lr: bool = False
     """Anneal the learning rate linearly to 0 over `total_steps`."""
@@ -71,7 +75,7 @@ class PPOConfig:
     vf_coef: float = 0.25
     """Weight of the value loss (authors' code: 0.25; the loss is the plain mean squared
     error, RLlib's convention, without CleanRL's extra factor 0.5)."""
-    ent_coef: float = 0.01
+    ent_coef: float = 0.03
     """Weight of the entropy bonus (authors' code: 0.01)."""
     norm_adv: bool = True
     """Normalise advantages per minibatch to zero mean, unit std."""
@@ -105,14 +109,13 @@ class PPOConfig:
 
 PPO_CONFIGS: dict[str, PPOConfig] = {
     # The paper's hyperparameters (and its authors' code for the ones the paper omits).
-    "paper": PPOConfig(),
+    "paper": PPOConfig(minibatch_size=128, update_epochs=30, learning_rate=1e-4, ent_coef=0.01),
     # The fastest config that learned at least as well as `paper` over the same steps
     # (2-core sweep, 150k-300k steps on office-1..4, see models/dsgnav_gcn/README.md):
-    # 4x larger minibatches and 7.5x fewer SGD passes make an update ~5x cheaper; the
+    # 8x larger minibatches and 7.5x fewer SGD passes make an update ~5x cheaper; the
     # higher step size makes up for fewer steps, and a 3x entropy bonus keeps the policy
     # from collapsing onto "forward" in the first 100k steps (seen with 0.01).
-    "default": PPOConfig(minibatch_size=1024, update_epochs=4, learning_rate=5e-4,
-                         ent_coef=0.03),
+    "default": PPOConfig(),
 }
 
 
