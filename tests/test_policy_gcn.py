@@ -186,24 +186,3 @@ def test_model_config_uses_the_config_system() -> None:
         from_dict(ModelConfig, {"num_action_nodes": 0})
     assert GraphPolicy(cfg).readout_mlp[0].in_features == 64
 
-
-def test_input_scale_multiplies_the_features() -> None:
-    """A model with input_scale on x equals the same weights without it on x * scale."""
-    import dataclasses
-
-    from policy_node.model import GraphPolicy, ModelConfig
-
-    scale = tuple(float(v) for v in np.linspace(0.1, 1.0, 10))
-    torch.manual_seed(0)
-    scaled = GraphPolicy(ModelConfig(input_scale=scale))
-    plain = GraphPolicy(ModelConfig())
-    plain.load_state_dict(scaled.state_dict())
-    obs = synthetic_observations(4, seed=3)
-    shifted = [dataclasses.replace(o, features=o.features * np.float32(scale)) for o in obs]
-    with torch.no_grad():
-        a = scaled.logits(scaled.collate(obs))
-        b = plain.logits(plain.collate(shifted))
-        c = plain.logits(plain.collate(obs))
-    assert torch.allclose(a, b, atol=1e-5) and not torch.allclose(a, c, atol=1e-5)
-    with pytest.raises(ValueError, match="input_scale"):
-        ModelConfig(input_scale=(1.0, 2.0))

@@ -41,13 +41,8 @@ class ModelConfig:
     """Readout MLP widths (paper: two layers of 512)."""
     num_actions: int = 3
     """Discrete actions: forward, turn left, turn right (sim_node.actions)."""
-    input_scale: tuple[float, ...] = ()
-    """Fixed per-feature factors applied to the node features before the first GCN layer
-    (empty: none, the paper's network). The observation itself is unchanged."""
 
     def __post_init__(self) -> None:
-        if self.input_scale and len(self.input_scale) != self.in_features:
-            raise ValueError(f"input_scale needs {self.in_features} values")
         if self.readout == "action_nodes" and self.num_action_nodes < 1:
             raise ValueError("readout action_nodes needs num_action_nodes >= 1")
         if self.gcn_layers < 1 or self.gcn_channels < 1:
@@ -90,17 +85,12 @@ class GraphPolicy(nn.Module):
         self.readout_mlp = nn.Sequential(*mlp)
         self.actor = layer_init(nn.Linear(readout_in, cfg.num_actions), std=0.01)
         self.critic = layer_init(nn.Linear(readout_in, 1), std=1.0)
-        self._scale = (torch.tensor(cfg.input_scale, dtype=torch.float32)
-                       if cfg.input_scale else None)
-
-    def _inputs(self, batch: GraphBatch) -> torch.Tensor:
-        return batch.x if self._scale is None else batch.x * self._scale
 
     # ---- backbone -----------------------------------------------------------------------
 
     def node_embeddings(self, batch: GraphBatch) -> torch.Tensor:
         """3 x (GCN + ReLU) over every node of the batch: float[sum N, C]."""
-        h = self._inputs(batch)
+        h = batch.x
         for layer in self.gcn:
             h = torch.relu(layer(h, batch.full))
         return h
@@ -112,7 +102,7 @@ class GraphPolicy(nn.Module):
         """
         if batch.layers is None or len(batch.layers) != len(self.gcn):
             return self.node_embeddings(batch).index_select(0, batch.action_rows)
-        h = self._inputs(batch)
+        h = batch.x
         for layer, plan in zip(self.gcn, batch.layers, strict=True):
             h = torch.relu_(layer(h, plan))  # in place: addmm keeps no output
         return h
