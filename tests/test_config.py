@@ -1,4 +1,4 @@
-"""Issue 2: the one typed config system (dataclasses <-> YAML <-> ROS parameters)."""
+"""The one typed config system (dataclasses <-> YAML <-> ROS parameters)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 4 item 7: dsg_node over real DDS, fed by a real sim_node (reveal) or by Hydra's
+"""dsg_node over real DDS, fed by a real sim_node (reveal) or by Hydra's
 topic / a spark_dsg file, gives exactly the in-process ObservationBuilder's observations."""
 
 from __future__ import annotations

@@ -8,9 +8,9 @@ import numpy as np
 import torch
 from dsg_synthetic import office
 
-from dsg_node.coverage import coverage_walk
 from dsg_node.observation import ObservationBuilder, ObservationConfig
 from dsg_node.prune import gcn_coefficients
+from dsgnav_lab.coverage_walk import coverage_walk
 
 
 def episode_states(n_states: int = 120):
@@ -71,7 +71,7 @@ def test_pruned_observation_reports_full_graph_size():
     import numpy as np
 
     from dsg_node.observation import ObservationBuilder, ObservationConfig
-    from policy_node.cli_dsg import scene_observation_inputs
+    from dsgnav_lab.cli.options import scene_observation_inputs
 
     graph, free = scene_observation_inputs("office-1")[:2]
     full, pruned = ObservationBuilder(ObservationConfig(prune=False)), ObservationBuilder()

@@ -109,16 +109,10 @@ def test_reveal_on_a_simulator_office():
     """On the simulator's office-5 (its ground-truth DSG and ESDF) the reveal is exact too."""
     from dsg_node.dsg import SceneGraph
     from dsg_node.free_space import EsdfFreeSpace
+    from sim_node.scene import load_scene
 
-    try:
-        from sim_node.scene import load_scene
-
-        scene = load_scene("office-5")
-        g = SceneGraph.from_binary(scene.gt_dsg_binary())
-    except (ImportError, NotImplementedError) as e:  # the simulator has not landed
-        import pytest
-
-        pytest.skip(f"sim_node scene not available: {e}")
+    scene = load_scene("office-5")
+    g = SceneGraph.from_binary(scene.gt_dsg_binary())
     fs = EsdfFreeSpace(scene.esdf, scene.resolution, scene.origin)
     rng = np.random.default_rng(4)
     src = RevealSource(g, fs)

@@ -1,4 +1,4 @@
-"""Issue 5: the in-process environment, evaluation, checkpoints and training plumbing."""
+"""The in-process environment, evaluation, checkpoints and training plumbing."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from dsg_node.observation import ObservationConfig
-from policy_node.env import ENV_ID, EnvConfig, ObjectSearchEnv, ObjectSearchVectorEnv
-from policy_node.evaluate import episode_seed, evaluation_report, run_episodes
+from dsgnav_lab.env import ENV_ID, EnvConfig, ObjectSearchEnv, ObjectSearchVectorEnv
+from dsgnav_lab.evaluate import episode_seed, evaluation_report, run_episodes
 from policy_node.model import GraphPolicy, ModelConfig
 from policy_node.policies import (
     CheckpointError,
@@ -166,7 +166,7 @@ def test_committed_model_matches_its_config_and_eval():
     """models/dsgnav_gcn/policy.pt loads, was trained from configs/gcn_default.yaml for 10^6
     steps, and its eval JSON holds 50 episodes on each of office-5..7."""
     from dsgnav.config import from_dict, load_yaml
-    from policy_node.train import TrainConfig
+    from dsgnav_lab.train_config import TrainConfig
 
     repo = Path(__file__).resolve().parents[1]
     ck = load_checkpoint(repo / "models/dsgnav_gcn/policy.pt")

@@ -1,4 +1,4 @@
-"""Issue 2: our interfaces cross real OS processes over Fast DDS and arrive intact."""
+"""Our interfaces cross real OS processes over Fast DDS and arrive intact."""
 
 from __future__ import annotations
 

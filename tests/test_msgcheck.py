@@ -1,4 +1,4 @@
-"""Issue 2: missing or stale message packages give one line and a non-zero exit, no traceback."""
+"""Missing or stale message packages give one line and a non-zero exit, no traceback."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 6: the node graph (`dsgnav run`) equals in-process eval, and dies cleanly."""
+"""The node graph (`dsgnav run`) equals in-process eval, and dies cleanly."""
 
 from __future__ import annotations
 
@@ -13,10 +13,10 @@ from pathlib import Path
 import pytest
 
 from dsg_node.observation import ObservationConfig
-from policy_node.env import EnvConfig
-from policy_node.evaluate import episode_seed, run_episodes
+from dsgnav_lab.env import EnvConfig
+from dsgnav_lab.evaluate import episode_seed, run_episodes
+from dsgnav_lab.node_graph import RunSpec, run_node_graph
 from policy_node.model import GraphPolicy, ModelConfig
-from policy_node.node_graph import RunSpec, run_node_graph
 from policy_node.policies import make_policy, save_checkpoint
 from sim_node.sim import SimConfig
 

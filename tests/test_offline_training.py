@@ -1,4 +1,4 @@
-"""Issue 6 items 6-7: trajectory plots, datasets and behaviour cloning from a real recording."""
+"""Trajectory plots, datasets and behaviour cloning from a real recording."""
 
 from __future__ import annotations
 
@@ -8,20 +8,20 @@ import numpy as np
 import pytest
 
 from dsg_node.observation import ObservationConfig
-from dsgnav.bag import BagWriter, qos_profiles
-from dsgnav.cli import main as dsgnav_main
-from policy_node.env import EnvConfig, ObjectSearchEnv
-from policy_node.evaluate import episode_seed
-from policy_node.explorer import ExplorerPolicy
-from policy_node.node_graph import RunSpec, run_node_graph
-from policy_node.offline import (
-    BCConfig,
+from dsgnav_lab.cli import main as dsgnav_main
+from dsgnav_lab.env import EnvConfig, ObjectSearchEnv
+from dsgnav_lab.evaluate import episode_seed
+from dsgnav_lab.node_graph import RunSpec, run_node_graph
+from dsgnav_lab.offline import (
     action_agreement,
     behaviour_cloning,
     extract_dataset,
     load_dataset,
     save_dataset,
 )
+from dsgnav_lab.train_config import BCConfig
+from policy_node.explorer import ExplorerPolicy
+from record_node.bag import BagWriter, qos_profiles
 from sim_node.sim import SimConfig
 
 pytestmark = pytest.mark.ros
@@ -144,7 +144,7 @@ def test_train_offline_writes_a_checkpoint_ppo_starts_from(dataset, tmp_path, ca
 def test_trajectory_plot(recording, tmp_path):
     """The trajectory figure: the episode's path from odometry, found targets consistent
     with the status, and a PNG written."""
-    from policy_node.trajectory import read_trajectories
+    from dsgnav_lab.figures.trajectory import read_trajectories
 
     bag, records = recording
     (tr,) = read_trajectories(bag)

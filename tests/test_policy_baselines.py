@@ -70,9 +70,9 @@ def test_gnn_policy_samples_its_distribution_with_the_drivers_rng() -> None:
     """Sampling follows softmax(logits), replays per seed; greedy takes the argmax."""
     import torch
 
+    from dsgnav_lab.synthetic import synthetic_observation
     from policy_node.model import GraphPolicy
     from policy_node.policies import GnnPolicy
-    from policy_node.synthetic import synthetic_observation
 
     model = GraphPolicy()
     with torch.no_grad():  # a policy whose distribution is fixed: [0.2, 0.5, 0.3]

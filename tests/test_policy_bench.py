@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from dsgnav.cli import build_parser
+from dsgnav_lab.cli import build_parser
 
 
 def test_bench_policy_prints_json_last(capsys) -> None:

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
+from dsgnav_lab.synthetic import prune_k_hop, synthetic_observations
 from policy_node.gcn import batch_graphs
 from policy_node.model import GraphPolicy, ModelConfig
-from policy_node.synthetic import prune_k_hop, synthetic_observations
 
 
 def _dense(obs) -> np.ndarray:
@@ -56,7 +56,7 @@ def test_pruned_action_embeddings_match_pyg_full() -> None:
     """Ours on 3-hop-pruned graphs equals PyG GCNConv on the full graphs to 1e-5."""
     from torch_geometric.data import Batch
 
-    from policy_node.bench import PygPolicy, to_pyg
+    from dsgnav_lab.bench.policy import PygPolicy, to_pyg
 
     torch.manual_seed(0)
     full = synthetic_observations(16, seed=3)

@@ -1,4 +1,4 @@
-"""Issue 5: policy_node loads checkpoints safely and refuses unusable ones with one line."""
+"""policy_node loads checkpoints safely and refuses unusable ones with one line."""
 
 from __future__ import annotations
 
@@ -47,7 +47,7 @@ def test_policy_node_answers_an_observation(tmp_path):
 
     from dsg_node.ros_convert import observation_to_msg
     from dsgnav import topics
-    from policy_node.env import EnvConfig, ObjectSearchEnv
+    from dsgnav_lab.env import EnvConfig, ObjectSearchEnv
 
     ck = tmp_path / "ck.pt"
     save_checkpoint(ck, GraphPolicy(), ObservationConfig())

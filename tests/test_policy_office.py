@@ -12,7 +12,7 @@ pytest.importorskip("dsg_node.observation")
 
 @pytest.fixture(scope="module")
 def office_obs():
-    from policy_node.bench import office_observations
+    from dsgnav_lab.bench.policy import office_observations
 
     return office_observations(12, "office-1", seed=3)
 
@@ -21,7 +21,7 @@ def test_real_observations_fit_the_policy(office_obs) -> None:
     """Builder output is symmetric, pruned as the contract says, and matches PyG on the full."""
     from torch_geometric.data import Batch
 
-    from policy_node.bench import PygPolicy, to_pyg
+    from dsgnav_lab.bench.policy import PygPolicy, to_pyg
     from policy_node.gcn import is_symmetric
     from policy_node.model import GraphPolicy
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from policy_node.stats import METRICS, bootstrap_ci, markdown_table, summarize
+from dsgnav_lab.stats import METRICS, bootstrap_ci, markdown_table, summarize
 
 
 def _loop_bootstrap(x: np.ndarray, resamples: int, seed: int) -> tuple[float, float]:

@@ -1,4 +1,4 @@
-"""End-to-end correctness of policy_node.ppo: a small MLP learns CartPole-v1."""
+"""End-to-end correctness of dsgnav_lab.ppo: a small MLP learns CartPole-v1."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from torch import nn
 from torch.distributions import Categorical
 
 from dsgnav.config import replace
+from dsgnav_lab.ppo import PPOConfig, train
 from policy_node.model import layer_init
-from policy_node.ppo import PPOConfig, train
 
 SOLVED = 475.0
 MAX_STEPS = 100_000

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from dsgnav.config import ConfigError, from_dict, to_dict
-from policy_node.ppo import (
+from dsgnav_lab.ppo import (
     PPOConfig,
     RolloutBuffer,
     RolloutCollector,
@@ -142,8 +142,8 @@ def test_linear_learning_rate_anneal() -> None:
 
 def test_ppo_update_on_graphs_improves_the_surrogate() -> None:
     """One update on graph observations raises the probability of advantaged actions."""
+    from dsgnav_lab.synthetic import prune_k_hop, synthetic_observations
     from policy_node.model import GraphPolicy
-    from policy_node.synthetic import prune_k_hop, synthetic_observations
 
     torch.manual_seed(0)
     model = GraphPolicy()

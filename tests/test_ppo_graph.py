@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
+from dsgnav_lab.ppo import PPOConfig, train
+from dsgnav_lab.synthetic import prune_k_hop, synthetic_observation
 from policy_node.model import GraphPolicy, ModelConfig
-from policy_node.ppo import PPOConfig, train
-from policy_node.synthetic import prune_k_hop, synthetic_observation
 
 
 class ActionNodeBandit:

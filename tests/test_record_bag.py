@@ -1,4 +1,4 @@
-"""Issue 6: dsgnav-record (a real process over DDS) writes rosbag2 MCAP bags any reader decodes."""
+"""dsgnav-record (a real process over DDS) writes rosbag2 MCAP bags any reader decodes."""
 
 from __future__ import annotations
 
@@ -162,7 +162,7 @@ def test_bag_has_the_jazzy_mcap_layout(recorded):
 def test_read_episodes_groups_by_episode_and_step(recorded):
     """read_episodes yields each episode with its info and every step of each topic."""
     from dsgnav import topics as T
-    from dsgnav.bag import read_episodes, transitions
+    from record_node.bag import read_episodes, transitions
 
     bag, _ = recorded
     episodes = list(read_episodes(bag))
@@ -220,7 +220,7 @@ def test_stop_mid_stream_leaves_a_readable_bag(tmp_path, sig):
 
 def test_sigkill_leaves_whole_chunks_that_recover_completes(tmp_path):
     """SIGKILL: no metadata.yaml, but `dsgnav bag recover` keeps every flushed chunk."""
-    from dsgnav.bag import recover
+    from record_node.bag import recover
 
     out = tmp_path / "bag"
     with recorder(out, "flush_period_s:=0.2") as rec, publisher(1, 200, 100, at=500) as pub:
@@ -266,7 +266,7 @@ def test_read_episodes_keeps_a_late_message_in_its_own_episode(tmp_path):
     from rclpy.serialization import serialize_message
 
     from dsgnav import topics as T
-    from dsgnav.bag import BagWriter, qos_profiles, read_episodes
+    from record_node.bag import BagWriter, qos_profiles, read_episodes
 
     w = BagWriter(tmp_path / "bag")
     for t in (T.EPISODE_INFO, T.COMMAND):

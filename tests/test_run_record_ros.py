@@ -15,7 +15,7 @@ import pytest
 from rosutil import assert_plain_equal, to_plain
 
 from dsgnav import topics as T
-from policy_node.node_graph import RunSpec, run_node_graph
+from dsgnav_lab.node_graph import RunSpec, run_node_graph
 
 pytestmark = pytest.mark.ros
 DSGNAV = Path(sys.executable).with_name("dsgnav")
@@ -116,10 +116,10 @@ def test_replayed_sim_topics_reproduce_observations_and_commands(recorded, tmp_p
     from dsgnav_msgs.msg import DiscreteCommand, GraphObservation
     from rclpy.serialization import deserialize_message
 
-    from dsgnav.bag import read_raw
     from dsgnav.dds import ensure_profile
-    from dsgnav.launch import Launch
-    from dsgnav.replay import replay as replay_bag
+    from dsgnav_lab.launch import Launch
+    from record_node.bag import read_raw
+    from record_node.replay import replay as replay_bag
 
     bag, _ = recorded
     want = {n: [m.data for m in read_raw(bag, [n])] for n in ("graph_observation", "command")}
@@ -179,8 +179,8 @@ def test_replayed_sim_topics_reproduce_observations_and_commands(recorded, tmp_p
 def test_bench_loop_counts_a_missing_message_as_dropped(recorded, tmp_path):
     """`dsgnav bench loop`'s bag count: the launcher's bag drops none; a copy without one
     camera image and one command drops exactly two, and the steady rate is measured."""
-    from dsgnav.bag import BagWriter, bag_topics, read_raw
-    from policy_node.cli_bench_loop import count_bag
+    from dsgnav_lab.bench.loop import count_bag
+    from record_node.bag import BagWriter, bag_topics, read_raw
     from sim_node.sim import SimConfig
 
     bag, records = recorded

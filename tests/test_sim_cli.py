@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import spark_dsg as sd
 
-from dsgnav.cli import CliError, build_parser
+from dsgnav_lab.cli import build_parser
+from dsgnav_lab.cli.errors import CliError
 
 
 def _run(argv):

@@ -1,4 +1,4 @@
-"""Issue 3 item 6: sim_node over real DDS (a real `dsgnav-sim` process) equals OfficeSim."""
+"""sim_node over real DDS (a real `dsgnav-sim` process) equals OfficeSim."""
 
 from __future__ import annotations
 
@@ -34,7 +34,7 @@ def test_reset_command_status_and_odometry_equal_office_sim(ros):
 
     from dsg_node.ros_convert import odometry_pose, quaternion_yaw, stamp_ns
     from dsgnav import topics
-    from sim_node.actions import Action
+    from dsgnav.actions import Action
     from sim_node.ros_convert import metrics_from_status
     from sim_node.sim import OfficeSim, SimConfig
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from sim_node.actions import Action
+from dsgnav.actions import Action
 from sim_node.semantics import CEILING, CLASS_COLORS, FLOOR, WALL
 from sim_node.sim import OfficeSim, SimConfig
 

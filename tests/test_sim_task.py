@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from sim_node.actions import FORWARD_M, TURN_RAD, Action
+from dsgnav.actions import FORWARD_M, TURN_RAD, Action
 from sim_node.physics import capsule_move, esdf_at
 from sim_node.scene import signed_esdf
 from sim_node.sim import OfficeSim, SimConfig

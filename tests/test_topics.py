@@ -1,4 +1,4 @@
-"""Issue 2: one module owns topic names, QoS and frames; the README shows its table."""
+"""One module owns topic names, QoS and frames; the README shows its table."""
 
 from __future__ import annotations
 

@@ -1,10 +1,10 @@
-"""dsgnav: learning object search on 3D scene graphs with GNNs, as a ROS 2 node graph.
+"""dsgnav: the base every package of the stack shares (layer 1 of docs/architecture.md).
 
-This small package holds what every node package shares without depending on each
-other: topic names, QoS profiles and frame ids (`dsgnav.topics`), the typed config
-system (`dsgnav.config`), the message-package freshness check (`dsgnav.msgcheck`) and
-the `dsgnav` command-line dispatcher (`dsgnav.cli`). The episode logic itself lives in
-`sim_node`, `dsg_node` and `policy_node`.
+Topic names, QoS profiles and frame ids (`dsgnav.topics`), the typed config system
+(`dsgnav.config`), the message-package freshness check (`dsgnav.msgcheck`), the DDS
+transport profile (`dsgnav.dds`), the node runner (`dsgnav.rosnode`) and the interface
+constants every node shares (`dsgnav.actions`). It imports none of our other packages,
+not even by a module-path string (tests/test_layers.py).
 """
 
 __version__ = "0.1.0"

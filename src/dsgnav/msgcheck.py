@@ -53,7 +53,7 @@ def problem() -> str | None:
 
     for mod in INTERFACE_MODULES:
         try:
-            importlib.import_module(mod)
+            importlib.import_module(mod)  # layers: external only (ROS message packages)
         except ImportError:
             return f"ROS message package '{mod.split('.')[0]}' is not built"
     src = msgs_dir()

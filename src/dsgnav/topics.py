@@ -62,7 +62,7 @@ RGB = Topic("camera/color/image_raw", "sensor_msgs/msg/Image", STEP_QOS, "sim_no
 DEPTH = Topic("camera/depth/image_raw", "sensor_msgs/msg/Image", STEP_QOS, "sim_node",
               "32FC1 depth in metres along the optical axis")
 SEMANTIC = Topic("camera/semantic/image_raw", "sensor_msgs/msg/Image", STEP_QOS, "sim_node",
-                 "mono8 semantic class ids (colour map: sim_node.semantics)")
+                 "mono8 semantic class ids of the one label table")
 ESDF_CROP = Topic("esdf/crop", "sensor_msgs/msg/Image", STEP_QOS, "sim_node",
                   "32FC1 robot-centred, heading-aligned ESDF crop (the ESDF baseline input)")
 ESDF_SLICE = Topic("esdf/slice", "dsgnav_msgs/msg/EsdfSlice", LATCHED_QOS, "sim_node",

@@ -1,7 +1,7 @@
 """The one policy interface every driver uses, and the scripted baselines `random` and `bump`.
 
 A `Policy` is called once per step with the latest observation and the episode's RNG:
-`act(obs, rng, collided=...) -> action` (an int of `sim_node.actions.Action`). The driver
+`act(obs, rng, collided=...) -> action` (an int of `dsgnav.actions.Action`). The driver
 (in-process evaluation, the gymnasium env loop, or the ROS policy node) passes
 `collided`: whether the previous step's move was blocked (`StepResult.collision` of the
 simulator, the collision flag of the last step on the node graph; False on the first
@@ -17,7 +17,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-# sim_node.actions values (docs/interfaces.md); kept literal so the baselines import nothing.
+# dsgnav.actions values (docs/interfaces.md); kept literal so the baselines import nothing.
 FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2
 NUM_ACTIONS = 3
 

@@ -6,7 +6,7 @@ the paper's `No Action Layer` study (observations with `num_action_nodes == 0`) 
 mean-pools over the DSG nodes instead (`ModelConfig.readout = "mean_pool"`).
 
 The agent follows CleanRL's API (`get_value`, `get_action_and_value`) over a collated
-`GraphBatch`, so `policy_node.ppo` trains it like any other agent.
+`GraphBatch`, so `dsgnav_lab.ppo` trains it like any other agent.
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ class ModelConfig:
     mlp_hidden: tuple[int, ...] = (512, 512)
     """Readout MLP widths (paper: two layers of 512)."""
     num_actions: int = 3
-    """Discrete actions: forward, turn left, turn right (sim_node.actions)."""
+    """Discrete actions: forward, turn left, turn right (dsgnav.actions)."""
 
     def __post_init__(self) -> None:
         if self.readout == "action_nodes" and self.num_action_nodes < 1:

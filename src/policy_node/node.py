@@ -176,7 +176,7 @@ def _make_node(cfg_override: PolicyNodeConfig | None = None):
 
         def start_primitive(self, action: int) -> None:
             """Publish a Twist for as long as the primitive takes, then a zero Twist."""
-            from sim_node.actions import FORWARD_M, TURN_RAD, Action
+            from dsgnav.actions import FORWARD_M, TURN_RAD, Action
 
             tw = Twist()
             if action == Action.FORWARD:

@@ -10,10 +10,17 @@ in the graph's labelspace metadata for layers 2 and 4 (ids of `sim_node.semantic
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
-from sim_node.scene import CEILING_M, PLACE_Z, Scene
+from sim_node.layout import CEILING_M
 from sim_node.semantics import CLASS_NAMES, OBJECT_CLASSES, ROOM_CLASSES
+
+if TYPE_CHECKING:  # the scene builds its graph lazily through this module: no runtime cycle
+    from sim_node.scene import Scene
+
+PLACE_Z = 0.7  # height of place, room and building nodes (m)
 
 
 def _labelspace(names: tuple[str, ...]):

@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dsgnav.actions import FORWARD_M, NUM_ACTIONS, TURN_RAD
 from sim_node import physics
-from sim_node.actions import FORWARD_M, NUM_ACTIONS, TURN_RAD
 from sim_node.metrics import EpisodeMetrics
 from sim_node.physics import (
     S_CELLS,
@@ -241,7 +241,7 @@ class OfficeSim:
         self._state[S_CELLS] = 1.0
 
     def step(self, action: int) -> StepResult:
-        """Apply one action (`sim_node.actions.Action`) and return its outcome."""
+        """Apply one action (`dsgnav.actions.Action`) and return its outcome."""
         if self._scene is None:
             raise RuntimeError("OfficeSim.step called before reset")
         a = int(action)

@@ -84,7 +84,7 @@ def office_observations(count: int, scene: str = "office-6", seed: int = 0,
 
 def prune(obs: Any, hops: int) -> Any:
     """K-hop pruning of a synthetic observation (real ones come pruned from dsg_node)."""
-    from policy_node.synthetic import prune_k_hop
+    from dsgnav_lab.synthetic import prune_k_hop
 
     return prune_k_hop(obs, hops)
 
@@ -92,7 +92,7 @@ def prune(obs: Any, hops: int) -> Any:
 def load_observations(count: int, source: str, seed: int, hops: int
                       ) -> tuple[list[Any], list[Any], str, str | None]:
     """(full, pruned, source used, note); falls back to synthetic when office-6 is absent."""
-    from policy_node.synthetic import synthetic_observations
+    from dsgnav_lab.synthetic import synthetic_observations
 
     if source in ("auto", "office-6"):
         try:

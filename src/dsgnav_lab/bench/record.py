@@ -154,7 +154,7 @@ def episode_payloads(steps: int, episode: int, seed: int, dsg_every: int = 10,
 
 
 def publish_main(argv: list[str]) -> int:
-    """`python -m dsgnav.bag_bench STEPS RATE EPISODES`: publish, then print JSON counts."""
+    """`python -m dsgnav_lab.bench.record STEPS RATE EPISODES`: publish, then print JSON counts."""
     import rclpy
 
     steps, rate, episodes = int(argv[0]), float(argv[1]), int(argv[2])
@@ -211,7 +211,7 @@ def publish_main(argv: list[str]) -> int:
 def run_bench(steps: int = 400, rate: float = 100.0, episodes: int = 1,
               out: str | None = None) -> dict:
     """Recorder + publisher processes; the numbers of one run."""
-    from dsgnav.bag import bag_topics, mcap_path
+    from record_node.bag import bag_topics, mcap_path
 
     tmp = tempfile.TemporaryDirectory(prefix="dsgnav_bench_")
     bag = Path(out) if out else Path(tmp.name) / "bag"
@@ -223,7 +223,7 @@ def run_bench(steps: int = 400, rate: float = 100.0, episodes: int = 1,
         for line in rec.stdout:
             if line.startswith("RECORDING"):
                 break
-        pub = subprocess.Popen([sys.executable, "-m", "dsgnav.bag_bench", str(steps), str(rate),
+        pub = subprocess.Popen([sys.executable, "-m", "dsgnav_lab.bench.record", str(steps), str(rate),
                                 str(episodes)], stdout=subprocess.PIPE, text=True)
         last = ""
         for line in pub.stdout:

@@ -31,7 +31,7 @@ from dsg_node.observation import (
     ObservationBuilder,
     ObservationConfig,
 )
-from sim_node.actions import NUM_ACTIONS
+from dsgnav.actions import NUM_ACTIONS
 from sim_node.metrics import EpisodeMetrics
 from sim_node.scene import TRAIN_SCENES, parse_scene_name
 from sim_node.sim import OfficeSim, SimConfig

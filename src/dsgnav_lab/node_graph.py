@@ -5,7 +5,7 @@ The second driver of docs/interfaces.md. It launches `sim_node`, `dsg_node`,
 until every endpoint is matched, and for each episode seed (`episode_seed(S, i)`, as
 `dsgnav eval`) calls `reset_episode`, then follows `episode/status` in lockstep until
 `done`. The per-episode records (actions from the statuses, metrics from the last one)
-and the report are `policy_node.evaluate`'s, so `dsgnav run` and
+and the report are `dsgnav_lab.evaluate`'s, so `dsgnav run` and
 `dsgnav eval --num-envs 1` print the same table for the same policy, scene and seeds.
 """
 
@@ -19,8 +19,8 @@ from typing import Any
 from dsg_node.observation import ObservationConfig
 from dsgnav import topics
 from dsgnav.config import ros_parameters
-from dsgnav.launch import Launch, NodeDied, NodeSpec
-from policy_node.evaluate import EpisodeRecord, episode_seed
+from dsgnav_lab.evaluate import EpisodeRecord, episode_seed
+from dsgnav_lab.launch import Launch, NodeDied, NodeSpec
 
 READY_TIMEOUT_S = 90.0
 STALL_TIMEOUT_S = 60.0
@@ -82,7 +82,7 @@ class RunSpec:
             "strict_observation": self.strict_observation, "cmd_vel": self.cmd_vel, **obs,
             **self.extra_params.get("policy_node", {})}))
         if self.record is not None:
-            specs.append(NodeSpec("recorder", "dsgnav.record", {
+            specs.append(NodeSpec("recorder", "record_node.node", {
                 "profile": self.record_profile, "output": str(self.record),
                 **self.extra_params.get("recorder", {})}))
         return specs

@@ -4,7 +4,7 @@ A run directory holds `config.yaml` (the full `TrainConfig` it ran with),
 `train_log.csv` (one row per update: steps, steps/s, episode return, targets found,
 losses), TensorBoard events under `tb/`, and `checkpoint.pt` (latest; written
 atomically every `checkpoint_every_steps` and at the end), which `--resume` continues
-from. The learning algorithm is `policy_node.ppo`; this module only wires it to the
+from. The learning algorithm is `dsgnav_lab.ppo`; this module only wires it to the
 environment, the GNN and the files.
 """
 
@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import csv
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -20,53 +19,15 @@ import numpy as np
 import torch
 
 from dsgnav.config import ConfigError, load_yaml, save_yaml, to_dict
-from policy_node.env import EnvConfig, ObjectSearchVectorEnv
-from policy_node.model import GraphPolicy, ModelConfig
-from policy_node.offline import BCConfig
+from dsgnav_lab.env import ObjectSearchVectorEnv
+from dsgnav_lab.ppo import train
+from dsgnav_lab.train_config import TrainConfig, model_config
+from policy_node.model import GraphPolicy
 from policy_node.policies import load_checkpoint, save_checkpoint
-from policy_node.ppo import PPO_CONFIGS, PPOConfig, train
 
 LOG_FIELDS = ("update", "global_step", "wall_s", "sps", "episodes", "episodic_return",
               "targets_found_pct", "collisions", "area_explored", "learning_rate",
               "policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac")
-
-
-@dataclass
-class TrainConfig:
-    """Everything one training run needs (a YAML file of these fields, or a preset name)."""
-
-    ppo: PPOConfig = field(default_factory=lambda: PPO_CONFIGS["default"])
-    """PPO hyperparameters (presets: `paper`, `default`)."""
-    model: ModelConfig = field(default_factory=ModelConfig)
-    """The GNN (defaults: the paper's network)."""
-    env: EnvConfig = field(default_factory=EnvConfig)
-    """Training scenes (default office-1..4), task and observation."""
-    checkpoint_every_steps: int = 100_000
-    """Write checkpoint.pt every this many environment steps (and at the end)."""
-    torch_threads: int = 2
-    """Threads torch may use (the machine has 2 cores)."""
-    bc: BCConfig = field(default_factory=BCConfig)
-    """Behaviour cloning for `dsgnav train CONFIG --offline FILE` (policy_node.offline)."""
-
-
-def train_config(spec: str) -> TrainConfig:
-    """A preset name (`paper`, `default`) or the path of a TrainConfig YAML file."""
-    if spec in PPO_CONFIGS:
-        return TrainConfig(ppo=PPO_CONFIGS[spec])
-    if not Path(spec).is_file():
-        raise ConfigError(f"{spec}: neither a preset ({', '.join(PPO_CONFIGS)}) nor a config file")
-    return load_yaml(TrainConfig, spec)
-
-
-def _model_config(cfg: TrainConfig) -> ModelConfig:
-    obs = cfg.env.observation
-    if obs.no_action_layer and cfg.model.readout != "mean_pool":
-        raise ConfigError("env.observation.no_action_layer needs model.readout: mean_pool")
-    if not obs.no_action_layer and cfg.model.num_action_nodes != obs.num_action_nodes:
-        raise ConfigError("model.num_action_nodes must equal env.observation.num_action_nodes")
-    if obs.prune and obs.hops < cfg.model.gcn_layers:
-        raise ConfigError("env.observation.hops must be >= model.gcn_layers when pruning")
-    return cfg.model
 
 
 class _RunLog:
@@ -132,7 +93,7 @@ def run_training(cfg: TrainConfig, out: str | Path, resume: bool = False,
     out = Path(out)
     ckpt_path = out / "checkpoint.pt"
     torch.set_num_threads(max(1, cfg.torch_threads))
-    model = GraphPolicy(_model_config(cfg))
+    model = GraphPolicy(model_config(cfg))
     optimizer = torch.optim.Adam(model.parameters(), lr=cfg.ppo.learning_rate,
                                  eps=cfg.ppo.adam_eps)
     start_update, start_step = 0, 0

@@ -1,10 +1,11 @@
-"""Synthetic graph observations for the policy's tests and benchmark.
+"""Synthetic graph observations for the GCN's tests and benchmark.
 
-A stand-in until `dsg_node.observation` produces real ones: random office-like scene graphs
-of 50-400 nodes laid out as docs/interfaces.md says (8 action nodes first, self loops
-explicit, each undirected edge both ways, `edge_weight` = the GCN coefficients of the full
-graph as PyG's `gcn_norm` with self loops computes them). `prune_k_hop` keeps the K-hop
-field of the action nodes; the real pruning belongs to `dsg_node` and replaces it there.
+Random office-like scene graphs of 50-400 nodes, independent of the simulator, laid out
+as docs/interfaces.md says (8 action nodes first, self loops explicit, each undirected
+edge both ways, `edge_weight` = the GCN coefficients of the full graph as PyG's
+`gcn_norm` with self loops computes them), so the network can be tested on sizes and
+shapes no office produces. `prune_k_hop` is a plain independent K-hop pruning, the
+oracle the tests hold `dsg_node.prune` and the batched GCN against.
 """
 
 from __future__ import annotations

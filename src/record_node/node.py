@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from dsgnav import topics as T
-from dsgnav.bag import DEFAULT_CHUNK_SIZE, BagError, BagWriter, default_bag_name, qos_profiles
+from record_node.bag import DEFAULT_CHUNK_SIZE, BagError, BagWriter, default_bag_name, qos_profiles
 
 # History depth of the recorder's own subscriptions: reliability and durability are those
 # of dsgnav.topics (so latched topics arrive late and reliable ones are repaired), but the

@@ -1,4 +1,4 @@
-"""`dsgnav bench loop`: the lockstep closed loop through ROS while recording (issue 6 item 9).
+"""`dsgnav bench loop`: the lockstep closed loop through ROS while recording.
 
 Runs `dsgnav run`'s node graph (sim_node, dsg_node, policy_node and the recorder with the
 default profile, so every sensor is rendered) for a few episodes and reads the bag back:
@@ -15,8 +15,6 @@ default profile, so every sensor is rendered) for a few episodes and reads the b
 
 from __future__ import annotations
 
-import argparse
-import json
 import struct
 import sys
 import tempfile
@@ -41,7 +39,7 @@ def header_stamp_ns(cdr: bytes) -> int:
 
 def count_bag(bag: Path, steps: list[int], step_dt_s: float) -> dict[str, Any]:
     """Dropped messages and the steady-state rate of a recorded lockstep run."""
-    from dsgnav.bag import read_raw
+    from record_node.bag import read_raw
 
     dt = round(step_dt_s * 1e9)
     expected = {k * dt for k in range(sum(s + 1 for s in steps))}
@@ -84,8 +82,8 @@ def run_bench_loop(policy: str = "random", scene: str = "office-5", episodes: in
     """One recorded node-graph run; the numbers of `dsgnav bench loop`."""
     from tqdm import tqdm
 
-    from policy_node.cli_learning import build_policy
-    from policy_node.node_graph import RunSpec, run_node_graph
+    from dsgnav_lab.cli.options import build_policy
+    from dsgnav_lab.node_graph import RunSpec, run_node_graph
     from sim_node.sim import SimConfig
 
     _, obs = build_policy(policy, False, {})
@@ -115,34 +113,3 @@ def run_bench_loop(policy: str = "random", scene: str = "office-5", episodes: in
     }
     tmp.cleanup()
     return result
-
-
-def _cmd_bench_loop(args: argparse.Namespace) -> int:
-    from dsgnav.cli import CliError
-
-    if args.episodes < 1 or args.steps < WARMUP_STEPS + 2:
-        raise CliError(f"--episodes must be >= 1 and --steps >= {WARMUP_STEPS + 2}")
-    if args.out and Path(args.out).exists():
-        raise CliError(f"--out: {args.out} exists (choose a new bag path)")
-    result = run_bench_loop(args.policy, args.scene, args.episodes, args.steps, args.seed,
-                            args.out, args.logs)
-    print(json.dumps(result))
-    return 0
-
-
-def register(groups: dict[str, Any]) -> None:
-    """`dsgnav bench loop`."""
-    p = groups["bench"].add_parser(
-        "loop", help="lockstep steps/s through ROS while recording; messages dropped",
-        description="Runs the node graph (sim, dsg, policy, recorder: default profile) for "
-        "a few episodes and prints steady-state lockstep steps/s and the messages the "
-        "publishers sent that are missing from the bag (one JSON line last).")
-    p.add_argument("--policy", default="random", help="random | bump | explorer | checkpoint")
-    p.add_argument("--scene", default="office-5")
-    p.add_argument("--episodes", type=int, default=3)
-    p.add_argument("--steps", type=int, default=400, help="steps per episode (max_steps)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", default=None, help="keep the bag here (default: a temp dir)")
-    p.add_argument("--logs", default=None, help="keep each node's output in DIR/NAME.log")
-    p.add_argument("--json", action="store_true", help="(the JSON line is always printed)")
-    p.set_defaults(func=_cmd_bench_loop)

@@ -3,7 +3,7 @@
 The per-episode records (`EpisodeRecord`) and the report (`evaluation_report`,
 `report_markdown`) are shared by both drivers: `dsgnav eval` fills them in-process here,
 `dsgnav run` fills them from the node graph's `episode/status` messages. The statistics
-are `policy_node.stats` (mean and 95% bootstrap CI).
+are `dsgnav_lab.stats` (mean and 95% bootstrap CI).
 
 Episode `i` of an evaluation with base seed `S` has seed `episode_seed(S, i)`; that seed
 fixes the start pose, the targets, the observation noise and the policy's action
@@ -18,9 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from policy_node import stats
+from dsgnav_lab import stats
+from dsgnav_lab.env import EnvConfig, ObjectSearchEnv
 from policy_node.baselines import Policy
-from policy_node.env import EnvConfig, ObjectSearchEnv
 from policy_node.policies import policy_rng
 from sim_node.metrics import EpisodeMetrics
 
@@ -43,7 +43,7 @@ class EpisodeRecord:
 
     @staticmethod
     def measures(m: EpisodeMetrics) -> dict[str, float]:
-        """The statistics' names (policy_node.stats.METRICS) of an episode's metrics."""
+        """The statistics' names (dsgnav_lab.stats.METRICS) of an episode's metrics."""
         return {
             "targets_found_pct": m.targets_found_pct,
             "collisions": float(m.collisions),

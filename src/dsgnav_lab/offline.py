@@ -28,15 +28,13 @@ import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from dsg_node.observation import GraphObservation
 from dsgnav import topics as T
-
-if TYPE_CHECKING:
-    from policy_node.train import TrainConfig
+from dsgnav_lab.train_config import BCConfig, TrainConfig, model_config
 
 DATASET_FORMAT = "dsgnav-offline-v1"
 NEEDED_TOPICS = (T.GRAPH_OBSERVATION, T.COMMAND, T.EPISODE_STATUS)
@@ -44,29 +42,6 @@ NEEDED_TOPICS = (T.GRAPH_OBSERVATION, T.COMMAND, T.EPISODE_STATUS)
 
 class DatasetError(ValueError):
     """A bag or dataset file that cannot be used (one line naming the file and the problem)."""
-
-
-@dataclass
-class BCConfig:
-    """Behaviour cloning (`dsgnav train CONFIG --offline FILE`)."""
-
-    epochs: int = 5
-    """Passes over the dataset."""
-    batch_size: int = 64
-    """Observations per minibatch."""
-    learning_rate: float = 3.0e-4
-    """Adam step size."""
-    value_coef: float = 0.5
-    """Weight of the critic's regression on discounted returns (gamma = ppo.gamma), so
-    PPO starts from a critic that fits the expert's returns; 0 trains the actor only."""
-    entropy_coef: float = 0.0
-    """Entropy bonus (keeps the cloned policy stochastic for PPO to explore)."""
-    max_grad_norm: float = 0.5
-    """Gradient-norm clip, as PPO's."""
-
-    def __post_init__(self) -> None:
-        if self.epochs < 1 or self.batch_size < 1 or self.learning_rate <= 0:
-            raise ValueError("bc: epochs, batch_size and learning_rate must be positive")
 
 
 # ---- the dataset ---------------------------------------------------------------------------
@@ -127,7 +102,7 @@ def extract_dataset(bags: Iterable[str | Path], progress: bool = False) -> Offli
     from tqdm import tqdm
 
     from dsg_node.ros_convert import observation_from_msg
-    from dsgnav.bag import BagError, bag_topics, read_episodes, transitions
+    from record_node.bag import BagError, bag_topics, read_episodes, transitions
 
     cols: dict[str, list] = {k: [] for k in (
         "features", "node_layer", "node_ids", "edge_index", "edge_weight", "n", "e",
@@ -342,13 +317,12 @@ def run_behaviour_cloning(cfg: TrainConfig, dataset: str | Path, out: str | Path
     from dsgnav.config import save_yaml, to_dict
     from policy_node.model import GraphPolicy
     from policy_node.policies import load_checkpoint, save_checkpoint
-    from policy_node.train import _model_config
 
     ds = load_dataset(dataset)
     _check_fits(ds, cfg, str(dataset))
     torch.set_num_threads(max(1, cfg.torch_threads))
     torch.manual_seed(cfg.ppo.seed)
-    model = GraphPolicy(_model_config(cfg))
+    model = GraphPolicy(model_config(cfg))
     if init_checkpoint is not None:
         model.load_state_dict(load_checkpoint(init_checkpoint).model.state_dict())
     out = Path(out)

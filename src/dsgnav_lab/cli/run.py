@@ -8,15 +8,16 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from dsgnav.cli import CliError
+from dsgnav_lab.cli.errors import CliError
 
 EXIT_NODE_DIED = 1
 
 
-def register(groups: dict[str, Any]) -> None:
-    from policy_node.cli_learning import add_observation_args
+def register(root: Any) -> None:
+    """`dsgnav run`."""
+    from dsgnav_lab.cli.options import add_observation_args
 
-    p = groups["root"].add_parser(
+    p = root.add_parser(
         "run", help="run episodes through the ROS 2 node graph (sim, dsg, policy, recorder)",
         description="Start sim_node, dsg_node and policy_node (and the recorder with "
         "--record) as separate ROS 2 processes, reset each episode through reset_episode, "
@@ -53,9 +54,9 @@ def register(groups: dict[str, Any]) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from policy_node.cli_learning import build_policy, observation_overrides
-    from policy_node.evaluate import actions_digest, evaluation_report, report_markdown
-    from policy_node.node_graph import NodeDied, NodeGraphError, RunSpec, run_node_graph
+    from dsgnav_lab.cli.options import build_policy, observation_overrides
+    from dsgnav_lab.evaluate import actions_digest, evaluation_report, report_markdown
+    from dsgnav_lab.node_graph import NodeDied, NodeGraphError, RunSpec, run_node_graph
 
     if args.episodes < 1:
         raise CliError("--episodes must be >= 1")
@@ -107,8 +108,8 @@ def _run(args: argparse.Namespace) -> int:
 
 def _run_external_source(args: argparse.Namespace) -> int:
     """Hydra / file sources: dsg_node + policy_node only, until Ctrl-C (or --duration)."""
-    from policy_node.cli_learning import build_policy, observation_overrides
-    from policy_node.node_graph import ExternalSpec, NodeDied, run_external
+    from dsgnav_lab.cli.options import build_policy, observation_overrides
+    from dsgnav_lab.node_graph import ExternalSpec, NodeDied, run_external
 
     src = args.dsg_source
     if src != "hydra" and not src.startswith("file:"):

@@ -17,7 +17,14 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from dsgnav import topics as T
-from dsgnav.bag import BagError, bag_topics, find_topic, match_topics, read_raw, spec_from_profiles
+from record_node.bag import (
+    BagError,
+    bag_topics,
+    find_topic,
+    match_topics,
+    read_raw,
+    spec_from_profiles,
+)
 
 
 def replay_qos(name: str, recorded_qos: list | None) -> T.QosSpec:

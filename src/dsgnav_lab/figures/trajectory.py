@@ -45,7 +45,7 @@ def found_targets(path_xy: np.ndarray, targets_xy: np.ndarray, radius: float) ->
 def read_trajectories(bag: str | Path, max_episodes: int | None = None
                       ) -> list[EpisodeTrajectory]:
     """The bag's episodes that took at least one step, in order (the first `max_episodes`)."""
-    from dsgnav.bag import BagError, bag_topics, read_episodes, read_messages
+    from record_node.bag import BagError, bag_topics, read_episodes, read_messages
 
     recorded = {t.type: t.name for t in bag_topics(bag)}
     need = (T.ODOM, T.EPISODE_INFO, T.EPISODE_STATUS)
@@ -98,7 +98,7 @@ def plot_trajectories(trajectories: list[EpisodeTrajectory], out: str | Path,
     import matplotlib.pyplot as plt
     from matplotlib.collections import LineCollection
 
-    from sim_node.plot import draw_scene
+    from dsgnav_lab.figures.floor_plan import draw_scene
     from sim_node.scene import load_scene
 
     n = len(trajectories)

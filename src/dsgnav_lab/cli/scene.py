@@ -1,7 +1,4 @@
-"""Commands of sim_node: `dsgnav scene list|export|plot` and `dsgnav bench sim`.
-
-Handlers import numpy, scipy, spark_dsg and matplotlib lazily so `dsgnav --help` stays fast.
-"""
+"""`dsgnav scene list|export|plot`: the offices, their ground truth and floor plans."""
 
 from __future__ import annotations
 
@@ -11,12 +8,12 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from dsgnav.cli import CliError
+from dsgnav_lab.cli.errors import CliError
 
 
-def register(groups: dict[str, Any]) -> None:
-    """Add sim_node's subcommands to the `dsgnav` dispatcher."""
-    scene = groups["root"].add_parser("scene", help="office scenes: list, export, plot")
+def register(root: Any) -> None:
+    """`dsgnav scene list|export|plot`."""
+    scene = root.add_parser("scene", help="office scenes: list, export, plot")
     scene.set_defaults(func=lambda a: scene.print_help() or 2)
     sub = scene.add_subparsers(title="scene commands", metavar="CMD")
     p = sub.add_parser("list", help="the named scenes with floor area, rooms, objects, places")
@@ -31,18 +28,6 @@ def register(groups: dict[str, Any]) -> None:
     p.add_argument("--out", required=True, help="output .png")
     p.add_argument("--no-places", action="store_true", help="leave out the place graph")
     p.set_defaults(func=_scene_plot)
-
-    b = groups["bench"].add_parser(
-        "sim", help="OfficeSim steps/s without and with rendering (one env, one core)",
-        description="Times OfficeSim.step with random actions (episode resets included), "
-        "without rendering and with RGB + depth + semantic each step; medians of repeats.")
-    b.add_argument("--json", action="store_true", help="print only the JSON line")
-    b.add_argument("--scene", default="office-6", help="scene to run in (office-6)")
-    b.add_argument("--steps", type=int, default=20_000, help="timed steps per repeat (20000)")
-    b.add_argument("--render-steps", type=int, default=2_000,
-                   help="timed rendered steps per repeat (2000)")
-    b.add_argument("--repeats", type=int, default=5, help="repeats, median reported (5)")
-    b.set_defaults(func=_bench_sim)
 
 
 def _scene(name: str):
@@ -107,35 +92,10 @@ def _scene_export(args: argparse.Namespace) -> int:
 
 
 def _scene_plot(args: argparse.Namespace) -> int:
-    from sim_node.plot import plot_scene
+    from dsgnav_lab.figures.floor_plan import plot_scene
 
     if not str(args.out).endswith(".png"):
         raise CliError(f"--out {args.out}: expected a .png file name")
     path = plot_scene(_scene(args.name), args.out, show_places=not args.no_places)
     print(f"wrote {path}")
-    return 0
-
-
-def _bench_sim(args: argparse.Namespace) -> int:
-    if args.steps < 1 or args.render_steps < 1 or args.repeats < 1:
-        raise CliError("--steps, --render-steps and --repeats must be >= 1")
-    from sim_node.scene import parse_scene_name
-
-    try:
-        parse_scene_name(args.scene)
-    except ValueError as e:
-        raise CliError(str(e)) from e
-    from sim_node.bench import run_sim_bench
-
-    def say(msg: str) -> None:
-        if not args.json:
-            print(f"bench sim: {msg}", file=sys.stderr)
-
-    r = run_sim_bench(scene=args.scene, steps=args.steps, render_steps=args.render_steps,
-                      repeats=args.repeats, progress=say)
-    if not args.json:
-        print(f"{r['steps_per_s']:.0f} steps/s ({r['us_per_step']:.1f} us/step, goal >= "
-              f"{r['goal_steps_per_s']}); with rgb+depth+semantic {r['steps_per_s_render']:.0f} "
-              f"steps/s (goal >= {r['goal_steps_per_s_render']})")
-    print(json.dumps(r))
     return 0

@@ -1,0 +1,58 @@
+"""The `dsgnav` command: one dispatcher, one module per subcommand, named after it.
+
+Each module of this package (`scene`, `bench`, `train`, `eval`, `run`, `bag`, `replay`,
+`dataset`, `plot`) has `register(root)`, which adds its parser to the root sub-parser
+collection and sets `func=handler`. Handlers import their heavy dependencies lazily so
+that `dsgnav --help` stays fast. A handler signals bad input by raising `CliError` (or
+`ConfigError`, `FileNotFoundError`): the dispatcher prints one line naming the problem
+and exits 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from dsgnav.config import ConfigError
+from dsgnav_lab.cli import bag, bench, dataset, plot, replay, run, scene, train
+from dsgnav_lab.cli import eval as eval_
+from dsgnav_lab.cli.errors import EXIT_USAGE, CliError
+
+# The subcommands, in the order they appear in --help.
+COMMANDS = (scene, train, eval_, run, bag, replay, dataset, plot, bench)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="dsgnav",
+        description="Object search on 3D scene graphs: simulator, scene graph, GNN policy, "
+        "PPO training and the ROS 2 node graph.",
+    )
+    root = parser.add_subparsers(title="commands", metavar="COMMAND")
+    for command in COMMANDS:
+        command.register(root)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from dsgnav.msgcheck import ensure_messages
+
+    ensure_messages("dsgnav")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "func"):
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        rc = args.func(args)
+    except (CliError, ConfigError, FileNotFoundError) as e:
+        print(f"dsgnav: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print("dsgnav: interrupted", file=sys.stderr)
+        return 130
+    return int(rc or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

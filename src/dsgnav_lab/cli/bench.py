@@ -1,0 +1,197 @@
+"""`dsgnav bench sim|dsg|policy|record|loop`: the speed goals, one JSON line last.
+
+The measurements live in `dsgnav_lab.bench`; handlers import them lazily so that
+`dsgnav --help` stays fast."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from dsgnav_lab.cli.errors import CliError
+from dsgnav_lab.cli.options import scene_observation_inputs
+
+
+def register(root: Any) -> None:
+    """`dsgnav bench sim|dsg|policy|record|loop`."""
+    bench = root.add_parser("bench", help="benchmarks (print one JSON line last)")
+    bench.set_defaults(func=lambda a: bench.print_help() or 2)
+    sub = bench.add_subparsers(title="benchmarks", metavar="BENCH")
+    for add in (_register_sim, _register_dsg, _register_policy, _register_record,
+                _register_loop):
+        add(sub)
+
+
+def _register_sim(bench: Any) -> None:
+    b = bench.add_parser(
+        "sim", help="OfficeSim steps/s without and with rendering (one env, one core)",
+        description="Times OfficeSim.step with random actions (episode resets included), "
+        "without rendering and with RGB + depth + semantic each step; medians of repeats.")
+    b.add_argument("--json", action="store_true", help="print only the JSON line")
+    b.add_argument("--scene", default="office-6", help="scene to run in (office-6)")
+    b.add_argument("--steps", type=int, default=20_000, help="timed steps per repeat (20000)")
+    b.add_argument("--render-steps", type=int, default=2_000,
+                   help="timed rendered steps per repeat (2000)")
+    b.add_argument("--repeats", type=int, default=5, help="repeats, median reported (5)")
+    b.set_defaults(func=_bench_sim)
+
+
+def _bench_sim(args: argparse.Namespace) -> int:
+    if args.steps < 1 or args.render_steps < 1 or args.repeats < 1:
+        raise CliError("--steps, --render-steps and --repeats must be >= 1")
+    from sim_node.scene import parse_scene_name
+
+    try:
+        parse_scene_name(args.scene)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+    from dsgnav_lab.bench.sim import run_sim_bench
+
+    def say(msg: str) -> None:
+        if not args.json:
+            print(f"bench sim: {msg}", file=sys.stderr)
+
+    r = run_sim_bench(scene=args.scene, steps=args.steps, render_steps=args.render_steps,
+                      repeats=args.repeats, progress=say)
+    if not args.json:
+        print(f"{r['steps_per_s']:.0f} steps/s ({r['us_per_step']:.1f} us/step, goal >= "
+              f"{r['goal_steps_per_s']}); with rgb+depth+semantic {r['steps_per_s_render']:.0f} "
+              f"steps/s (goal >= {r['goal_steps_per_s_render']})")
+    print(json.dumps(r))
+    return 0
+
+
+def _register_dsg(bench: Any) -> None:
+    b = bench.add_parser(
+        "dsg",
+        help="reveal + graph observation ms per step (one core, coverage-walk episodes)",
+        description="Times dsg_node's reveal + graph observation per step over full episodes "
+        "along coverage walks of the place graph (a path that keeps entering new rooms), "
+        "and reports the accumulated DSG sizes and the receptive-field pruning ratio.",
+    )
+    b.add_argument("--json", action="store_true", help="print only the JSON line")
+    b.add_argument("--scene", default="office-6", help="scene (office-6)")
+    b.add_argument("--episodes", type=int, default=5, help="episodes (5)")
+    b.add_argument("--steps", type=int, default=400, help="steps per episode (400)")
+    b.add_argument("--repeats", type=int, default=3, help="repeats, medians reported (3)")
+    b.set_defaults(func=_bench_dsg)
+
+
+def _bench_dsg(args: argparse.Namespace) -> int:
+    from dsgnav_lab.bench.dsg import run_observation_bench
+
+    if min(args.episodes, args.steps, args.repeats) < 1:
+        raise CliError("--episodes, --steps and --repeats must be positive")
+    graph, fs = scene_observation_inputs(args.scene)
+    result = {"scene": args.scene}
+    result.update(
+        run_observation_bench(
+            graph,
+            fs,
+            episodes=args.episodes,
+            steps=args.steps,
+            repeats=args.repeats,
+            progress=not args.json,
+        )
+    )
+    if not args.json:
+        for k, v in result.items():
+            print(f"{k:28s} {v}")
+    print(json.dumps(result))
+    return 0
+
+
+def _register_policy(bench: Any) -> None:
+    p = bench.add_parser(
+        "policy", help="GCN policy speed: vs torch_geometric, kernel ratio, inference latency",
+        description="Times our sparse GCN policy against torch_geometric GCNConv on a batch "
+        "of graph observations (office-6 when available, else synthetic).")
+    p.add_argument("--json", action="store_true", help="print only the JSON line")
+    p.add_argument("--batch", type=int, default=128, help="observations per batch (128)")
+    p.add_argument("--repeats", type=int, default=20, help="timed repeats per measure (20)")
+    p.add_argument("--infer-calls", type=int, default=2000,
+                   help="single-observation inference calls timed (2000)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads for batch timing (1)")
+    p.add_argument("--source", choices=("auto", "office-6", "synthetic"), default="auto",
+                   help="observations: office-6 if importable (auto), or force one")
+    p.add_argument("--seed", type=int, default=0, help="observation / weight seed (0)")
+    p.set_defaults(func=_bench_policy)
+
+
+def _bench_policy(args: argparse.Namespace) -> int:
+    if args.batch < 8 or args.repeats < 1 or args.infer_calls < 1 or args.threads < 1:
+        raise CliError("--batch must be >= 8 and --repeats/--infer-calls/--threads >= 1")
+    from dsgnav_lab.bench.policy import GOAL_INFER_MS, GOAL_SPEEDUP, run_policy_bench
+
+    def say(msg: str) -> None:
+        if not args.json:
+            print(f"bench policy: {msg}", file=sys.stderr)
+
+    r = run_policy_bench(batch=args.batch, repeats=args.repeats, infer_calls=args.infer_calls,
+                         threads=args.threads, source=args.source, seed=args.seed,
+                         progress=say)
+    if not args.json:
+        print(f"source {r['source']}: {r['nodes_mean_full']:.0f} nodes/obs full, "
+              f"{r['nodes_mean_pruned']:.0f} pruned; max |diff| vs PyG "
+              f"{r['max_abs_diff_action_nodes']:.1e}")
+        print(f"train step: ours {r['train_step_ms_ours']:.2f} ms, PyG "
+              f"{r['train_step_ms_pyg']:.2f} ms -> speedup {r['speedup_vs_pyg']:.2f} "
+              f"(goal >= {GOAL_SPEEDUP})")
+        print(f"kernel: ours {r['kernel_ms_ours']:.2f} ms, PyG {r['kernel_ms_pyg']:.2f} ms "
+              f"-> {r['kernel_speedup_vs_pyg']:.2f}x")
+        print(f"inference p50 {r['infer_ms_p50']:.3f} ms (goal <= {GOAL_INFER_MS})")
+    print(json.dumps(r))
+    return 0
+
+
+def _register_record(bench: Any) -> None:
+    p = bench.add_parser(
+        "record", help="bag size per episode and recorder throughput (default profile)")
+    p.add_argument("--steps", type=int, default=400, help="steps per episode")
+    p.add_argument("--rate", type=float, default=100.0, help="steps/s to publish (0: max)")
+    p.add_argument("--episodes", type=int, default=1)
+    p.add_argument("--out", default=None, help="keep the bag here (default: a temp dir)")
+    p.add_argument("--json", action="store_true", help="(the JSON line is always printed)")
+    p.set_defaults(func=cmd_bench_record)
+
+
+def cmd_bench_record(args: argparse.Namespace) -> int:
+    from dsgnav_lab.bench.record import run_bench
+
+    result = run_bench(args.steps, args.rate, args.episodes, args.out)
+    print(json.dumps(result))
+    return 0
+
+
+def _register_loop(bench: Any) -> None:
+    p = bench.add_parser(
+        "loop", help="lockstep steps/s through ROS while recording; messages dropped",
+        description="Runs the node graph (sim, dsg, policy, recorder: default profile) for "
+        "a few episodes and prints steady-state lockstep steps/s and the messages the "
+        "publishers sent that are missing from the bag (one JSON line last).")
+    p.add_argument("--policy", default="random", help="random | bump | explorer | checkpoint")
+    p.add_argument("--scene", default="office-5")
+    p.add_argument("--episodes", type=int, default=3)
+    p.add_argument("--steps", type=int, default=400, help="steps per episode (max_steps)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default=None, help="keep the bag here (default: a temp dir)")
+    p.add_argument("--logs", default=None, help="keep each node's output in DIR/NAME.log")
+    p.add_argument("--json", action="store_true", help="(the JSON line is always printed)")
+    p.set_defaults(func=_cmd_bench_loop)
+
+
+def _cmd_bench_loop(args: argparse.Namespace) -> int:
+    from dsgnav_lab.bench.loop import WARMUP_STEPS, run_bench_loop
+    from dsgnav_lab.cli.errors import CliError
+
+    if args.episodes < 1 or args.steps < WARMUP_STEPS + 2:
+        raise CliError(f"--episodes must be >= 1 and --steps >= {WARMUP_STEPS + 2}")
+    if args.out and Path(args.out).exists():
+        raise CliError(f"--out: {args.out} exists (choose a new bag path)")
+    result = run_bench_loop(args.policy, args.scene, args.episodes, args.steps, args.seed,
+                            args.out, args.logs)
+    print(json.dumps(result))
+    return 0

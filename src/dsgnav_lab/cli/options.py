@@ -1,0 +1,94 @@
+"""Arguments shared by several subcommands: scenes, observation switches, policies."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from dsgnav_lab.cli.errors import CliError
+
+OBS_FLAGS = {
+    "no_hierarchy": "places only: no objects or rooms (No Hierarchy)",
+    "no_memory": "only what is visible now, no visited flag (No Memory)",
+    "no_occlusion_check": "action-layer edges without free-space checks (No Occ. Check)",
+    "no_action_layer": "no action nodes (No Action Layer; needs a mean_pool policy)",
+}
+
+
+OBS_VALUES = {
+    "position_noise_sd": "per-node position noise SD, m (noise study: 0.5 .. 2)",
+    "label_corruption": "fraction of object/room labels corrupted (0 .. 1)",
+    "delayed_rooms": "a room appears once this fraction of its places was seen (paper: 0.5)",
+    "reveal_fov_deg": "reveal field of view, deg (default 90)",
+    "max_range": "reveal range limit, m (0 = none)",
+}
+
+
+def add_observation_args(p: argparse.ArgumentParser) -> None:
+    """The observation switches and noise of the paper's studies, as flags."""
+    g = p.add_argument_group("observation (overrides the policy's own observation config)")
+    for name, help_ in OBS_FLAGS.items():
+        g.add_argument(f"--{name.replace('_', '-')}", action="store_true", default=None,
+                       help=help_)
+    for name, help_ in OBS_VALUES.items():
+        g.add_argument(f"--{name.replace('_', '-')}", type=float, default=None, metavar="X",
+                       help=help_)
+
+
+def observation_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    keys = list(OBS_FLAGS) + list(OBS_VALUES)
+    return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
+
+
+def parse_scenes(text: str) -> tuple[str, ...]:
+    from sim_node.scene import parse_scene_name
+
+    scenes = tuple(s.strip() for s in text.split(",") if s.strip())
+    if not scenes:
+        raise CliError("--scenes: give at least one scene name")
+    for s in scenes:
+        try:
+            parse_scene_name(s)
+        except ValueError as e:
+            raise CliError(f"--scenes: {e}") from e
+    return scenes
+
+
+def build_policy(spec: str, greedy: bool, overrides: dict[str, Any]):
+    """A policy factory and the observation config the environment must use for it."""
+    from dsg_node.observation import ObservationConfig
+    from dsgnav.config import replace
+    from policy_node.policies import CheckpointError, make_policy, required_observation
+
+    try:
+        policy = make_policy(spec, greedy=greedy)
+    except (CheckpointError, ValueError) as e:
+        raise CliError(str(e)) from e
+    base = required_observation(policy) or ObservationConfig()
+    try:
+        obs = replace(base, **overrides) if overrides else base
+    except ValueError as e:
+        raise CliError(f"observation: {e}") from e
+    state = {"first": policy}
+
+    def make():
+        if state.pop("first", None) is not None:
+            return policy
+        return make_policy(spec, greedy=greedy)
+
+    return make, obs
+
+
+def scene_observation_inputs(name: str):
+    """(SceneGraph, EsdfFreeSpace) of a simulator scene: its ground-truth DSG and ESDF."""
+    from dsg_node.dsg import SceneGraph
+    from dsg_node.free_space import EsdfFreeSpace
+    from sim_node.scene import load_scene, parse_scene_name
+
+    try:
+        parse_scene_name(name)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+    scene = load_scene(name)
+    graph = SceneGraph.from_binary(scene.gt_dsg_binary())
+    return graph, EsdfFreeSpace(scene.esdf, scene.resolution, scene.origin)

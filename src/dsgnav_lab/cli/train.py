@@ -1,0 +1,72 @@
+"""`dsgnav train CONFIG --out runs/NAME`: PPO (or behaviour cloning) of the GCN policy."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from dsgnav_lab.cli.errors import CliError
+from dsgnav_lab.cli.options import parse_scenes
+
+
+def register(root: Any) -> None:
+    """`dsgnav train`."""
+    _register_train(root)
+
+
+def _register_train(root: Any) -> None:
+    p = root.add_parser(
+        "train", help="train the GNN policy with PPO (in-process, office-1..4)",
+        description="Train the paper's GCN policy with PPO on the in-process environment. "
+        "CONFIG is a TrainConfig YAML file (see configs/) or a preset: default, paper. "
+        "Writes config.yaml, train_log.csv, TensorBoard events (tb/) and checkpoint.pt "
+        "(atomically, every checkpoint_every_steps and at the end) into --out.")
+    p.add_argument("config", metavar="CONFIG", help="YAML file or preset name")
+    p.add_argument("--out", required=True, metavar="DIR", help="run directory (runs/NAME)")
+    p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
+    p.add_argument("--init", metavar="CHECKPOINT",
+                   help="start from these weights (e.g. behaviour cloning), fresh optimiser")
+    p.add_argument("--steps", type=int, help="override ppo.total_steps")
+    p.add_argument("--seed", type=int, help="override ppo.seed")
+    p.add_argument("--num-envs", type=int, help="override ppo.num_envs")
+    p.add_argument("--scenes", help="override env.scenes (comma-separated)")
+    p.add_argument("--offline", metavar="FILE",
+                   help="behaviour cloning on a `dsgnav dataset` file instead of PPO (CONFIG's "
+                   "bc: section); the checkpoint is an --init for PPO")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=_train)
+
+
+def _train(args: argparse.Namespace) -> int:
+    from dsgnav.config import replace
+    from dsgnav_lab.train import run_training
+    from dsgnav_lab.train_config import train_config
+
+    cfg = train_config(args.config)
+    ppo = {k: v for k, v in (("total_steps", args.steps), ("seed", args.seed),
+                             ("num_envs", args.num_envs)) if v is not None}
+    if ppo:
+        try:
+            cfg = replace(cfg, ppo=replace(cfg.ppo, **ppo))
+        except ValueError as e:
+            raise CliError(str(e)) from e
+    if args.scenes:
+        cfg = replace(cfg, env=replace(cfg.env, scenes=list(parse_scenes(args.scenes))))
+    if args.resume and args.init:
+        raise CliError("--resume and --init exclude each other")
+    if args.offline:
+        from dsgnav_lab.offline import DatasetError, run_behaviour_cloning
+
+        if args.resume:
+            raise CliError("--offline and --resume exclude each other")
+        try:
+            summary = run_behaviour_cloning(cfg, args.offline, args.out, args.init, args.quiet)
+        except DatasetError as e:
+            raise CliError(str(e)) from e
+        print(json.dumps(summary))
+        return 0
+    summary = run_training(cfg, args.out, resume=args.resume, init_checkpoint=args.init,
+                           quiet=args.quiet)
+    print(json.dumps(summary))
+    return 0

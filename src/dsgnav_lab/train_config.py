@@ -1,0 +1,78 @@
+"""The configuration of one training run: what `dsgnav train CONFIG` reads.
+
+`TrainConfig` is the YAML schema of `configs/*.yaml` (PPO, model, environment, behaviour
+cloning); `train_config` resolves a preset name or a file to it. PPO (`dsgnav_lab.train`)
+and behaviour cloning (`dsgnav_lab.offline`) both start from it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from dsgnav.config import ConfigError, load_yaml
+from dsgnav_lab.env import EnvConfig
+from dsgnav_lab.ppo import PPO_CONFIGS, PPOConfig
+from policy_node.model import ModelConfig
+
+
+@dataclass
+class BCConfig:
+    """Behaviour cloning (`dsgnav train CONFIG --offline FILE`)."""
+
+    epochs: int = 5
+    """Passes over the dataset."""
+    batch_size: int = 64
+    """Observations per minibatch."""
+    learning_rate: float = 3.0e-4
+    """Adam step size."""
+    value_coef: float = 0.5
+    """Weight of the critic's regression on discounted returns (gamma = ppo.gamma), so
+    PPO starts from a critic that fits the expert's returns; 0 trains the actor only."""
+    entropy_coef: float = 0.0
+    """Entropy bonus (keeps the cloned policy stochastic for PPO to explore)."""
+    max_grad_norm: float = 0.5
+    """Gradient-norm clip, as PPO's."""
+
+    def __post_init__(self) -> None:
+        if self.epochs < 1 or self.batch_size < 1 or self.learning_rate <= 0:
+            raise ValueError("bc: epochs, batch_size and learning_rate must be positive")
+
+
+@dataclass
+class TrainConfig:
+    """Everything one training run needs (a YAML file of these fields, or a preset name)."""
+
+    ppo: PPOConfig = field(default_factory=lambda: PPO_CONFIGS["default"])
+    """PPO hyperparameters (presets: `paper`, `default`)."""
+    model: ModelConfig = field(default_factory=ModelConfig)
+    """The GNN (defaults: the paper's network)."""
+    env: EnvConfig = field(default_factory=EnvConfig)
+    """Training scenes (default office-1..4), task and observation."""
+    checkpoint_every_steps: int = 100_000
+    """Write checkpoint.pt every this many environment steps (and at the end)."""
+    torch_threads: int = 2
+    """Threads torch may use (the machine has 2 cores)."""
+    bc: BCConfig = field(default_factory=BCConfig)
+    """Behaviour cloning for `dsgnav train CONFIG --offline FILE` (dsgnav_lab.offline)."""
+
+
+def train_config(spec: str) -> TrainConfig:
+    """A preset name (`paper`, `default`) or the path of a TrainConfig YAML file."""
+    if spec in PPO_CONFIGS:
+        return TrainConfig(ppo=PPO_CONFIGS[spec])
+    if not Path(spec).is_file():
+        raise ConfigError(f"{spec}: neither a preset ({', '.join(PPO_CONFIGS)}) nor a config file")
+    return load_yaml(TrainConfig, spec)
+
+
+def model_config(cfg: TrainConfig) -> ModelConfig:
+    """The model config of a run, checked against its observation (one line if they clash)."""
+    obs = cfg.env.observation
+    if obs.no_action_layer and cfg.model.readout != "mean_pool":
+        raise ConfigError("env.observation.no_action_layer needs model.readout: mean_pool")
+    if not obs.no_action_layer and cfg.model.num_action_nodes != obs.num_action_nodes:
+        raise ConfigError("model.num_action_nodes must equal env.observation.num_action_nodes")
+    if obs.prune and obs.hops < cfg.model.gcn_layers:
+        raise ConfigError("env.observation.hops must be >= model.gcn_layers when pruning")
+    return cfg.model
