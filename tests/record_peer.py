@@ -73,15 +73,18 @@ def main() -> None:
     import rclpy
 
     episodes, steps, rate = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
-    plan = [[(t, make_message(t, e, max(s, 0))) for t in tops]
-            for e, s, tops in schedule(episodes, steps)]
+    plan = [
+        [(t, make_message(t, e, max(s, 0))) for t in tops]
+        for e, s, tops in schedule(episodes, steps)
+    ]
     from dsgnav.dds import ensure_profile
 
     ensure_profile()  # as every process of the node graph should (see dsgnav.dds)
     rclpy.init()
     node = rclpy.create_node("record_peer")
-    pubs = {t.name: node.create_publisher(message_class(t.type), t.name, T.qos(t.qos))
-            for t in PROFILE}
+    pubs = {
+        t.name: node.create_publisher(message_class(t.type), t.name, T.qos(t.qos)) for t in PROFILE
+    }
     deadline = time.monotonic() + 30
     while any(p.get_subscription_count() == 0 for p in pubs.values()):
         if time.monotonic() > deadline:

@@ -39,5 +39,8 @@ def node_process(module: str, *params: str, limit_s: float = 60.0) -> Iterator[s
 def run_node(module: str, *params: str, limit_s: float = 20.0) -> subprocess.CompletedProcess:
     """Run a node to its exit (for start-up errors): return code and output."""
     args = [a for p in params for a in ("-p", p)]
-    return subprocess.run(["timeout", "-k", "3", str(limit_s), sys.executable, "-m", module,
-                           "--ros-args", *args], capture_output=True, text=True)
+    return subprocess.run(
+        ["timeout", "-k", "3", str(limit_s), sys.executable, "-m", module, "--ros-args", *args],
+        capture_output=True,
+        text=True,
+    )

@@ -19,8 +19,7 @@ from rclpy.node import Node
 
 from dsgnav import topics
 
-ECHO_TYPES = ("GraphObservation", "DiscreteCommand", "EpisodeStatus", "EpisodeInfo",
-              "EsdfSlice")
+ECHO_TYPES = ("GraphObservation", "DiscreteCommand", "EpisodeStatus", "EpisodeInfo", "EsdfSlice")
 
 
 def echo_node() -> Node:

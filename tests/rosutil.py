@@ -17,8 +17,12 @@ TESTS = Path(__file__).resolve().parent
 @contextlib.contextmanager
 def peer(*args: str, ready: str = "READY", timeout: float = 30.0) -> Iterator[subprocess.Popen]:
     """Run `tests/ros_peer.py ARGS` in its own process until the block ends."""
-    proc = subprocess.Popen([sys.executable, str(TESTS / "ros_peer.py"), *args],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, str(TESTS / "ros_peer.py"), *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + timeout
         lines = []
@@ -41,8 +45,13 @@ def peer(*args: str, ready: str = "READY", timeout: float = 30.0) -> Iterator[su
             proc.wait()
 
 
-def spin_until(node, done: Callable[[], bool], timeout: float = 20.0,
-               tick: Callable[[], None] | None = None, every: float = 0.2) -> bool:
+def spin_until(
+    node,
+    done: Callable[[], bool],
+    timeout: float = 20.0,
+    tick: Callable[[], None] | None = None,
+    every: float = 0.2,
+) -> bool:
     """Spin `node` until `done()` or the timeout; call `tick()` every `every` seconds."""
     import rclpy
 
@@ -60,13 +69,31 @@ def spin_until(node, done: Callable[[], bool], timeout: float = 20.0,
 
 # ---- random message content and field-by-field comparison --------------------------------
 
-_INT_RANGES = {"int8": (-128, 127), "uint8": (0, 255), "octet": (0, 255), "byte": (0, 255),
-               "int16": (-2**15, 2**15 - 1), "uint16": (0, 2**16 - 1),
-               "int32": (-2**31, 2**31 - 1), "uint32": (0, 2**32 - 1),
-               "int64": (-2**63, 2**63 - 1), "uint64": (0, 2**64 - 1)}
-_NP = {"float": np.float32, "double": np.float64, "int8": np.int8, "uint8": np.uint8,
-       "octet": np.uint8, "int16": np.int16, "uint16": np.uint16, "int32": np.int32,
-       "uint32": np.uint32, "int64": np.int64, "uint64": np.uint64}
+_INT_RANGES = {
+    "int8": (-128, 127),
+    "uint8": (0, 255),
+    "octet": (0, 255),
+    "byte": (0, 255),
+    "int16": (-(2**15), 2**15 - 1),
+    "uint16": (0, 2**16 - 1),
+    "int32": (-(2**31), 2**31 - 1),
+    "uint32": (0, 2**32 - 1),
+    "int64": (-(2**63), 2**63 - 1),
+    "uint64": (0, 2**64 - 1),
+}
+_NP = {
+    "float": np.float32,
+    "double": np.float64,
+    "int8": np.int8,
+    "uint8": np.uint8,
+    "octet": np.uint8,
+    "int16": np.int16,
+    "uint16": np.uint16,
+    "int32": np.int32,
+    "uint32": np.uint32,
+    "int64": np.int64,
+    "uint64": np.uint64,
+}
 
 
 def _scalar(t: str, rng: np.random.Generator):
@@ -90,13 +117,19 @@ def fill_random(msg, rng: np.random.Generator, n: int = 17):
     for name, t in msg.get_fields_and_field_types().items():
         fixed = re.fullmatch(r"(.+)\[(\d+)\]", t)
         if t.startswith("sequence<") or fixed:
-            inner = fixed.group(1) if fixed else t[len("sequence<"):-1].split(",")[0]
+            inner = fixed.group(1) if fixed else t[len("sequence<") : -1].split(",")[0]
             size = int(fixed.group(2)) if fixed else n
             if "/" in inner:  # a sequence of messages: keep nesting small
                 pkg, typ = inner.split("/")
                 cls = getattr(importlib.import_module(f"{pkg}.msg"), typ)
-                setattr(msg, name, [fill_random(cls(), rng, max(1, n // 4))
-                                    for _ in range(size if fixed else max(1, n // 4))])
+                setattr(
+                    msg,
+                    name,
+                    [
+                        fill_random(cls(), rng, max(1, n // 4))
+                        for _ in range(size if fixed else max(1, n // 4))
+                    ],
+                )
                 continue
             if inner in _NP:
                 dt = _NP[inner]
@@ -143,8 +176,11 @@ def to_plain(msg):
     if hasattr(msg, "get_fields_and_field_types"):
         names = list(msg.get_fields_and_field_types())
     elif dataclasses.is_dataclass(msg):
-        names = [f.name for f in dataclasses.fields(msg)  # not __msgtype__, not constants
-                 if not f.name.startswith("__") and f.name == f.name.lower()]
+        names = [
+            f.name
+            for f in dataclasses.fields(msg)  # not __msgtype__, not constants
+            if not f.name.startswith("__") and f.name == f.name.lower()
+        ]
     elif hasattr(msg, "__slots__") and not isinstance(msg, np.generic):
         names = list(msg.__slots__)
     else:
@@ -174,8 +210,9 @@ def assert_plain_equal(a, b, path: str = "") -> None:
     elif isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
         na, nb = np.asarray(a), np.asarray(b)
         nan = na.dtype.kind == nb.dtype.kind == "f"
-        assert na.size == nb.size and np.array_equal(na.ravel(), nb.ravel(), equal_nan=nan), \
+        assert na.size == nb.size and np.array_equal(na.ravel(), nb.ravel(), equal_nan=nan), (
             f"{path}: arrays differ"
+        )
     else:
         both_nan = isinstance(a, float) and isinstance(b, float) and a != a and b != b
         assert a == b or both_nan, f"{path}: {a!r} != {b!r}"

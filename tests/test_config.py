@@ -41,13 +41,16 @@ def test_yaml_round_trip(tmp_path):
     assert load_yaml(Outer, tmp_path / "p.yaml") == Outer(inner=Inner(hops=2))
 
 
-@pytest.mark.parametrize("data, key", [
-    ({"nmae": "typo"}, "nmae"),
-    ({"flag": "yes"}, "flag"),
-    ({"inner": {"hops": 2.5}}, "inner.hops"),
-    ({"inner": {"fov": 1}}, "inner.fov"),
-    ({"sizes": "abc"}, "sizes"),
-])
+@pytest.mark.parametrize(
+    "data, key",
+    [
+        ({"nmae": "typo"}, "nmae"),
+        ({"flag": "yes"}, "flag"),
+        ({"inner": {"hops": 2.5}}, "inner.hops"),
+        ({"inner": {"fov": 1}}, "inner.fov"),
+        ({"sizes": "abc"}, "sizes"),
+    ],
+)
 def test_bad_values_name_the_key(data, key):
     """Unknown keys and wrong types are errors that name the key."""
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):

@@ -34,7 +34,10 @@ def _check_equal(got, want, where: str) -> None:
         assert a.shape == b.shape, f"{where} {name}: {a.shape} != {b.shape}"
         assert np.array_equal(a, b), f"{where} {name} differs"
     assert (got.num_action_nodes, got.step, got.pruned) == (
-        want.num_action_nodes, want.step, want.pruned), where
+        want.num_action_nodes,
+        want.step,
+        want.pruned,
+    ), where
 
 
 def _actions(n: int) -> list[int]:
@@ -69,22 +72,33 @@ def test_lockstep_observations_equal_in_process(ros):
         got[key] = msg
         actions = plan.get(msg.episode_id)
         if actions is not None and msg.step < len(actions):
-            cmd_pub.publish(DiscreteCommand(episode_id=msg.episode_id, step=msg.step,
-                                            action=actions[msg.step]))
+            cmd_pub.publish(
+                DiscreteCommand(episode_id=msg.episode_id, step=msg.step, action=actions[msg.step])
+            )
 
     sub = ros.create_subscription(GraphObservation, topics.GRAPH_OBSERVATION.name, policy, q)
     accumulated: list = []
     markers: list = []
-    dsg_subs = [ros.create_subscription(DsgUpdate, topics.ACCUMULATED_DSG.name,
-                                        accumulated.append, topics.qos(topics.LATCHED_QOS)),
-                ros.create_subscription(MarkerArray, topics.DSG_MARKERS.name, markers.append,
-                                        topics.qos(topics.LATCHED_QOS))]
+    dsg_subs = [
+        ros.create_subscription(
+            DsgUpdate,
+            topics.ACCUMULATED_DSG.name,
+            accumulated.append,
+            topics.qos(topics.LATCHED_QOS),
+        ),
+        ros.create_subscription(
+            MarkerArray, topics.DSG_MARKERS.name, markers.append, topics.qos(topics.LATCHED_QOS)
+        ),
+    ]
     cmd_pub = ros.create_publisher(DiscreteCommand, topics.COMMAND.name, q)
     client = ros.create_client(ResetEpisode, topics.RESET_EPISODE.name)
     episodes = []
-    with (node_process("sim_node.node", "scene:=office-2", "sensors:=[]",
-                       f"max_steps:={MAX_STEPS}") as sim_p,
-          node_process("dsg_node.node", "publish_period_s:=0.1") as dsg_p):
+    with (
+        node_process(
+            "sim_node.node", "scene:=office-2", "sensors:=[]", f"max_steps:={MAX_STEPS}"
+        ) as sim_p,
+        node_process("dsg_node.node", "publish_period_s:=0.1") as dsg_p,
+    ):
         assert spin_until(ros, client.service_is_ready, timeout=15), sim_p.log()
         assert spin_until(ros, lambda: ros.count_subscribers(topics.ODOM.name) > 0, timeout=15)
         for seed, steps in EPISODES:
@@ -100,25 +114,33 @@ def test_lockstep_observations_equal_in_process(ros):
             policy(got.pop((ep, 0)))  # step 0 may have come before the plan did
             t0 = time.perf_counter()
             assert spin_until(ros, lambda ep=ep, n=steps: (ep, n) in got, timeout=15), (
-                sorted(got), dsg_p.log())
+                sorted(got),
+                dsg_p.log(),
+            )
             episodes.append((ep, seed, steps, steps / (time.perf_counter() - t0)))
         last = stamp_ns(got[(ep, steps)].header.stamp)
-        assert spin_until(ros, lambda: any(stamp_ns(m.header.stamp) == last
-                                           for m in accumulated), timeout=5)
+        assert spin_until(
+            ros, lambda: any(stamp_ns(m.header.stamp) == last for m in accumulated), timeout=5
+        )
     ros.destroy_subscription(sub)
     for m in dsg_subs:
         ros.destroy_subscription(m)
     assert markers and {m.ns for m in markers[-1].markers} >= {"places", "action_layer"}
-    print(f"\nlockstep sim_node + dsg_node driven from the test: "
-          f"{episodes[0][3]:.1f} steps/s ({episodes[0][2]} steps)")
+    print(
+        f"\nlockstep sim_node + dsg_node driven from the test: "
+        f"{episodes[0][3]:.1f} steps/s ({episodes[0][2]} steps)"
+    )
 
     sim = OfficeSim(SimConfig(max_steps=MAX_STEPS))
     for ep, seed, steps, _ in episodes:
         sim.reset(SCENE, seed)
         scene = sim.scene
         builder = ObservationBuilder()
-        builder.reset(SceneGraph.from_binary(scene.gt_dsg_binary()),
-                      EsdfFreeSpace(scene.esdf, scene.resolution, scene.origin), seed)
+        builder.reset(
+            SceneGraph.from_binary(scene.gt_dsg_binary()),
+            EsdfFreeSpace(scene.esdf, scene.resolution, scene.origin),
+            seed,
+        )
         for step in range(steps + 1):
             if step:
                 sim.step(plan[ep][step - 1])
@@ -179,8 +201,9 @@ def _observe_apartment(ros, graph, pose, seed: int):
     assert np.any((src < a) & (dst >= a)), "no action-layer edges"
     rows = graph.layer == PLACES
     builder = ObservationBuilder()
-    builder.reset(ObservedSource(graph),
-                  PlaceBallFreeSpace(graph.position[rows], graph.clearance[rows]), seed)
+    builder.reset(
+        ObservedSource(graph), PlaceBallFreeSpace(graph.position[rows], graph.clearance[rows]), seed
+    )
     _check_equal(obs, builder.observe(*pose), "apartment")
 
 
@@ -188,8 +211,10 @@ def test_hydra_topic_source(ros, hydra_apartment):
     """The real Hydra apartment graph from a stand-in Hydra process + stand-in odometry at
     one of its places: a valid GraphObservation with action-layer edges (place balls)."""
     graph, pose = _apartment_pose(hydra_apartment)
-    with (peer("hydra", str(hydra_apartment)),
-          node_process("dsg_node.node", "source:=hydra") as dsg_p):
+    with (
+        peer("hydra", str(hydra_apartment)),
+        node_process("dsg_node.node", "source:=hydra") as dsg_p,
+    ):
         try:
             _observe_apartment(ros, graph, pose, seed=0)
         except AssertionError as e:
@@ -199,8 +224,9 @@ def test_hydra_topic_source(ros, hydra_apartment):
 def test_file_source(ros, hydra_apartment):
     """The same apartment graph through `source:=file:PATH` (seed parameter given)."""
     graph, pose = _apartment_pose(hydra_apartment)
-    with node_process("dsg_node.node", f"source:=file:{hydra_apartment}", "seed:=4",
-                      "free_space:=place_balls") as dsg_p:
+    with node_process(
+        "dsg_node.node", f"source:=file:{hydra_apartment}", "seed:=4", "free_space:=place_balls"
+    ) as dsg_p:
         try:
             _observe_apartment(ros, graph, pose, seed=4)
         except AssertionError as e:
@@ -246,8 +272,11 @@ def test_reveal_protocol_under_any_arrival_order(ros, done_first):
             esdf = conv.esdf_slice_msg(s.esdf, s.resolution, s.origin, PROFILE_Z, t)
             info = conv.episode_info_msg(start, ep, sim.config, s.floor_area_m2, t)
             b = ObservationBuilder()
-            b.reset(SceneGraph.from_binary(s.gt_dsg_binary()),
-                    EsdfFreeSpace(s.esdf, s.resolution, s.origin), seed)
+            b.reset(
+                SceneGraph.from_binary(s.gt_dsg_binary()),
+                EsdfFreeSpace(s.esdf, s.resolution, s.origin),
+                seed,
+            )
             odom0 = conv.odometry_msg(sim.odometry(), t)
             want[(ep, 0)] = b.observe(*sim.pose)
             node.on_odometry(odom0)  # before everything it needs
@@ -261,8 +290,11 @@ def test_reveal_protocol_under_any_arrival_order(ros, done_first):
                 want[(ep, step)] = b.observe(*sim.pose)
                 node.on_odometry(conv.odometry_msg(sim.odometry(), t))
                 if done_first and step == len(actions):
-                    node.on_episode_status(conv.episode_status_msg(
-                        ep, a, r.reward, 0.0, r.collision, True, r.metrics, t))
+                    node.on_episode_status(
+                        conv.episode_status_msg(
+                            ep, a, r.reward, 0.0, r.collision, True, r.metrics, t
+                        )
+                    )
             t += dt
     finally:
         node.destroy_node()
@@ -293,12 +325,16 @@ def test_map_from_odom_offset_and_observation_parameters(ros, hydra_apartment):
     ox, oy, oyaw = 1.5, -2.0, 0.7  # pose of odom in map
     c, s = np.cos(-oyaw), np.sin(-oyaw)  # the odometry reading that lands on (x, y, yaw)
     ux, uy = c * (x - ox) - s * (y - oy), s * (x - ox) + c * (y - oy)
-    node = DsgNode(parameter_overrides=[
-        Parameter("source", value=f"file:{hydra_apartment}"),
-        Parameter("map_from_odom.x", value=ox), Parameter("map_from_odom.y", value=oy),
-        Parameter("map_from_odom.yaw", value=oyaw),
-        Parameter("observation.num_action_nodes", value=6),
-        Parameter("observation.prune", value=False)])
+    node = DsgNode(
+        parameter_overrides=[
+            Parameter("source", value=f"file:{hydra_apartment}"),
+            Parameter("map_from_odom.x", value=ox),
+            Parameter("map_from_odom.y", value=oy),
+            Parameter("map_from_odom.yaw", value=oyaw),
+            Parameter("observation.num_action_nodes", value=6),
+            Parameter("observation.prune", value=False),
+        ]
+    )
     sent: list = []
     node.obs_pub = SimpleNamespace(publish=sent.append)
     try:
@@ -309,8 +345,9 @@ def test_map_from_odom_offset_and_observation_parameters(ros, hydra_apartment):
     assert obs.num_action_nodes == 6 and not obs.pruned
     rows = graph.layer == PLACES
     b = ObservationBuilder(ObservationConfig(num_action_nodes=6, prune=False))
-    b.reset(ObservedSource(graph),
-            PlaceBallFreeSpace(graph.position[rows], graph.clearance[rows]), 0)
+    b.reset(
+        ObservedSource(graph), PlaceBallFreeSpace(graph.position[rows], graph.clearance[rows]), 0
+    )
     w = b.observe(x, y, yaw)
     np.testing.assert_allclose(obs.features, w.features, atol=1e-5)
     np.testing.assert_array_equal(obs.node_ids, w.node_ids)

@@ -118,43 +118,73 @@ def test_checkpoint_round_trip_and_refusals(tmp_path):
 def test_eval_cli_writes_report_and_rejects_bad_input(tmp_path):
     """`dsgnav eval` writes the JSON report; a bad scene or policy is one line, exit 2."""
     out = tmp_path / "r.json"
-    r = subprocess.run([str(BIN / "dsgnav"), "eval", "--policy", "random", "--scenes",
-                        "office-1", "--episodes", "2", "--json", str(out), "--quiet"],
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [
+            str(BIN / "dsgnav"),
+            "eval",
+            "--policy",
+            "random",
+            "--scenes",
+            "office-1",
+            "--episodes",
+            "2",
+            "--json",
+            str(out),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     rep = json.loads(out.read_text())
     assert set(rep["overall"]["targets_found_pct"]) == {"mean", "ci95"}
     assert [e["seed"] for e in rep["episodes"]] == [0, 1]
     assert "| random office-1 |" in r.stdout
-    for argv, needle in ((["--scenes", "office-99"], "office-99"),
-                         (["--policy", "nope"], "nope")):
+    for argv, needle in ((["--scenes", "office-99"], "office-99"), (["--policy", "nope"], "nope")):
         args = ["eval", "--policy", "random", "--episodes", "1", *argv]
-        r = subprocess.run([str(BIN / "dsgnav"), *args], capture_output=True, text=True,
-                           timeout=120)
+        r = subprocess.run(
+            [str(BIN / "dsgnav"), *args], capture_output=True, text=True, timeout=120
+        )
         assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr
 
 
 def test_train_smoke_and_resume(tmp_path):
     """`dsgnav train` writes log, config and an atomic checkpoint; --resume continues it."""
     cfg = tmp_path / "c.yaml"
-    cfg.write_text("torch_threads: 1\nppo: {num_envs: 2, batch_size: 64, minibatch_size: 32,"
-                   " update_epochs: 1, total_steps: 128}\nenv: {scenes: [office-1]}\n")
+    cfg.write_text(
+        "torch_threads: 1\nppo: {num_envs: 2, batch_size: 64, minibatch_size: 32,"
+        " update_epochs: 1, total_steps: 128}\nenv: {scenes: [office-1]}\n"
+    )
     run = tmp_path / "run"
     dsgnav = str(BIN / "dsgnav")
-    r = subprocess.run([dsgnav, "train", str(cfg), "--out", str(run), "--quiet"],
-                       capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [dsgnav, "train", str(cfg), "--out", str(run), "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout.strip().splitlines()[-1])["global_step"] == 128
     ck = load_checkpoint(run / "checkpoint.pt")
     assert ck.raw["global_step"] == 128 and ck.raw["update"] == 1
-    r = subprocess.run([dsgnav, "train", str(cfg), "--out", str(run), "--resume", "--steps",
-                        "256", "--quiet"], capture_output=True, text=True, timeout=300)
+    r = subprocess.run(
+        [dsgnav, "train", str(cfg), "--out", str(run), "--resume", "--steps", "256", "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 2 and "differs" in r.stderr  # the config changed: refused
     cfg.write_text(cfg.read_text().replace("total_steps: 128", "total_steps: 256"))
-    (run / "config.yaml").write_text((run / "config.yaml").read_text().replace(
-        "total_steps: 128", "total_steps: 256"))
-    r = subprocess.run([dsgnav, "train", str(cfg), "--out", str(run), "--resume", "--quiet"],
-                       capture_output=True, text=True, timeout=300)
+    (run / "config.yaml").write_text(
+        (run / "config.yaml").read_text().replace("total_steps: 128", "total_steps: 256")
+    )
+    r = subprocess.run(
+        [dsgnav, "train", str(cfg), "--out", str(run), "--resume", "--quiet"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert r.returncode == 0, r.stderr
     assert load_checkpoint(run / "checkpoint.pt").raw["global_step"] == 256
     rows = (run / "train_log.csv").read_text().strip().splitlines()
@@ -176,4 +206,7 @@ def test_committed_model_matches_its_config_and_eval():
     assert ck.observation == cfg.env.observation
     rep = json.loads((repo / "models/dsgnav_gcn/eval_office5-7.json").read_text())
     assert {s: v["episodes"] for s, v in rep["scenes"].items()} == {
-        "office-5": 50, "office-6": 50, "office-7": 50}
+        "office-5": 50,
+        "office-6": 50,
+        "office-7": 50,
+    }

@@ -38,10 +38,12 @@ def test_commands_come_back_from_a_real_dsg(source, hydra_apartment, tmp_path):
     rclpy.init()
     node = rclpy.create_node("test_hydra_swap")
     commands, twists = [], []
-    node.create_subscription(DiscreteCommand, topics.COMMAND.name, commands.append,
-                             topics.qos(topics.COMMAND.qos))
-    node.create_subscription(Twist, topics.CMD_VEL.name, twists.append,
-                             topics.qos(topics.CMD_VEL.qos))
+    node.create_subscription(
+        DiscreteCommand, topics.COMMAND.name, commands.append, topics.qos(topics.COMMAND.qos)
+    )
+    node.create_subscription(
+        Twist, topics.CMD_VEL.name, twists.append, topics.qos(topics.CMD_VEL.qos)
+    )
     odom_pub = node.create_publisher(Odometry, topics.ODOM.name, topics.qos(topics.ODOM.qos))
     run = None
 
@@ -57,11 +59,26 @@ def test_commands_come_back_from_a_real_dsg(source, hydra_apartment, tmp_path):
         ctx = peer("hydra", str(hydra_apartment)) if source == "hydra" else _nothing()
         with ctx:
             run = subprocess.Popen(
-                [str(BIN / "dsgnav"), "run", "--dsg-source", src, "--policy", "explorer",
-                 "--cmd-vel", "--duration", "40", "--logs", str(tmp_path)],
-                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            ok = spin_until(node, lambda: len(commands) >= 3 and twists, timeout=60,
-                            tick=odom, every=0.3)
+                [
+                    str(BIN / "dsgnav"),
+                    "run",
+                    "--dsg-source",
+                    src,
+                    "--policy",
+                    "explorer",
+                    "--cmd-vel",
+                    "--duration",
+                    "40",
+                    "--logs",
+                    str(tmp_path),
+                ],
+                stdout=subprocess.PIPE,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+            ok = spin_until(
+                node, lambda: len(commands) >= 3 and twists, timeout=60, tick=odom, every=0.3
+            )
             run.terminate()  # SIGTERM: quiet stop of every node
             out, err = run.communicate(timeout=60)
         assert ok, f"commands {len(commands)}, twists {len(twists)}; launcher: {err[-1500:]}"
@@ -87,6 +104,10 @@ class _nothing:
 
 def test_bad_external_source_is_one_line():
     """A missing file source is one clear error line, exit 2."""
-    r = subprocess.run([str(BIN / "dsgnav"), "run", "--dsg-source", "file:/nope.json",
-                        "--policy", "random"], capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [str(BIN / "dsgnav"), "run", "--dsg-source", "file:/nope.json", "--policy", "random"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and "/nope.json" in r.stderr and "Traceback" not in r.stderr

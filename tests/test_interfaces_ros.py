@@ -8,8 +8,14 @@ from rosutil import assert_same, fill_random, peer, spin_until
 
 pytestmark = pytest.mark.ros
 
-MESSAGE_TYPES = ("GraphObservation", "DiscreteCommand", "EpisodeStatus", "EpisodeInfo",
-                 "EsdfSlice", "DsgUpdate")
+MESSAGE_TYPES = (
+    "GraphObservation",
+    "DiscreteCommand",
+    "EpisodeStatus",
+    "EpisodeInfo",
+    "EsdfSlice",
+    "DsgUpdate",
+)
 
 
 @pytest.fixture(scope="module")
@@ -42,24 +48,30 @@ def test_every_message_round_trips_between_processes(ros):
     sent = {n: fill_random(_cls(n)(), rng) for n in MESSAGE_TYPES}
     got: dict[str, object] = {}
     pubs = {n: ros.create_publisher(_cls(n), f"peer_in/{n}", q) for n in MESSAGE_TYPES}
-    subs = [ros.create_subscription(_cls(n), f"peer_out/{n}",
-                                    lambda m, n=n: got.setdefault(n, m), q)
-            for n in MESSAGE_TYPES]
+    subs = [
+        ros.create_subscription(_cls(n), f"peer_out/{n}", lambda m, n=n: got.setdefault(n, m), q)
+        for n in MESSAGE_TYPES
+    ]
     with peer("echo"):
+
         def tick():
             for n, p in pubs.items():
                 if n not in got:
                     p.publish(sent[n])
 
-        assert spin_until(ros, lambda: len(got) == len(MESSAGE_TYPES), timeout=30, tick=tick), \
+        assert spin_until(ros, lambda: len(got) == len(MESSAGE_TYPES), timeout=30, tick=tick), (
             f"no echo for {set(MESSAGE_TYPES) - set(got)}"
+        )
     for n in MESSAGE_TYPES:
         assert_same(sent[n], got[n], n)
     # the constants are part of the interface
     from dsgnav_msgs.msg import DiscreteCommand
 
     assert (DiscreteCommand.FORWARD, DiscreteCommand.TURN_LEFT, DiscreteCommand.TURN_RIGHT) == (
-        0, 1, 2)
+        0,
+        1,
+        2,
+    )
     for s in subs:
         ros.destroy_subscription(s)
 
@@ -92,8 +104,9 @@ def test_hydra_dsg_update_between_processes(ros, hydra_apartment):
     from dsgnav import topics
 
     got = []
-    sub = ros.create_subscription(DsgUpdate, topics.HYDRA_DSG.name, got.append,
-                                  topics.qos(topics.HYDRA_QOS))
+    sub = ros.create_subscription(
+        DsgUpdate, topics.HYDRA_DSG.name, got.append, topics.qos(topics.HYDRA_QOS)
+    )
     with peer("hydra", str(hydra_apartment)):
         assert spin_until(ros, lambda: bool(got), timeout=30)
     msg = got[0]

@@ -16,8 +16,13 @@ ENTRY_POINTS = ("dsgnav", "dsgnav-sim", "dsgnav-dsg", "dsgnav-policy", "dsgnav-r
 
 
 def _run(exe: str, env: dict[str, str]) -> subprocess.CompletedProcess:
-    return subprocess.run([str(BIN / exe), "--help"], env={**os.environ, **env},
-                          capture_output=True, text=True, timeout=60)
+    return subprocess.run(
+        [str(BIN / exe), "--help"],
+        env={**os.environ, **env},
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
 
 
 @pytest.mark.parametrize("exe", ENTRY_POINTS)

@@ -49,13 +49,38 @@ def _alive(pid: int) -> bool:
 def test_run_equals_eval_cli(tmp_path):
     """`dsgnav run` and `dsgnav eval --num-envs 1`: identical actions and metrics per episode."""
     args = ["--policy", "explorer", "--episodes", "2", "--seed", "3"]
-    run = subprocess.run([str(BIN / "dsgnav"), "run", *args, "--scene", "office-1", "--json",
-                          str(tmp_path / "run.json")], capture_output=True, text=True,
-                         timeout=400)
+    run = subprocess.run(
+        [
+            str(BIN / "dsgnav"),
+            "run",
+            *args,
+            "--scene",
+            "office-1",
+            "--json",
+            str(tmp_path / "run.json"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=400,
+    )
     assert run.returncode == 0, run.stderr[-2000:]
-    ev = subprocess.run([str(BIN / "dsgnav"), "eval", *args, "--scenes", "office-1",
-                         "--num-envs", "1", "--quiet", "--json", str(tmp_path / "eval.json")],
-                        capture_output=True, text=True, timeout=400)
+    ev = subprocess.run(
+        [
+            str(BIN / "dsgnav"),
+            "eval",
+            *args,
+            "--scenes",
+            "office-1",
+            "--num-envs",
+            "1",
+            "--quiet",
+            "--json",
+            str(tmp_path / "eval.json"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=400,
+    )
     assert ev.returncode == 0, ev.stderr[-2000:]
     a = json.loads((tmp_path / "run.json").read_text())["episodes"]
     b = json.loads((tmp_path / "eval.json").read_text())["episodes"]
@@ -76,8 +101,9 @@ def test_run_equals_in_process_for_a_gnn_checkpoint(tmp_path):
     ck = tmp_path / "gnn.pt"
     save_checkpoint(ck, GraphPolicy(ModelConfig()), ObservationConfig())
     sim_params = {"max_steps": 150}
-    spec = RunSpec(policy=str(ck), scene="office-2", episodes=2, seed=7,
-                   extra_params={"sim_node": sim_params})
+    spec = RunSpec(
+        policy=str(ck), scene="office-2", episodes=2, seed=7, extra_params={"sim_node": sim_params}
+    )
     ros = run_node_graph(spec)
     env = EnvConfig(scenes=("office-2",), sim=SimConfig(sensors=(), max_steps=150))
     seeds = [episode_seed(7, i) for i in range(2)]
@@ -92,9 +118,23 @@ def test_killed_node_or_interrupted_launcher_leaves_no_orphans(tmp_path, victim)
     """SIGKILL of a node: the launcher names it and exits 1; SIGINT of the launcher: exit 130.
     Either way every node process is gone afterwards."""
     logs = tmp_path / "logs"
-    proc = subprocess.Popen([str(BIN / "dsgnav"), "run", "--policy", "random", "--scene",
-                             "office-1", "--episodes", "50", "--logs", str(logs)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            str(BIN / "dsgnav"),
+            "run",
+            "--policy",
+            "random",
+            "--scene",
+            "office-1",
+            "--episodes",
+            "50",
+            "--logs",
+            str(logs),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         deadline = time.monotonic() + 120
         kids: list[int] = []
@@ -106,8 +146,10 @@ def test_killed_node_or_interrupted_launcher_leaves_no_orphans(tmp_path, victim)
                 break
             time.sleep(0.2)
         assert len(kids) >= 3, "nodes did not start"
-        names = {pid: Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
-                 for pid in kids}
+        names = {
+            pid: Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+            for pid in kids
+        }
         if victim == "launcher":
             proc.send_signal(signal.SIGINT)
             rc = proc.wait(60)

@@ -32,11 +32,19 @@ SCENE, SEED, MAX_STEPS = "office-1", 5, 60
 def recording(tmp_path_factory) -> tuple[Path, list]:
     """One short explorer episode through the node graph, recorded (training profile)."""
     bag = tmp_path_factory.mktemp("offline") / "bag"
-    records = run_node_graph(RunSpec(
-        policy="explorer", scene=SCENE, episodes=1, seed=SEED, record=bag,
-        record_profile="training", sensors=(),
-        observation=ExplorerPolicy.observation_config,
-        extra_params={"sim_node": {"max_steps": MAX_STEPS}}))
+    records = run_node_graph(
+        RunSpec(
+            policy="explorer",
+            scene=SCENE,
+            episodes=1,
+            seed=SEED,
+            record=bag,
+            record_profile="training",
+            sensors=(),
+            observation=ExplorerPolicy.observation_config,
+            extra_params={"sim_node": {"max_steps": MAX_STEPS}},
+        )
+    )
     return bag, records
 
 
@@ -59,8 +67,13 @@ def test_dataset_holds_the_recorded_episode(recording, dataset):
     assert a["done"].tolist() == [False] * (MAX_STEPS - 1) + [True]
     found = records[0].metrics["targets_found"]
     assert a["reward"].sum() == pytest.approx(found - 0.01 * MAX_STEPS, abs=1e-4)
-    env = ObjectSearchEnv(EnvConfig(scenes=(SCENE,), observation=ExplorerPolicy.observation_config,
-                                    sim=SimConfig(sensors=(), max_steps=MAX_STEPS)))
+    env = ObjectSearchEnv(
+        EnvConfig(
+            scenes=(SCENE,),
+            observation=ExplorerPolicy.observation_config,
+            sim=SimConfig(sensors=(), max_steps=MAX_STEPS),
+        )
+    )
     obs, _ = env.reset(seed=episode_seed(SEED, 0), options={"scene": SCENE})
     for i in range(len(dataset)):
         rec = dataset.observation(i)
@@ -120,24 +133,52 @@ def test_train_offline_writes_a_checkpoint_ppo_starts_from(dataset, tmp_path, ca
 
     ds = save_dataset(dataset, tmp_path / "ds.npz")
     cfg = tmp_path / "cfg.yaml"
-    cfg.write_text("torch_threads: 1\nbc:\n  epochs: 2\n  batch_size: 32\n"
-                   "ppo:\n  num_envs: 2\n  batch_size: 64\n  minibatch_size: 32\n"
-                   "  update_epochs: 1\n"
-                   "env:\n  scenes: [office-2]\n  sim:\n    max_steps: 40\n    sensors: []\n")
+    cfg.write_text(
+        "torch_threads: 1\nbc:\n  epochs: 2\n  batch_size: 32\n"
+        "ppo:\n  num_envs: 2\n  batch_size: 64\n  minibatch_size: 32\n"
+        "  update_epochs: 1\n"
+        "env:\n  scenes: [office-2]\n  sim:\n    max_steps: 40\n    sensors: []\n"
+    )
     bc_dir = tmp_path / "bc"
-    assert dsgnav_main(["train", str(cfg), "--offline", str(ds), "--out", str(bc_dir),
-                        "--quiet"]) == 0
+    assert (
+        dsgnav_main(["train", str(cfg), "--offline", str(ds), "--out", str(bc_dir), "--quiet"]) == 0
+    )
     assert (bc_dir / "bc_log.csv").read_text().count("\n") == 3  # header + 2 epochs
     ck = load_checkpoint(bc_dir / "checkpoint.pt")
     assert ck.observation == ObservationConfig()  # pruned: what the policy will run with
     ppo_dir = tmp_path / "ppo"
-    assert dsgnav_main(["train", str(cfg), "--out", str(ppo_dir), "--init",
-                        str(bc_dir / "checkpoint.pt"), "--steps", "64", "--quiet"]) == 0
+    assert (
+        dsgnav_main(
+            [
+                "train",
+                str(cfg),
+                "--out",
+                str(ppo_dir),
+                "--init",
+                str(bc_dir / "checkpoint.pt"),
+                "--steps",
+                "64",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     assert (ppo_dir / "train_log.csv").is_file()
     assert load_checkpoint(ppo_dir / "checkpoint.pt").raw["global_step"] >= 64
     capsys.readouterr()
-    assert dsgnav_main(["train", str(cfg), "--offline", str(tmp_path / "none.npz"),
-                        "--out", str(tmp_path / "bad")]) == 2
+    assert (
+        dsgnav_main(
+            [
+                "train",
+                str(cfg),
+                "--offline",
+                str(tmp_path / "none.npz"),
+                "--out",
+                str(tmp_path / "bad"),
+            ]
+        )
+        == 2
+    )
     assert "no such dataset" in capsys.readouterr().err
 
 

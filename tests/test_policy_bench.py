@@ -9,9 +9,21 @@ from dsgnav_lab.cli import build_parser
 
 def test_bench_policy_prints_json_last(capsys) -> None:
     """The last line is JSON with the speed measures and the PyG agreement check."""
-    args = build_parser().parse_args(["bench", "policy", "--json", "--batch", "16",
-                                      "--repeats", "2", "--infer-calls", "20",
-                                      "--source", "synthetic"])
+    args = build_parser().parse_args(
+        [
+            "bench",
+            "policy",
+            "--json",
+            "--batch",
+            "16",
+            "--repeats",
+            "2",
+            "--infer-calls",
+            "20",
+            "--source",
+            "synthetic",
+        ]
+    )
     assert args.func(args) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["source"] == "synthetic" and out["batch"] == 16

@@ -27,15 +27,19 @@ def test_batch_is_block_diagonal_with_offsets() -> None:
     dense = b.adj.to_dense().numpy()
     off = 0
     for o, n in zip(obs, sizes, strict=True):
-        np.testing.assert_array_equal(dense[off:off + n, off:off + n], _dense(o))
-        assert dense[off:off + n].sum() == pytest.approx(dense[off:off + n, off:off + n].sum())
+        np.testing.assert_array_equal(dense[off : off + n, off : off + n], _dense(o))
+        assert dense[off : off + n].sum() == pytest.approx(
+            dense[off : off + n, off : off + n].sum()
+        )
         off += n
     starts = np.cumsum([0] + sizes[:-1])
-    np.testing.assert_array_equal(b.action_rows.numpy(),
-                                  (starts[:, None] + np.arange(8)).reshape(-1))
+    np.testing.assert_array_equal(
+        b.action_rows.numpy(), (starts[:, None] + np.arange(8)).reshape(-1)
+    )
     np.testing.assert_array_equal(b.node_graph.numpy(), np.repeat(np.arange(3), sizes))
-    np.testing.assert_array_equal(b.x.numpy(), np.nan_to_num(np.concatenate(
-        [o.features for o in obs]), nan=0.0))
+    np.testing.assert_array_equal(
+        b.x.numpy(), np.nan_to_num(np.concatenate([o.features for o in obs]), nan=0.0)
+    )
 
 
 def test_synthetic_coefficients_are_gcn_norm() -> None:
@@ -43,8 +47,7 @@ def test_synthetic_coefficients_are_gcn_norm() -> None:
     from torch_geometric.nn.conv.gcn_conv import gcn_norm
 
     o = synthetic_observations(1, seed=2)[0]
-    ei, w = gcn_norm(torch.from_numpy(o.edge_index), None, o.features.shape[0],
-                     add_self_loops=True)
+    ei, w = gcn_norm(torch.from_numpy(o.edge_index), None, o.features.shape[0], add_self_loops=True)
     ref = {(int(s), int(t)): float(x) for s, t, x in zip(ei[0], ei[1], w, strict=True)}
     triples = zip(*o.edge_index, o.edge_weight, strict=True)
     ours = {(int(s), int(t)): float(x) for s, t, x in triples}
@@ -154,8 +157,7 @@ def test_agent_api_and_init() -> None:
     torch.testing.assert_close(sv_actor, torch.full((3,), 0.01))
     torch.testing.assert_close(sv_critic, torch.ones(1))
     assert model.readout_mlp[0].in_features == 8 * 64
-    assert [m.out_features for m in model.readout_mlp if hasattr(m, "out_features")] == [512,
-                                                                                           512]
+    assert [m.out_features for m in model.readout_mlp if hasattr(m, "out_features")] == [512, 512]
 
 
 def test_prune_keeps_exactly_the_k_hop_field() -> None:
@@ -166,8 +168,9 @@ def test_prune_keeps_exactly_the_k_hop_field() -> None:
     o = synthetic_observations(1, seed=9)[0]
     p = prune_k_hop(o, 3)
     n = o.features.shape[0]
-    a = sp.coo_matrix((np.ones(o.edge_index.shape[1]), (o.edge_index[0], o.edge_index[1])),
-                      shape=(n, n))
+    a = sp.coo_matrix(
+        (np.ones(o.edge_index.shape[1]), (o.edge_index[0], o.edge_index[1])), shape=(n, n)
+    )
     d = shortest_path(a, unweighted=True, indices=np.arange(8)).min(0)
     assert p.features.shape[0] == int((d <= 3).sum())
     assert (p.node_layer[:8] == 0).all() and p.pruned
@@ -185,4 +188,3 @@ def test_model_config_uses_the_config_system() -> None:
     with pytest.raises(ConfigError, match="num_action_nodes"):
         from_dict(ModelConfig, {"num_action_nodes": 0})
     assert GraphPolicy(cfg).readout_mlp[0].in_features == 64
-

@@ -51,20 +51,30 @@ def test_policy_node_answers_an_observation(tmp_path):
 
     ck = tmp_path / "ck.pt"
     save_checkpoint(ck, GraphPolicy(), ObservationConfig())
-    proc = subprocess.Popen([str(BIN / "dsgnav-policy"), "--ros-args", "-p", f"policy:={ck}"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [str(BIN / "dsgnav-policy"), "--ros-args", "-p", f"policy:={ck}"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     rclpy.init()
     node = rclpy.create_node("test_policy_node")
     try:
         got = []
-        node.create_subscription(DiscreteCommand, topics.COMMAND.name, got.append,
-                                 topics.qos(topics.COMMAND.qos))
-        info_pub = node.create_publisher(EpisodeInfo, topics.EPISODE_INFO.name,
-                                         topics.qos(topics.EPISODE_INFO.qos))
-        status_pub = node.create_publisher(EpisodeStatus, topics.EPISODE_STATUS.name,
-                                           topics.qos(topics.EPISODE_STATUS.qos))
-        obs_pub = node.create_publisher(GraphObservation, topics.GRAPH_OBSERVATION.name,
-                                        topics.qos(topics.GRAPH_OBSERVATION.qos))
+        node.create_subscription(
+            DiscreteCommand, topics.COMMAND.name, got.append, topics.qos(topics.COMMAND.qos)
+        )
+        info_pub = node.create_publisher(
+            EpisodeInfo, topics.EPISODE_INFO.name, topics.qos(topics.EPISODE_INFO.qos)
+        )
+        status_pub = node.create_publisher(
+            EpisodeStatus, topics.EPISODE_STATUS.name, topics.qos(topics.EPISODE_STATUS.qos)
+        )
+        obs_pub = node.create_publisher(
+            GraphObservation,
+            topics.GRAPH_OBSERVATION.name,
+            topics.qos(topics.GRAPH_OBSERVATION.qos),
+        )
         info_pub.publish(EpisodeInfo(episode_id=3, seed=11))
         obs, _ = ObjectSearchEnv(EnvConfig(scenes=("office-1",))).reset(seed=0)
         msg = observation_to_msg(obs, 3, 0, 3)

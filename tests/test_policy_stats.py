@@ -20,8 +20,7 @@ def test_bootstrap_is_deterministic_and_matches_a_loop() -> None:
     """Fixed seed gives the same CI; the vectorized version equals a per-resample loop."""
     x = np.random.default_rng(3).normal(10.0, 2.0, 60)
     assert bootstrap_ci(x) == bootstrap_ci(x)
-    assert bootstrap_ci(x, resamples=500, seed=4) == pytest.approx(
-        _loop_bootstrap(x, 500, 4))
+    assert bootstrap_ci(x, resamples=500, seed=4) == pytest.approx(_loop_bootstrap(x, 500, 4))
 
 
 def test_bootstrap_ci_brackets_the_mean_and_shrinks_with_n() -> None:
@@ -37,8 +36,15 @@ def test_bootstrap_ci_brackets_the_mean_and_shrinks_with_n() -> None:
 
 def test_summarize_keys_from_columns_or_episode_dicts() -> None:
     """Both input shapes give {metric: {mean, ci95: [lo, hi]}} and the episode count."""
-    eps = [{"targets_found_pct": 10.0 * i, "collisions": i, "area_explored": 2.0 * i,
-            "path_length": 0.5 * i} for i in range(10)]
+    eps = [
+        {
+            "targets_found_pct": 10.0 * i,
+            "collisions": i,
+            "area_explored": 2.0 * i,
+            "path_length": 0.5 * i,
+        }
+        for i in range(10)
+    ]
     a = summarize(eps)
     b = summarize({k: [e[k] for e in eps] for k in METRICS})
     assert a == b and a["episodes"] == 10
@@ -46,8 +52,14 @@ def test_summarize_keys_from_columns_or_episode_dicts() -> None:
     lo, hi = a["collisions"]["ci95"]
     assert lo < 4.5 < hi
     with pytest.raises(ValueError, match="different episode counts"):
-        summarize({"targets_found_pct": [1, 2], "collisions": [1], "area_explored": [1],
-                   "path_length": [1]})
+        summarize(
+            {
+                "targets_found_pct": [1, 2],
+                "collisions": [1],
+                "area_explored": [1],
+                "path_length": [1],
+            }
+        )
 
 
 def test_markdown_table_has_one_row_per_method() -> None:

@@ -24,12 +24,20 @@ class MLPAgent(nn.Module):
 
     def __init__(self, obs_dim: int, num_actions: int) -> None:
         super().__init__()
-        self.critic = nn.Sequential(layer_init(nn.Linear(obs_dim, 64)), nn.Tanh(),
-                                    layer_init(nn.Linear(64, 64)), nn.Tanh(),
-                                    layer_init(nn.Linear(64, 1), std=1.0))
-        self.actor = nn.Sequential(layer_init(nn.Linear(obs_dim, 64)), nn.Tanh(),
-                                   layer_init(nn.Linear(64, 64)), nn.Tanh(),
-                                   layer_init(nn.Linear(64, num_actions), std=0.01))
+        self.critic = nn.Sequential(
+            layer_init(nn.Linear(obs_dim, 64)),
+            nn.Tanh(),
+            layer_init(nn.Linear(64, 64)),
+            nn.Tanh(),
+            layer_init(nn.Linear(64, 1), std=1.0),
+        )
+        self.actor = nn.Sequential(
+            layer_init(nn.Linear(obs_dim, 64)),
+            nn.Tanh(),
+            layer_init(nn.Linear(64, 64)),
+            nn.Tanh(),
+            layer_init(nn.Linear(64, num_actions), std=0.01),
+        )
 
     def get_value(self, x: torch.Tensor) -> torch.Tensor:
         return self.critic(x)
@@ -46,14 +54,18 @@ def collate_vectors(obs: list[np.ndarray]) -> torch.Tensor:
 
 
 def make_envs(n: int) -> gym.vector.SyncVectorEnv:
-    return gym.vector.SyncVectorEnv([lambda: gym.make("CartPole-v1") for _ in range(n)],
-                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    return gym.vector.SyncVectorEnv(
+        [lambda: gym.make("CartPole-v1") for _ in range(n)],
+        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
+    )
 
 
 def greedy_returns(agent: MLPAgent, episodes: int = 20, seed: int = 10_000) -> np.ndarray:
     """Returns of `episodes` greedy episodes, all run at once."""
-    envs = gym.vector.SyncVectorEnv([lambda: gym.make("CartPole-v1") for _ in range(episodes)],
-                                    autoreset_mode=gym.vector.AutoresetMode.SAME_STEP)
+    envs = gym.vector.SyncVectorEnv(
+        [lambda: gym.make("CartPole-v1") for _ in range(episodes)],
+        autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
+    )
     obs, _ = envs.reset(seed=seed)
     returns, alive = np.zeros(episodes), np.ones(episodes, bool)
     with torch.inference_mode():
@@ -67,10 +79,22 @@ def greedy_returns(agent: MLPAgent, episodes: int = 20, seed: int = 10_000) -> n
 
 
 # Fast CartPole settings (small batches, many epochs, annealed step size).
-CARTPOLE = PPOConfig(total_steps=MAX_STEPS, num_envs=8, batch_size=256, minibatch_size=64,
-                     update_epochs=10, learning_rate=2.5e-3, anneal_lr=True, gamma=0.98,
-                     gae_lambda=0.8, clip_coef=0.2, vf_clip=None, vf_coef=0.5, ent_coef=0.0,
-                     max_grad_norm=0.5)
+CARTPOLE = PPOConfig(
+    total_steps=MAX_STEPS,
+    num_envs=8,
+    batch_size=256,
+    minibatch_size=64,
+    update_epochs=10,
+    learning_rate=2.5e-3,
+    anneal_lr=True,
+    gamma=0.98,
+    gae_lambda=0.8,
+    clip_coef=0.2,
+    vf_clip=None,
+    vf_coef=0.5,
+    ent_coef=0.0,
+    max_grad_norm=0.5,
+)
 
 
 @pytest.fixture
@@ -104,6 +128,8 @@ def test_ppo_solves_cartpole(seed: int, one_torch_thread) -> None:
 
     train(config, envs, agent, collate_vectors, on_update=check)
     envs.close()
-    print(f"seed {seed}: greedy mean {best['mean']:.1f} at step {best['step']}, "
-          f"wall {time.perf_counter() - t0:.1f} s")
+    print(
+        f"seed {seed}: greedy mean {best['mean']:.1f} at step {best['step']}, "
+        f"wall {time.perf_counter() - t0:.1f} s"
+    )
     assert best["mean"] >= SOLVED

@@ -45,14 +45,22 @@ def test_buffer_flat_order_matches_reshape() -> None:
     buf = RolloutBuffer(num_steps=3, num_envs=2)
     for t in range(3):
         obs = [f"o{t}{e}" for e in range(2)]
-        buf.add(t, obs, np.zeros(2, bool), np.array([10 * t, 10 * t + 1]), np.zeros(2),
-                np.zeros(2), np.zeros(2))
+        buf.add(
+            t,
+            obs,
+            np.zeros(2, bool),
+            np.array([10 * t, 10 * t + 1]),
+            np.zeros(2),
+            np.zeros(2),
+            np.zeros(2),
+        )
     flat = buf.flat_obs()
     acts = buf.actions.reshape(-1)
     assert [f"o{a // 10}{a % 10}" for a in acts] == flat
     with pytest.raises(IndexError):
-        buf.add(5, ["x", "y"], np.zeros(2, bool), np.zeros(2), np.zeros(2), np.zeros(2),
-                np.zeros(2))
+        buf.add(
+            5, ["x", "y"], np.zeros(2, bool), np.zeros(2), np.zeros(2), np.zeros(2), np.zeros(2)
+        )
 
 
 class CountingEnv:
@@ -74,8 +82,13 @@ class CountingEnv:
         done = term | trunc
         final = self.t.astype(np.float32)[:, None].copy()
         self.t[done] = 0
-        return (self.t.astype(np.float32)[:, None].copy(), np.ones(2, np.float32), term, trunc,
-                {"final_obs": list(final)})
+        return (
+            self.t.astype(np.float32)[:, None].copy(),
+            np.ones(2, np.float32),
+            term,
+            trunc,
+            {"final_obs": list(final)},
+        )
 
 
 class ConstantAgent(torch.nn.Module):
@@ -93,8 +106,9 @@ class ConstantAgent(torch.nn.Module):
 def test_collector_masks_and_truncation_bootstrap() -> None:
     """Episode starts follow done flags; a truncation adds gamma * V(final obs) to its reward."""
     cfg = PPOConfig(num_envs=2, batch_size=8, minibatch_size=4, gamma=0.9)
-    collector = RolloutCollector(CountingEnv(), ConstantAgent(),
-                                 lambda obs: torch.as_tensor(np.stack(obs)), cfg)
+    collector = RolloutCollector(
+        CountingEnv(), ConstantAgent(), lambda obs: torch.as_tensor(np.stack(obs)), cfg
+    )
     buf = RolloutBuffer(4, 2)
     finished = collector.collect(buf)
     np.testing.assert_array_equal(buf.episode_starts[:, 0], [True, False, False, True])
@@ -103,7 +117,10 @@ def test_collector_masks_and_truncation_bootstrap() -> None:
     np.testing.assert_allclose(buf.rewards[:, 1], [1.0, 1.0 + 0.9 * 20.0, 1.0, 1.0 + 18.0])
     np.testing.assert_allclose(buf.rewards[:, 0], [1.0, 1.0, 1.0, 1.0])
     assert sorted((e["env"], e["return"], e["length"]) for e in finished) == [
-        (0, 3.0, 3), (1, 2.0, 2), (1, 2.0, 2)]
+        (0, 3.0, 3),
+        (1, 2.0, 2),
+        (1, 2.0, 2),
+    ]
     np.testing.assert_allclose(buf.next_value, [10.0, 0.0])
     assert buf.advantages is not None and collector.global_step == 8
 
@@ -113,17 +130,31 @@ def test_collector_rejects_next_step_autoreset() -> None:
     env = CountingEnv()
     env.metadata = {"autoreset_mode": "NEXT_STEP"}
     with pytest.raises(ValueError, match="SAME_STEP"):
-        RolloutCollector(env, ConstantAgent(), lambda o: torch.as_tensor(np.stack(o)),
-                         PPOConfig(num_envs=2, batch_size=8, minibatch_size=4))
+        RolloutCollector(
+            env,
+            ConstantAgent(),
+            lambda o: torch.as_tensor(np.stack(o)),
+            PPOConfig(num_envs=2, batch_size=8, minibatch_size=4),
+        )
 
 
 def test_named_configs_and_validation() -> None:
     """`paper` carries the paper's numbers; configs round-trip through dsgnav.config."""
     p = ppo_config("paper")
-    assert (p.learning_rate, p.batch_size, p.minibatch_size, p.update_epochs) == (1e-4, 4096,
-                                                                                   128, 30)
+    assert (p.learning_rate, p.batch_size, p.minibatch_size, p.update_epochs) == (
+        1e-4,
+        4096,
+        128,
+        30,
+    )
     assert (p.gamma, p.gae_lambda, p.clip_coef, p.vf_coef, p.vf_clip, p.ent_coef) == (
-        0.99, 0.9, 0.3, 0.25, 25.0, 0.01)
+        0.99,
+        0.9,
+        0.3,
+        0.25,
+        25.0,
+        0.01,
+    )
     assert from_dict(PPOConfig, to_dict(ppo_config("default"))) == ppo_config("default")
     assert ppo_config("paper", seed=3).seed == 3
     assert "|clip_coef|0.3|" in hyperparameter_table(p).splitlines()
@@ -156,18 +187,36 @@ def test_ppo_update_on_graphs_improves_the_surrogate() -> None:
         _, logp, _, value = model.get_action_and_value(b, actions)
     for t in range(8):
         sl = slice(2 * t, 2 * t + 2)
-        buf.add(t, obs[sl], np.zeros(2, bool), actions[sl].numpy(), logp[sl].numpy(),
-                value[sl, 0].numpy(), np.ones(2))
+        buf.add(
+            t,
+            obs[sl],
+            np.zeros(2, bool),
+            actions[sl].numpy(),
+            logp[sl].numpy(),
+            value[sl, 0].numpy(),
+            np.ones(2),
+        )
     buf.advantages = np.ones((8, 2), np.float32)
     buf.advantages[::2] = -1.0
     buf.returns = buf.values + 1.0
-    cfg = PPOConfig(num_envs=2, batch_size=16, minibatch_size=8, update_epochs=4,
-                    learning_rate=1e-3, ent_coef=0.0)
+    cfg = PPOConfig(
+        num_envs=2,
+        batch_size=16,
+        minibatch_size=8,
+        update_epochs=4,
+        learning_rate=1e-3,
+        ent_coef=0.0,
+    )
     opt = torch.optim.Adam(model.parameters(), lr=cfg.learning_rate)
     stats = ppo_update(model, opt, buf, cfg, model.collate, np.random.default_rng(0))
     assert all(np.isfinite(v) for k, v in stats.items() if k != "losses/explained_variance")
-    assert {"losses/policy_loss", "losses/value_loss", "losses/entropy",
-            "losses/approx_kl", "losses/clipfrac"} <= stats.keys()
+    assert {
+        "losses/policy_loss",
+        "losses/value_loss",
+        "losses/entropy",
+        "losses/approx_kl",
+        "losses/clipfrac",
+    } <= stats.keys()
     with torch.no_grad():
         _, new_logp, _, _ = model.get_action_and_value(b, actions)
     gain = (new_logp - logp).reshape(8, 2)

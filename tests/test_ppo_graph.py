@@ -29,16 +29,16 @@ class ActionNodeBandit:
         self.num_envs = num_envs
 
     def _draw(self) -> list:
-        self.current = [self.pool[i] for i in self.rng.integers(len(self.pool),
-                                                                size=self.num_envs)]
+        self.current = [self.pool[i] for i in self.rng.integers(len(self.pool), size=self.num_envs)]
         return [o for o, _ in self.current]
 
     def reset(self, seed=None):
         return self._draw(), {}
 
     def step(self, action):
-        reward = np.array([float(a == t) for a, (_, t) in zip(action, self.current,
-                                                              strict=True)], np.float32)
+        reward = np.array(
+            [float(a == t) for a, (_, t) in zip(action, self.current, strict=True)], np.float32
+        )
         done = np.ones(self.num_envs, bool)
         return self._draw(), reward, done, np.zeros(self.num_envs, bool), {}
 
@@ -56,12 +56,25 @@ def test_ppo_learns_to_read_the_action_nodes(one_torch_thread) -> None:
     """PPO teaches the GNN policy to pick the action whose action node is flagged."""
     torch.manual_seed(0)
     model = GraphPolicy(ModelConfig(gcn_channels=16, mlp_hidden=(64,)))
-    cfg = PPOConfig(total_steps=3072, num_envs=8, batch_size=128, minibatch_size=64,
-                    update_epochs=4, learning_rate=3e-3, ent_coef=0.0, vf_clip=None)
+    cfg = PPOConfig(
+        total_steps=3072,
+        num_envs=8,
+        batch_size=128,
+        minibatch_size=64,
+        update_epochs=4,
+        learning_rate=3e-3,
+        ent_coef=0.0,
+        vf_clip=None,
+    )
     env = ActionNodeBandit(cfg.num_envs)
     history = []
-    train(cfg, env, model, model.collate,
-          on_update=lambda u, stats, eps: history.append(np.mean([e["return"] for e in eps])))
+    train(
+        cfg,
+        env,
+        model,
+        model.collate,
+        on_update=lambda u, stats, eps: history.append(np.mean([e["return"] for e in eps])),
+    )
     with torch.no_grad():
         greedy = model.logits(model.collate([o for o, _ in env.pool])).argmax(1).numpy()
     accuracy = float(np.mean(greedy == np.array([t for _, t in env.pool])))

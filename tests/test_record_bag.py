@@ -40,8 +40,9 @@ def _wait_line(proc: subprocess.Popen, prefix: str, timeout: float = 60.0) -> st
 
 @contextlib.contextmanager
 def _process(cmd: list[str], ready: str) -> Iterator[subprocess.Popen]:
-    proc = subprocess.Popen([str(c) for c in cmd], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [str(c) for c in cmd], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
     try:
         _wait_line(proc, ready)
         yield proc
@@ -122,8 +123,9 @@ def test_bag_decodes_completely_with_both_readers(recorded):
     bag, log = recorded
     expected = expected_messages(EPISODES, STEPS)
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
-    counts = {t["topic_metadata"]["name"]: t["message_count"]
-              for t in meta["topics_with_message_count"]}
+    counts = {
+        t["topic_metadata"]["name"]: t["message_count"] for t in meta["topics_with_message_count"]
+    }
     assert counts == {"/" + n: len(v) for n, v in expected.items()}  # dropped = 0
     assert meta["message_count"] == sum(len(v) for v in expected.values())
     assert assert_prefixes(bag, expected) == meta["message_count"]
@@ -150,8 +152,10 @@ def test_bag_has_the_jazzy_mcap_layout(recorded):
     assert obs.startswith("# The graph observation")
     assert obs.count("\nMSG: std_msgs/msg/Header\n") == 1
     assert obs.count("\nMSG: builtin_interfaces/msg/Time\n") == 1
-    assert ("=" * 80 + "\nMSG: geometry_msgs/msg/Pose\n"
-            in schemas["dsgnav_msgs/msg/EpisodeInfo"].data.decode())
+    assert (
+        "=" * 80 + "\nMSG: geometry_msgs/msg/Pose\n"
+        in schemas["dsgnav_msgs/msg/EpisodeInfo"].data.decode()
+    )
     channels = {c.topic: c for c in summary.channels.values()}
     assert {c.message_encoding for c in channels.values()} == {"cdr"}
     info_qos = yaml.safe_load(channels["/episode/info"].metadata["offered_qos_profiles"])
@@ -184,13 +188,15 @@ def test_read_episodes_groups_by_episode_and_step(recorded):
 def test_bag_info_lists_topics_counts_and_episodes(recorded):
     """`dsgnav bag info --json` reports every topic, its count and both episodes."""
     bag, _ = recorded
-    r = subprocess.run([DSGNAV, "bag", "info", str(bag), "--json"], capture_output=True,
-                       text=True, timeout=60)
+    r = subprocess.run(
+        [DSGNAV, "bag", "info", str(bag), "--json"], capture_output=True, text=True, timeout=60
+    )
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout.strip().splitlines()[-1])
     expected = expected_messages(EPISODES, STEPS)
-    assert {t["name"]: t["count"] for t in info["topics"]} == \
-        {"/" + n: len(v) for n, v in expected.items()}
+    assert {t["name"]: t["count"] for t in info["topics"]} == {
+        "/" + n: len(v) for n, v in expected.items()
+    }
     assert {t["type"] for t in info["topics"]} == {t.type for t in PROFILE}
     eps = info["episodes"]
     sent_info = expected["episode/info"]
@@ -242,8 +248,9 @@ def test_bag_info_rejects_what_is_not_a_bag(tmp_path):
     junk.write_bytes(b"not an mcap at all")
     (tmp_path / "empty").mkdir()
     for target in (tmp_path / "missing", junk, tmp_path / "empty"):
-        r = subprocess.run([DSGNAV, "bag", "info", str(target)], capture_output=True,
-                           text=True, timeout=60)
+        r = subprocess.run(
+            [DSGNAV, "bag", "info", str(target)], capture_output=True, text=True, timeout=60
+        )
         assert r.returncode == 2, target
         lines = r.stderr.strip().splitlines()
         assert len(lines) == 1 and lines[0].startswith("dsgnav: error:"), r.stderr
@@ -251,12 +258,20 @@ def test_bag_info_rejects_what_is_not_a_bag(tmp_path):
 
 def test_recorder_refuses_unknown_profile_and_existing_output(tmp_path):
     """A bad profile or an existing bag directory: an error and exit status 2, no bag."""
-    r = subprocess.run([RECORD, "--ros-args", "-p", f"output:={tmp_path / 'b'}",
-                        "-p", "profile:=nope"], capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [RECORD, "--ros-args", "-p", f"output:={tmp_path / 'b'}", "-p", "profile:=nope"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and "nope" in r.stdout + r.stderr
     assert not (tmp_path / "b").exists()
-    r = subprocess.run([RECORD, "--ros-args", "-p", f"output:={tmp_path}"],
-                       capture_output=True, text=True, timeout=60)
+    r = subprocess.run(
+        [RECORD, "--ros-args", "-p", f"output:={tmp_path}"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert r.returncode == 2 and "already exists" in r.stdout + r.stderr
 
 

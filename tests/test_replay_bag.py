@@ -63,16 +63,26 @@ def test_replay_delivers_identical_messages_in_order(ros, tmp_path):
         def cb(data: bytes) -> None:
             got[topic].append(bytes(data))
             times.append(time.monotonic())
+
         return cb
 
-    subs = [ros.create_subscription(message_class(t.type), t.name, on("/" + t.name),
-                                    T.qos(t.qos), raw=True) for t in PROFILE]
-    proc = subprocess.Popen([DSGNAV, "replay", str(bag), "--rate", "2", "--delay", "15"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    subs = [
+        ros.create_subscription(
+            message_class(t.type), t.name, on("/" + t.name), T.qos(t.qos), raw=True
+        )
+        for t in PROFILE
+    ]
+    proc = subprocess.Popen(
+        [DSGNAV, "replay", str(bag), "--rate", "2", "--delay", "15"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         total = sum(len(v) for v in sent.values())
-        assert spin_until(ros, lambda: sum(map(len, got.values())) >= total, timeout=30), \
-            {k: (len(got[k]), len(v)) for k, v in sent.items()}
+        assert spin_until(ros, lambda: sum(map(len, got.values())) >= total, timeout=30), {
+            k: (len(got[k]), len(v)) for k, v in sent.items()
+        }
         out, _ = proc.communicate(timeout=30)
     finally:
         if proc.poll() is None:
@@ -89,9 +99,12 @@ def test_replay_delivers_identical_messages_in_order(ros, tmp_path):
         assert len(got[topic]) == len(msgs), topic
         for i, (a, b) in enumerate(zip(msgs, got[topic], strict=True)):
             # the same CDR, up to the zero padding DDS adds to a 4-byte boundary
-            assert b[:len(a)] == a and set(b[len(a):]) <= {0} and len(b) - len(a) < 4, topic
-            assert_same(deserialize_message(a, types[topic]),
-                        deserialize_message(b, types[topic]), f"{topic}[{i}]")
+            assert b[: len(a)] == a and set(b[len(a) :]) <= {0} and len(b) - len(a) < 4, topic
+            assert_same(
+                deserialize_message(a, types[topic]),
+                deserialize_message(b, types[topic]),
+                f"{topic}[{i}]",
+            )
     span = times[-1] - times[0]  # the bag spans STEPS * 25 ms = 1 s; at --rate 2, 0.5 s
     assert 0.35 < span < 1.2, span
 
@@ -100,9 +113,24 @@ def test_replay_loop_stops_cleanly_on_ctrl_c(tmp_path):
     """--loop runs until SIGINT, then exits 0 having published more than one pass."""
     bag = tmp_path / "bag"
     sent = write_bag(bag)
-    proc = subprocess.Popen([DSGNAV, "replay", str(bag), "--loop", "--rate", "4",
-                             "--topics", "odom", "command", "--delay", "0.1"],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = subprocess.Popen(
+        [
+            DSGNAV,
+            "replay",
+            str(bag),
+            "--loop",
+            "--rate",
+            "4",
+            "--topics",
+            "odom",
+            "command",
+            "--delay",
+            "0.1",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     time.sleep(3.0)
     proc.send_signal(signal.SIGINT)
     out, _ = proc.communicate(timeout=30)
@@ -116,7 +144,6 @@ def test_replay_rejects_a_missing_bag_and_unknown_topic(tmp_path):
     bag = tmp_path / "bag"
     write_bag(bag)
     for args in ([str(tmp_path / "nope")], [str(bag), "--topics", "not/recorded"]):
-        r = subprocess.run([DSGNAV, "replay", *args], capture_output=True, text=True,
-                           timeout=60)
+        r = subprocess.run([DSGNAV, "replay", *args], capture_output=True, text=True, timeout=60)
         assert r.returncode == 2, r.stderr
         assert r.stderr.strip().startswith("dsgnav: error:") and "Traceback" not in r.stderr

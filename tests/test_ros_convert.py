@@ -87,8 +87,7 @@ def test_empty_edge_weight_gets_gcn_normalisation(episode):
     key = lambda ei: ei[0] * 100_000 + ei[1]  # noqa: E731
     order_got, order_want = np.argsort(key(got.edge_index)), np.argsort(key(full.edge_index))
     np.testing.assert_array_equal(got.edge_index[:, order_got], full.edge_index[:, order_want])
-    np.testing.assert_allclose(got.edge_weight[order_got], full.edge_weight[order_want],
-                               rtol=1e-6)
+    np.testing.assert_allclose(got.edge_weight[order_got], full.edge_weight[order_want], rtol=1e-6)
 
 
 def test_scene_graph_dsg_update_round_trip(episode):
@@ -157,16 +156,30 @@ def test_yaw_survives_the_quaternion_exactly():
     from dsg_node.ros_convert import quaternion_yaw
     from sim_node.ros_convert import quaternion_msg
 
-    yaws = np.concatenate([np.random.default_rng(0).uniform(-math.pi, math.pi, 20000),
-                           [math.pi, -math.pi, 0.0, 1e-300, -0.0]])
+    yaws = np.concatenate(
+        [
+            np.random.default_rng(0).uniform(-math.pi, math.pi, 20000),
+            [math.pi, -math.pi, 0.0, 1e-300, -0.0],
+        ]
+    )
     assert all(quaternion_yaw(quaternion_msg(float(y))) == y for y in yaws)
     q = SimpleNamespace(x=0.0, y=0.0, z=-math.sin(0.6), w=-math.cos(0.6))  # -q, same rotation
     assert quaternion_yaw(q) == pytest.approx(1.2)
     r, p, y = 0.1, -0.2, 2.0  # a tilted orientation: the ZYX yaw
-    cr, sr, cp, sp, cy, sy = (math.cos(r / 2), math.sin(r / 2), math.cos(p / 2),
-                              math.sin(p / 2), math.cos(y / 2), math.sin(y / 2))
-    q = SimpleNamespace(x=sr * cp * cy - cr * sp * sy, y=cr * sp * cy + sr * cp * sy,
-                        z=cr * cp * sy - sr * sp * cy, w=cr * cp * cy + sr * sp * sy)
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(r / 2),
+        math.sin(r / 2),
+        math.cos(p / 2),
+        math.sin(p / 2),
+        math.cos(y / 2),
+        math.sin(y / 2),
+    )
+    q = SimpleNamespace(
+        x=sr * cp * cy - cr * sp * sy,
+        y=cr * sp * cy + sr * cp * sy,
+        z=cr * cp * sy - sr * sp * cy,
+        w=cr * cp * cy + sr * sp * sy,
+    )
     assert quaternion_yaw(q) == pytest.approx(y)
 
 
@@ -184,9 +197,12 @@ def test_odometry_imu_and_images(episode):
     imu = conv.imu_msg(sim.imu(), sim.pose[2], 0)
     assert imu.linear_acceleration.z == pytest.approx(9.81)
     images = sim.render(("rgb", "depth", "semantic", "esdf_crop"))
-    for sensor, enc, dtype, ch in (("rgb", "rgb8", np.uint8, 3), ("depth", "32FC1", np.float32, 1),
-                                   ("semantic", "mono8", np.uint8, 1),
-                                   ("esdf_crop", "32FC1", np.float32, 1)):
+    for sensor, enc, dtype, ch in (
+        ("rgb", "rgb8", np.uint8, 3),
+        ("depth", "32FC1", np.float32, 1),
+        ("semantic", "mono8", np.uint8, 1),
+        ("esdf_crop", "32FC1", np.float32, 1),
+    ):
         img = images[sensor]
         msg = conv.image_msg(sensor, img, 0)
         assert msg.encoding == enc and (msg.height, msg.width) == img.shape[:2]
@@ -205,8 +221,9 @@ def test_episode_info_and_status(episode):
     info = conv.episode_info_msg(start, 4, sim.config, sim.scene.floor_area_m2, 10)
     assert (info.episode_id, info.scene_name, info.seed, info.max_steps) == (4, SCENE, SEED, 400)
     np.testing.assert_array_equal(info.target_ids, start.target_ids)
-    np.testing.assert_array_equal(np.asarray(info.target_positions).reshape(-1, 3),
-                                  start.target_positions.astype(np.float32))
+    np.testing.assert_array_equal(
+        np.asarray(info.target_positions).reshape(-1, 3), start.target_positions.astype(np.float32)
+    )
     r = sim.step(0)
     st = conv.episode_status_msg(4, 0, r.reward, r.reward, r.collision, r.done, r.metrics, 20)
     assert (st.step, st.action, st.targets_total) == (1, 0, 30)

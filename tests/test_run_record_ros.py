@@ -21,8 +21,17 @@ pytestmark = pytest.mark.ros
 DSGNAV = Path(sys.executable).with_name("dsgnav")
 MAX_STEPS = 80
 # every per-step topic of the default profile (one message per step, steps 0..T)
-PER_STEP = (T.ODOM, T.IMU, T.RGB, T.DEPTH, T.SEMANTIC, T.ESDF_CROP, T.GRAPH_OBSERVATION,
-            T.COMMAND, T.EPISODE_STATUS)
+PER_STEP = (
+    T.ODOM,
+    T.IMU,
+    T.RGB,
+    T.DEPTH,
+    T.SEMANTIC,
+    T.ESDF_CROP,
+    T.GRAPH_OBSERVATION,
+    T.COMMAND,
+    T.EPISODE_STATUS,
+)
 # what sim_node publishes, and what the fresh dsg_node + policy_node answer with
 SIM_TOPICS = ("odom", "esdf/slice", "episode/info", "episode/status", "dsg/ground_truth")
 
@@ -31,8 +40,15 @@ def _spec(bag: Path | None = None) -> RunSpec:
     from policy_node.policies import make_policy, required_observation
 
     obs = required_observation(make_policy("explorer"))  # as `dsgnav run` configures it
-    return RunSpec(policy="explorer", scene="office-5", episodes=1, seed=4, record=bag,
-                   observation=obs, extra_params={"sim_node": {"max_steps": MAX_STEPS}})
+    return RunSpec(
+        policy="explorer",
+        scene="office-5",
+        episodes=1,
+        seed=4,
+        record=bag,
+        observation=obs,
+        extra_params={"sim_node": {"max_steps": MAX_STEPS}},
+    )
 
 
 @pytest.fixture(scope="module")
@@ -94,13 +110,18 @@ def test_run_record_bag_holds_every_step_and_decodes_with_both_readers(recorded)
 def test_bag_info_lists_the_recorded_episode(recorded):
     """`dsgnav bag info --json` names the episode: scene, seed, steps, done."""
     bag, records = recorded
-    out = subprocess.run([str(DSGNAV), "bag", "info", str(bag), "--json"], capture_output=True,
-                         text=True, timeout=60)
+    out = subprocess.run(
+        [str(DSGNAV), "bag", "info", str(bag), "--json"], capture_output=True, text=True, timeout=60
+    )
     assert out.returncode == 0, out.stderr
     info = json.loads(out.stdout.strip().splitlines()[-1])
     [ep] = info["episodes"]
     assert (ep["scene"], ep["seed"], ep["steps"], ep["done"]) == (
-        "office-5", records[0].seed, len(records[0].actions), True)
+        "office-5",
+        records[0].seed,
+        len(records[0].actions),
+        True,
+    )
     counts = {t["name"]: t["count"] for t in info["topics"]}
     assert all(counts["/" + t.name] == ep["steps"] + 1 for t in PER_STEP)
 
@@ -129,18 +150,26 @@ def test_replayed_sim_topics_reproduce_observations_and_commands(recorded, tmp_p
     rclpy.init()
     node = rclpy.create_node("test_replay_reproduce")
     got: dict[str, list[bytes]] = {"graph_observation": [], "command": []}
-    subs = [node.create_subscription(cls, name, got[name].append, T.qos(T.STEP_QOS), raw=True)
-            for name, cls in (("graph_observation", GraphObservation),
-                              ("command", DiscreteCommand))]
+    subs = [
+        node.create_subscription(cls, name, got[name].append, T.qos(T.STEP_QOS), raw=True)
+        for name, cls in (("graph_observation", GraphObservation), ("command", DiscreteCommand))
+    ]
     replay, result, stop = None, [], threading.Event()
     sent = {n: list(read_raw(bag, [n])) for n in SIM_TOPICS}
     try:
         launch.start()
         deadline = time.monotonic() + 30
-        expected = {"odom": 1, "esdf/slice": 1, "dsg/ground_truth": 1, "episode/info": 2,
-                    "episode/status": 2}  # dsg_node's and policy_node's subscriptions
-        while not (all(node.count_subscribers(t) >= k for t, k in expected.items())
-                   and all(s.get_publisher_count() >= 1 for s in subs)):
+        expected = {
+            "odom": 1,
+            "esdf/slice": 1,
+            "dsg/ground_truth": 1,
+            "episode/info": 2,
+            "episode/status": 2,
+        }  # dsg_node's and policy_node's subscriptions
+        while not (
+            all(node.count_subscribers(t) >= k for t, k in expected.items())
+            and all(s.get_publisher_count() >= 1 for s in subs)
+        ):
             launch.check()
             assert time.monotonic() < deadline, "dsg_node / policy_node not ready"
             rclpy.spin_once(node, timeout_sec=0.05)
@@ -150,12 +179,16 @@ def test_replayed_sim_topics_reproduce_observations_and_commands(recorded, tmp_p
             rclpy.spin_once(node, timeout_sec=0.05)
         # `dsgnav replay`'s code, in this process: its publishers join a participant that
         # has already discovered both nodes, so no step is published before they match
-        replay = threading.Thread(target=lambda: result.append(replay_bag(
-            bag, topics=SIM_TOPICS, delay=20.0, stop=stop, progress=False)))
+        replay = threading.Thread(
+            target=lambda: result.append(
+                replay_bag(bag, topics=SIM_TOPICS, delay=20.0, stop=stop, progress=False)
+            )
+        )
         replay.start()
         deadline = time.monotonic() + 30
         while (len(got["command"]) < len(want["command"]) or replay.is_alive()) and (
-                time.monotonic() < deadline):
+            time.monotonic() < deadline
+        ):
             launch.check()
             rclpy.spin_once(node, timeout_sec=0.05)
         for _ in range(10):  # anything still in flight
@@ -172,8 +205,11 @@ def test_replayed_sim_topics_reproduce_observations_and_commands(recorded, tmp_p
     for name, cls in (("graph_observation", GraphObservation), ("command", DiscreteCommand)):
         assert len(got[name]) == len(want[name]), (name, {k: len(v) for k, v in got.items()})
         for i, (g, w) in enumerate(zip(got[name], want[name], strict=True)):
-            assert_plain_equal(to_plain(deserialize_message(g, cls)),
-                               to_plain(deserialize_message(w, cls)), f"{name}[{i}]")
+            assert_plain_equal(
+                to_plain(deserialize_message(g, cls)),
+                to_plain(deserialize_message(w, cls)),
+                f"{name}[{i}]",
+            )
 
 
 def test_bench_loop_counts_a_missing_message_as_dropped(recorded, tmp_path):

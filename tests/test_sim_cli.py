@@ -49,8 +49,24 @@ def test_bad_scene_name_is_a_cli_error(tmp_path):
 
 def test_bench_sim_prints_json_last(capsys):
     """bench sim prints one JSON line last with both rates."""
-    assert _run(["bench", "sim", "--json", "--steps", "500", "--render-steps", "50",
-                 "--repeats", "1", "--scene", "office-1"]) == 0
+    assert (
+        _run(
+            [
+                "bench",
+                "sim",
+                "--json",
+                "--steps",
+                "500",
+                "--render-steps",
+                "50",
+                "--repeats",
+                "1",
+                "--scene",
+                "office-1",
+            ]
+        )
+        == 0
+    )
     last = capsys.readouterr().out.strip().splitlines()[-1]
     r = json.loads(last)
     assert r["steps_per_s"] > 0 and r["steps_per_s_render"] > 0

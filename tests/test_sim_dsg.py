@@ -45,8 +45,15 @@ def test_dsg_labelspace_names():
     objects = G.get_labelspace(2, 0).labels_to_names
     rooms = G.get_labelspace(4, 0).labels_to_names
     assert {"desk", "chair", "conference_table", "box"} <= set(objects.values())
-    assert set(rooms.values()) == {"unknown", "office", "conference_room", "hallway",
-                                   "bathroom", "break_room", "storage_room"}
+    assert set(rooms.values()) == {
+        "unknown",
+        "office",
+        "conference_room",
+        "hallway",
+        "bathroom",
+        "break_room",
+        "storage_room",
+    }
     for n in G.get_layer(2).nodes:
         assert objects[n.attributes.semantic_label] == n.attributes.name
     assert G.metadata.get()["class_names"] == list(CLASS_NAMES)

@@ -40,9 +40,10 @@ def test_reset_command_status_and_odometry_equal_office_sim(ros):
 
     q = topics.qos(topics.STEP_QOS)
     statuses, odoms = [], []
-    subs = [ros.create_subscription(EpisodeStatus, topics.EPISODE_STATUS.name, statuses.append,
-                                    q),
-            ros.create_subscription(Odometry, topics.ODOM.name, odoms.append, q)]
+    subs = [
+        ros.create_subscription(EpisodeStatus, topics.EPISODE_STATUS.name, statuses.append, q),
+        ros.create_subscription(Odometry, topics.ODOM.name, odoms.append, q),
+    ]
     cmd_pub = ros.create_publisher(DiscreteCommand, topics.COMMAND.name, q)
     client = ros.create_client(ResetEpisode, topics.RESET_EPISODE.name)
     with node_process("sim_node.node", "scene:=office-2", "sensors:=[depth]") as proc:
@@ -83,8 +84,9 @@ def test_reset_command_status_and_odometry_equal_office_sim(ros):
     assert info.scene_name == SCENE and info.seed == SEED
     assert (info.start_pose.position.x, info.start_pose.position.y) == (start.x, start.y)
     assert quaternion_yaw(info.start_pose.orientation) == start.yaw
-    np.testing.assert_array_equal(info.target_positions,
-                                  start.target_positions.astype(np.float32).ravel())
+    np.testing.assert_array_equal(
+        info.target_positions, start.target_positions.astype(np.float32).ravel()
+    )
     dt = round(SimConfig().step_dt_s * 1e9)
     by_stamp = {stamp_ns(o.header.stamp): o for o in odoms}
     assert [s.step for s in statuses if s.episode_id == ep] == [0, 1, 2]
@@ -109,8 +111,9 @@ def test_bad_parameter_is_one_line_and_exit_code_2():
     """An unknown mode or sensor stops dsgnav-sim with one clear line and exit code 2."""
     r = run_node("sim_node.node", "mode:=fast")
     assert r.returncode == 2, r.stderr
-    assert r.stderr.strip().splitlines() == ["dsgnav-sim: error: mode: 'fast' is not one of "
-                                             "['lockstep', 'realtime']"]
+    assert r.stderr.strip().splitlines() == [
+        "dsgnav-sim: error: mode: 'fast' is not one of ['lockstep', 'realtime']"
+    ]
 
 
 def test_realtime_mode_steps_with_latest_command_and_auto_resets(ros):
@@ -122,28 +125,40 @@ def test_realtime_mode_steps_with_latest_command_and_auto_resets(ros):
     from dsgnav import topics
 
     statuses, infos = [], []
-    subs = [ros.create_subscription(EpisodeStatus, topics.EPISODE_STATUS.name, statuses.append,
-                                    topics.qos(topics.STEP_QOS)),
-            ros.create_subscription(EpisodeInfo, topics.EPISODE_INFO.name, infos.append,
-                                    topics.qos(topics.LATCHED_QOS))]
+    subs = [
+        ros.create_subscription(
+            EpisodeStatus, topics.EPISODE_STATUS.name, statuses.append, topics.qos(topics.STEP_QOS)
+        ),
+        ros.create_subscription(
+            EpisodeInfo, topics.EPISODE_INFO.name, infos.append, topics.qos(topics.LATCHED_QOS)
+        ),
+    ]
     pub = ros.create_publisher(DiscreteCommand, topics.COMMAND.name, topics.qos(topics.STEP_QOS))
-    with node_process("sim_node.node", f"scene:={SCENE}", "seed:=3", "mode:=realtime",
-                      "rate:=20.0", "max_steps:=4", "auto_reset:=true", "sensors:=[]") as proc:
+    with node_process(
+        "sim_node.node",
+        f"scene:={SCENE}",
+        "seed:=3",
+        "mode:=realtime",
+        "rate:=20.0",
+        "max_steps:=4",
+        "auto_reset:=true",
+        "sensors:=[]",
+    ) as proc:
         assert spin_until(ros, lambda: bool(infos), timeout=15), proc.log()
         pub.publish(DiscreteCommand(episode_id=99, step=99, action=1))  # realtime: any command
 
         def second_episode():
             return any(i.episode_id == 2 for i in infos)
 
-        assert spin_until(ros, second_episode, timeout=10,
-                          tick=lambda: pub.publish(DiscreteCommand(action=1))), proc.log()
+        assert spin_until(
+            ros, second_episode, timeout=10, tick=lambda: pub.publish(DiscreteCommand(action=1))
+        ), proc.log()
     for s in subs:
         ros.destroy_subscription(s)
     first = [s for s in statuses if s.episode_id == 1 and s.step > 0]
     assert [s.step for s in first] == [1, 2, 3, 4] and first[-1].done
     assert all(s.action == 1 for s in first)
     t0 = stamp_ns(infos[0].header.stamp)
-    assert [stamp_ns(s.header.stamp) - t0 for s in first] == [k * 500_000_000 for k in (1, 2, 3,
-                                                                                         4)]
+    assert [stamp_ns(s.header.stamp) - t0 for s in first] == [k * 500_000_000 for k in (1, 2, 3, 4)]
     second = next(i for i in infos if i.episode_id == 2)
     assert second.seed == 4 and stamp_ns(second.header.stamp) > stamp_ns(first[-1].header.stamp)

@@ -88,8 +88,12 @@ def _check_scene(name: str) -> None:
     clearance = segments_clearance(s.esdf, ox, oy, s.resolution, xy, xy, 1.0)
     assert np.all(clearance > ROBOT_RADIUS)
     box = np.array([(r.x0, r.y0, r.x1, r.y1) for r in s.rooms])
-    inside = ((xy[:, :1] >= box[:, 0]) & (xy[:, :1] < box[:, 2]) & (xy[:, 1:] >= box[:, 1])
-              & (xy[:, 1:] < box[:, 3]))  # [P, rooms]
+    inside = (
+        (xy[:, :1] >= box[:, 0])
+        & (xy[:, :1] < box[:, 2])
+        & (xy[:, 1:] >= box[:, 1])
+        & (xy[:, 1:] < box[:, 3])
+    )  # [P, rooms]
     assert np.all(inside.sum(axis=1) == 1)
     assert np.array_equal(np.argmax(inside, axis=1), s.place_room)
     assert len(np.unique(s.place_room)) == len(s.rooms)  # every room has places

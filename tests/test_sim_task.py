@@ -122,8 +122,12 @@ def test_turns_and_area_counting():
     for _ in range(12):
         r = sim.step(Action.FORWARD)
         assert not r.collision
-        cells.add((math.floor(r.pose[0] - sim.scene.origin[0]),
-                   math.floor(r.pose[1] - sim.scene.origin[1])))
+        cells.add(
+            (
+                math.floor(r.pose[0] - sim.scene.origin[0]),
+                math.floor(r.pose[1] - sim.scene.origin[1]),
+            )
+        )
     assert math.isclose(sim.pose[0], x0 + 12 * FORWARD_M, abs_tol=1e-6)
     assert sim.metrics.area_explored_m2 == len(cells) >= 6
     assert math.isclose(sim.metrics.path_length_m, 12 * FORWARD_M, abs_tol=1e-6)

@@ -77,12 +77,15 @@ class DsgNode(Node):
         source = self.declare_parameter("source", "reveal").value
         free_space = self.declare_parameter("free_space", "auto").value
         odom_topic = self.declare_parameter("odom_topic", "").value or topics.ODOM.name
-        self.offset = tuple(float(self.declare_parameter(f"map_from_odom.{k}", 0.0).value)
-                            for k in ("x", "y", "yaw"))
+        self.offset = tuple(
+            float(self.declare_parameter(f"map_from_odom.{k}", 0.0).value)
+            for k in ("x", "y", "yaw")
+        )
         period = float(self.declare_parameter("publish_period_s", 1.0).value)
         self.seed = int(self.declare_parameter("seed", 0).value)
-        self.step_dt_ns = round(float(self.declare_parameter("step_dt_s",
-                                                             DEFAULT_STEP_DT_S).value) * 1e9)
+        self.step_dt_ns = round(
+            float(self.declare_parameter("step_dt_s", DEFAULT_STEP_DT_S).value) * 1e9
+        )
         label_map_path = self.declare_parameter("label_map", "").value
         try:
             self.config = declare_ros_parameters(self, ObservationConfig(), "observation.")
@@ -122,8 +125,9 @@ class DsgNode(Node):
         self.last_stamp = 0
 
         step_q, latched_q = topics.qos(topics.STEP_QOS), topics.qos(topics.LATCHED_QOS)
-        self.obs_pub = self.create_publisher(GraphObservationMsg, topics.GRAPH_OBSERVATION.name,
-                                             step_q)
+        self.obs_pub = self.create_publisher(
+            GraphObservationMsg, topics.GRAPH_OBSERVATION.name, step_q
+        )
         self.dsg_pub = self.create_publisher(DsgUpdate, topics.ACCUMULATED_DSG.name, latched_q)
         self.marker_pub = self.create_publisher(MarkerArray, topics.DSG_MARKERS.name, latched_q)
         # Episode state first: when an EpisodeInfo and the odometry of its step 0 are ready
@@ -131,22 +135,37 @@ class DsgNode(Node):
         self.subs = []
         if self.source_kind == "reveal":
             self.subs += [
-                self.create_subscription(EpisodeInfo, topics.EPISODE_INFO.name,
-                                         self.on_episode_info, latched_q),
-                self.create_subscription(DsgUpdate, topics.GT_DSG.name, self.on_ground_truth,
-                                         latched_q),
-                self.create_subscription(EpisodeStatus, topics.EPISODE_STATUS.name,
-                                         self.on_episode_status, step_q),
+                self.create_subscription(
+                    EpisodeInfo, topics.EPISODE_INFO.name, self.on_episode_info, latched_q
+                ),
+                self.create_subscription(
+                    DsgUpdate, topics.GT_DSG.name, self.on_ground_truth, latched_q
+                ),
+                self.create_subscription(
+                    EpisodeStatus, topics.EPISODE_STATUS.name, self.on_episode_status, step_q
+                ),
             ]
         elif self.source_kind == "hydra":
-            self.subs.append(self.create_subscription(
-                DsgUpdate, topics.HYDRA_DSG.name, self.on_hydra_dsg, topics.qos(topics.HYDRA_QOS)))
+            self.subs.append(
+                self.create_subscription(
+                    DsgUpdate,
+                    topics.HYDRA_DSG.name,
+                    self.on_hydra_dsg,
+                    topics.qos(topics.HYDRA_QOS),
+                )
+            )
         if free_space == "esdf":
-            self.subs.append(self.create_subscription(EsdfSlice, topics.ESDF_SLICE.name,
-                                                      self.on_esdf_slice, latched_q))
+            self.subs.append(
+                self.create_subscription(
+                    EsdfSlice, topics.ESDF_SLICE.name, self.on_esdf_slice, latched_q
+                )
+            )
         elif free_space == "occupancy":
-            self.subs.append(self.create_subscription(OccupancyGrid, topics.OCCUPANCY.name,
-                                                      self.on_occupancy, latched_q))
+            self.subs.append(
+                self.create_subscription(
+                    OccupancyGrid, topics.OCCUPANCY.name, self.on_occupancy, latched_q
+                )
+            )
         self.subs.append(self.create_subscription(Odometry, odom_topic, self.on_odometry, step_q))
         self.timer = self.create_timer(period, self.on_publish_timer) if period > 0 else None
         if self.source_kind == "file":
@@ -157,16 +176,16 @@ class DsgNode(Node):
                 self.set_graph(SceneGraph.load(path, self.label_map))
             except Exception as e:  # noqa: BLE001 - any unreadable file is one clear line
                 raise ParameterError(f"source: cannot read {path}: {e}") from e
-        self.get_logger().info(f"source {source}, free space {free_space}, odometry "
-                               f"{odom_topic}")
+        self.get_logger().info(f"source {source}, free space {free_space}, odometry {odom_topic}")
 
     # ---- parameters ---------------------------------------------------------------------
 
     def on_set_parameters(self, params) -> SetParametersResult:
         """Parameters are read once at start-up; refuse later changes with a reason."""
         names = ", ".join(p.name for p in params)
-        return SetParametersResult(successful=False,
-                                   reason=f"{names}: read at start-up; restart {PROG}")
+        return SetParametersResult(
+            successful=False, reason=f"{names}: read at start-up; restart {PROG}"
+        )
 
     # ---- inputs -------------------------------------------------------------------------
 
@@ -190,14 +209,12 @@ class DsgNode(Node):
         self.drain()
 
     def on_ground_truth(self, msg) -> None:
-        self.gt_payloads.append((self.conv.stamp_ns(msg.header.stamp),
-                                 self.conv.dsg_payload(msg)))
+        self.gt_payloads.append((self.conv.stamp_ns(msg.header.stamp), self.conv.dsg_payload(msg)))
         self.drain()
 
     def on_episode_info(self, msg) -> None:
         ep = Episode(int(msg.episode_id), self.conv.stamp_ns(msg.header.stamp), int(msg.seed))
-        if any(e.episode_id == ep.episode_id and e.stamp_ns == ep.stamp_ns
-               for e in self.episodes):
+        if any(e.episode_id == ep.episode_id and e.stamp_ns == ep.stamp_ns for e in self.episodes):
             return  # the latched copy of one we know
         self.episodes.append(ep)
         self.episodes = deque(sorted(self.episodes, key=lambda e: e.stamp_ns), maxlen=KEEP)
@@ -357,8 +374,9 @@ class DsgNode(Node):
         obs.step = int(step)
         self.next_step = step + 1
         self.recent.append((stamp, x, y, yaw))
-        self.obs_pub.publish(self.conv.observation_to_msg(obs, self.current.episode_id, stamp,
-                                                          self.config.hops))
+        self.obs_pub.publish(
+            self.conv.observation_to_msg(obs, self.current.episode_id, stamp, self.config.hops)
+        )
         self.last_obs, self.last_pose, self.last_stamp = obs, (x, y, yaw), stamp
         self.dirty = True
 
@@ -372,10 +390,12 @@ class DsgNode(Node):
         src = self.builder.source
         observed = src.observed.copy()
         conv = self.conv
-        self.dsg_pub.publish(conv.scene_graph_to_msg(conv.subgraph(src.graph, observed),
-                                                     self.last_stamp))
-        self.marker_pub.publish(conv.dsg_markers(src.graph, observed, self.last_stamp,
-                                                 self.last_obs, self.last_pose))
+        self.dsg_pub.publish(
+            conv.scene_graph_to_msg(conv.subgraph(src.graph, observed), self.last_stamp)
+        )
+        self.marker_pub.publish(
+            conv.dsg_markers(src.graph, observed, self.last_stamp, self.last_obs, self.last_pose)
+        )
 
 
 def main(args=None) -> int:

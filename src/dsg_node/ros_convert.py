@@ -61,15 +61,25 @@ def quaternion_yaw(q: Any) -> float:
 def odometry_pose(msg: Any) -> tuple[int, float, float, float]:
     """(stamp ns, x, y, yaw) of a nav_msgs/Odometry, in its own frame."""
     p = msg.pose.pose
-    return (stamp_ns(msg.header.stamp), float(p.position.x), float(p.position.y),
-            quaternion_yaw(p.orientation))
+    return (
+        stamp_ns(msg.header.stamp),
+        float(p.position.x),
+        float(p.position.y),
+        quaternion_yaw(p.orientation),
+    )
 
 
 # ---- graph observation --------------------------------------------------------------------
 
 
-def observation_to_msg(obs: GraphObservation, episode_id: int, stamp: int, hops: int,
-                       full_num_nodes: int | None = None, full_num_edges: int | None = None):
+def observation_to_msg(
+    obs: GraphObservation,
+    episode_id: int,
+    stamp: int,
+    hops: int,
+    full_num_nodes: int | None = None,
+    full_num_edges: int | None = None,
+):
     """dsgnav_msgs/GraphObservation of a core observation (frame base_link, stamp in ns).
 
     The full-graph sizes default to the observation's own when it is not pruned, and to 0
@@ -94,8 +104,9 @@ def observation_to_msg(obs: GraphObservation, episode_id: int, stamp: int, hops:
     msg.pruned = bool(obs.pruned)
     msg.receptive_hops = int(hops) if obs.pruned else 0
     if full_num_nodes is None:
-        full_num_nodes, full_num_edges = ((obs.full_num_nodes, obs.full_num_edges) if obs.pruned
-                                          else (n, e))
+        full_num_nodes, full_num_edges = (
+            (obs.full_num_nodes, obs.full_num_edges) if obs.pruned else (n, e)
+        )
     msg.full_num_nodes = int(full_num_nodes)
     msg.full_num_edges = int(full_num_edges or 0)
     return msg
@@ -106,8 +117,9 @@ def gcn_weights(edge_index: np.ndarray, num_nodes: int) -> tuple[np.ndarray, np.
     of the graph as given: for messages that leave `edge_weight` empty."""
     src, dst = edge_index
     loops = np.setdiff1d(np.arange(num_nodes), src[src == dst])
-    edge_index = np.stack([np.concatenate([src, loops]),
-                           np.concatenate([dst, loops])]).astype(np.int64)
+    edge_index = np.stack([np.concatenate([src, loops]), np.concatenate([dst, loops])]).astype(
+        np.int64
+    )
     return edge_index, gcn_coefficients(edge_index, num_nodes)
 
 
@@ -170,10 +182,15 @@ def subgraph(graph: SceneGraph, mask: np.ndarray) -> SceneGraph:
     new[rows] = np.arange(rows.size)
     e = graph.edges
     both = (new[e[:, 0]] >= 0) & (new[e[:, 1]] >= 0) if e.size else np.zeros(0, bool)
-    return SceneGraph(ids=graph.ids[rows], layer=graph.layer[rows],
-                      position=graph.position[rows], bbox=graph.bbox[rows],
-                      semantic=graph.semantic[rows], clearance=graph.clearance[rows],
-                      edges=new[e[both]].reshape(-1, 2))
+    return SceneGraph(
+        ids=graph.ids[rows],
+        layer=graph.layer[rows],
+        position=graph.position[rows],
+        bbox=graph.bbox[rows],
+        semantic=graph.semantic[rows],
+        clearance=graph.clearance[rows],
+        edges=new[e[both]].reshape(-1, 2),
+    )
 
 
 # ---- free space ---------------------------------------------------------------------------
@@ -209,8 +226,9 @@ def free_space_from_occupancy(msg: Any) -> EsdfFreeSpace:
     if abs(quaternion_yaw(o.orientation)) > 1e-9:
         raise ValueError("occupancy grid: a rotated origin is not supported")
     data = as_array(msg.data, np.int8).reshape(int(info.height), int(info.width))
-    return EsdfFreeSpace.from_occupancy(data, float(info.resolution),
-                                        (float(o.position.x), float(o.position.y)))
+    return EsdfFreeSpace.from_occupancy(
+        data, float(info.resolution), (float(o.position.x), float(o.position.y))
+    )
 
 
 # ---- markers ------------------------------------------------------------------------------
@@ -245,9 +263,13 @@ def _marker(ns: str, mid: int, kind: int, xyz: np.ndarray, rgba, scale: float, s
     return m
 
 
-def dsg_markers(graph: SceneGraph, observed: np.ndarray, stamp: int,
-                obs: GraphObservation | None = None,
-                pose: tuple[float, float, float] | None = None):
+def dsg_markers(
+    graph: SceneGraph,
+    observed: np.ndarray,
+    stamp: int,
+    obs: GraphObservation | None = None,
+    pose: tuple[float, float, float] | None = None,
+):
     """MarkerArray of the observed DSG: one SPHERE_LIST per layer, one LINE_LIST of its
     edges, and, from the latest observation at map pose (x, y, yaw), the Action layer and
     its edges. A handful of markers whatever the graph size; map frame."""
@@ -261,26 +283,39 @@ def dsg_markers(graph: SceneGraph, observed: np.ndarray, stamp: int,
     pos[graph.layer == ROOMS, 2] += ROOM_LIFT_M
     for mid, layer in enumerate((OBJECTS, PLACES, ROOMS)):
         rows = np.flatnonzero(observed & (graph.layer == layer))
-        out.markers.append(_marker(LAYER_NAMES[layer], mid, Marker.SPHERE_LIST, pos[rows],
-                                   LAYER_COLORS[layer], 0.25 if layer != ROOMS else 0.6,
-                                   stamp))
+        out.markers.append(
+            _marker(
+                LAYER_NAMES[layer],
+                mid,
+                Marker.SPHERE_LIST,
+                pos[rows],
+                LAYER_COLORS[layer],
+                0.25 if layer != ROOMS else 0.6,
+                stamp,
+            )
+        )
     e = graph.edges
     keep = observed[e[:, 0]] & observed[e[:, 1]] if e.size else np.zeros(0, bool)
     ends = pos[e[keep]].reshape(-1, 3)
-    out.markers.append(_marker("edges", 0, Marker.LINE_LIST, ends, (0.5, 0.5, 0.5, 0.6), 0.03,
-                               stamp))
+    out.markers.append(
+        _marker("edges", 0, Marker.LINE_LIST, ends, (0.5, 0.5, 0.5, 0.6), 0.03, stamp)
+    )
     a = obs.num_action_nodes if obs is not None else 0
     if a and pose is not None:
         x, y, yaw = pose
         c, s = math.cos(yaw), math.sin(yaw)
         rel = obs.features[:, 0:3].astype(np.float64)
-        world = np.stack([x + c * rel[:, 0] - s * rel[:, 1], y + s * rel[:, 0] + c * rel[:, 1],
-                          rel[:, 2]], axis=1)
-        out.markers.append(_marker(LAYER_NAMES[0], 0, Marker.SPHERE_LIST, world[:a],
-                                   LAYER_COLORS[0], 0.2, stamp))
+        world = np.stack(
+            [x + c * rel[:, 0] - s * rel[:, 1], y + s * rel[:, 0] + c * rel[:, 1], rel[:, 2]],
+            axis=1,
+        )
+        out.markers.append(
+            _marker(LAYER_NAMES[0], 0, Marker.SPHERE_LIST, world[:a], LAYER_COLORS[0], 0.2, stamp)
+        )
         src, dst = obs.edge_index
         act = (src < a) & (dst >= a)
         ends = np.stack([world[src[act]], world[dst[act]]], axis=1).reshape(-1, 3)
-        out.markers.append(_marker("action_edges", 0, Marker.LINE_LIST, ends, LAYER_COLORS[0],
-                                   0.02, stamp))
+        out.markers.append(
+            _marker("action_edges", 0, Marker.LINE_LIST, ends, LAYER_COLORS[0], 0.02, stamp)
+        )
     return out

@@ -163,6 +163,7 @@ def replace(obj: T, **changes: Any) -> T:
 
 # ---- ROS parameters ---------------------------------------------------------------------
 
+
 def ros_parameters(obj: Any, prefix: str = "") -> dict[str, Any]:
     """Flatten a dataclass into dotted ROS parameter names -> values.
 
@@ -201,8 +202,11 @@ def from_ros_parameters(cls: type[T], params: dict[str, Any], prefix: str = "") 
             if type(None) in args and (v == "" or (isinstance(v, float) and v != v)):
                 v = None
             kwargs[f.name] = v
-    return from_dict(cls, {k: (to_dict(v) if dataclasses.is_dataclass(v) else v)
-                           for k, v in kwargs.items()}, prefix=prefix)
+    return from_dict(
+        cls,
+        {k: (to_dict(v) if dataclasses.is_dataclass(v) else v) for k, v in kwargs.items()},
+        prefix=prefix,
+    )
 
 
 def declare_ros_parameters(node: Any, obj: T, prefix: str = "") -> T:

@@ -17,8 +17,9 @@ from typing import Any
 EXIT_BAD_INPUT = 2
 
 
-def run_node(prog: str, description: str, make_node: Callable[[], Any],
-             args: list[str] | None = None) -> int:
+def run_node(
+    prog: str, description: str, make_node: Callable[[], Any], args: list[str] | None = None
+) -> int:
     """Run the node `make_node()` builds, as the entry point `prog`; returns the exit status."""
     from dsgnav.msgcheck import ensure_messages
 
@@ -27,8 +28,11 @@ def run_node(prog: str, description: str, make_node: Callable[[], Any],
 
     argv = sys.argv if args is None else args
     parser = argparse.ArgumentParser(
-        prog=prog, description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="Parameters are ROS parameters: --ros-args -p name:=value ...")
+        prog=prog,
+        description=description,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="Parameters are ROS parameters: --ros-args -p name:=value ...",
+    )
     parser.parse_args(remove_ros_args(argv)[1:])
     import rclpy
     from rclpy.executors import ExternalShutdownException

@@ -67,8 +67,7 @@ class _SceneInputs:
         scene = sim.scene
         if scene.name not in cls._cache:
             graph = SceneGraph.from_binary(scene.gt_dsg_binary())
-            free = EsdfFreeSpace(np.asarray(scene.esdf, np.float32), scene.resolution,
-                                 scene.origin)
+            free = EsdfFreeSpace(np.asarray(scene.esdf, np.float32), scene.resolution, scene.origin)
             cls._cache[scene.name] = (graph, free)
         return cls._cache[scene.name]
 
@@ -92,20 +91,22 @@ class ObjectSearchEnv(gym.Env):
         self.builder = ObservationBuilder(self.config.observation)
         self.action_space = gym.spaces.Discrete(NUM_ACTIONS)
         self.observation_space = gym.spaces.Graph(
-            node_space=gym.spaces.Box(-np.inf, np.inf, (NUM_FEATURES,), np.float32),
-            edge_space=None)
+            node_space=gym.spaces.Box(-np.inf, np.inf, (NUM_FEATURES,), np.float32), edge_space=None
+        )
         self.episode_seed = 0
         self.scene_name = self.config.scenes[0]
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
-              ) -> tuple[GraphObservation, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[GraphObservation, dict[str, Any]]:
         options = options or {}
         if seed is not None and not hasattr(self, "_seeded"):
             super().reset(seed=seed)  # seeds self.np_random once, for drawn episodes
             self._seeded = True
         rng = self.np_random
-        self.scene_name = options.get("scene") or self.config.scenes[
-            int(rng.integers(len(self.config.scenes)))]
+        self.scene_name = (
+            options.get("scene") or self.config.scenes[int(rng.integers(len(self.config.scenes)))]
+        )
         self.episode_seed = int(seed) if seed is not None else int(rng.integers(2**31))
         self.sim.reset(self.scene_name, self.episode_seed)
         graph, free = _SceneInputs.get(self.sim)
@@ -123,8 +124,12 @@ class ObjectSearchEnv(gym.Env):
         m = result.metrics
         terminated = m.targets_found >= m.num_targets
         truncated = result.done and not terminated
-        info: dict[str, Any] = {"collision": result.collision, "found": result.found_target_ids,
-                                "scene": self.scene_name, "seed": self.episode_seed}
+        info: dict[str, Any] = {
+            "collision": result.collision,
+            "found": result.found_target_ids,
+            "scene": self.scene_name,
+            "seed": self.episode_seed,
+        }
         if result.done:
             info["episode_metrics"] = m
         return obs, float(result.reward), terminated, truncated, info
@@ -157,15 +162,17 @@ class ObjectSearchVectorEnv(gym.vector.VectorEnv):
         scene = scenes[int(rng.integers(len(scenes)))]
         return self.envs[i].reset(seed=int(rng.integers(2**31)), options={"scene": scene})
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None
-              ) -> tuple[list[GraphObservation], dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[list[GraphObservation], dict[str, Any]]:
         if seed is not None:
             self._rngs = [np.random.default_rng([int(seed), i]) for i in range(self.num_envs)]
         obs = [self._next_episode(i)[0] for i in range(self.num_envs)]
         return obs, {}
 
-    def step(self, actions: np.ndarray) -> tuple[list[GraphObservation], np.ndarray, np.ndarray,
-                                                 np.ndarray, dict[str, Any]]:
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[list[GraphObservation], np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         n = self.num_envs
         obs: list[GraphObservation] = [None] * n  # type: ignore[list-item]
         rewards = np.zeros(n, np.float32)

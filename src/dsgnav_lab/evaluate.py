@@ -54,10 +54,14 @@ class EpisodeRecord:
         }
 
 
-def run_episodes(make: Callable[[], Policy], scene: str, seeds: Sequence[int],
-                 env_config: EnvConfig, num_envs: int = 1,
-                 on_episode: Callable[[EpisodeRecord], None] | None = None
-                 ) -> list[EpisodeRecord]:
+def run_episodes(
+    make: Callable[[], Policy],
+    scene: str,
+    seeds: Sequence[int],
+    env_config: EnvConfig,
+    num_envs: int = 1,
+    on_episode: Callable[[EpisodeRecord], None] | None = None,
+) -> list[EpisodeRecord]:
     """Run one episode per seed on `scene`, `num_envs` at a time; records in seed order.
 
     A policy with `act_batch` (the GNN) is asked once per step for all running episodes;
@@ -79,20 +83,29 @@ def run_episodes(make: Callable[[], Policy], scene: str, seeds: Sequence[int],
         k, seed = queue.pop(0)
         obs, _ = envs[i].reset(seed=int(seed), options={"scene": scene})
         policies[i].reset(int(seed))
-        slots[i] = {"k": k, "obs": obs, "rng": policy_rng(seed), "collided": False,
-                    "rec": EpisodeRecord(scene, int(seed))}
+        slots[i] = {
+            "k": k,
+            "obs": obs,
+            "rng": policy_rng(seed),
+            "collided": False,
+            "rec": EpisodeRecord(scene, int(seed)),
+        }
 
     for i in range(num_envs):
         start(i)
     while any(s is not None for s in slots):
         active = [i for i, s in enumerate(slots) if s is not None]
         if batched:
-            acts = first.act_batch([slots[i]["obs"] for i in active],
-                                   [slots[i]["rng"] for i in active],
-                                   [slots[i]["collided"] for i in active])
+            acts = first.act_batch(
+                [slots[i]["obs"] for i in active],
+                [slots[i]["rng"] for i in active],
+                [slots[i]["collided"] for i in active],
+            )
         else:
-            acts = [policies[i].act(slots[i]["obs"], slots[i]["rng"], slots[i]["collided"])
-                    for i in active]
+            acts = [
+                policies[i].act(slots[i]["obs"], slots[i]["rng"], slots[i]["collided"])
+                for i in active
+            ]
         for i, a in zip(active, acts, strict=True):
             s = slots[i]
             obs, _, term, trunc, info = envs[i].step(int(a))
@@ -107,8 +120,9 @@ def run_episodes(make: Callable[[], Policy], scene: str, seeds: Sequence[int],
     return [records[k] for k in sorted(records)]
 
 
-def evaluation_report(policy: str, records: Sequence[EpisodeRecord],
-                      settings: dict[str, Any] | None = None) -> dict[str, Any]:
+def evaluation_report(
+    policy: str, records: Sequence[EpisodeRecord], settings: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """The JSON report: per scene and overall mean + 95% CI, settings, every episode."""
     by_scene: dict[str, list[dict[str, float]]] = {}
     for r in records:

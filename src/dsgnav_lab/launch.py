@@ -28,7 +28,7 @@ class NodeDied(RuntimeError):
     """A node process exited while the launch was running."""
 
     def __init__(self, name: str, pid: int, returncode: int, tail: str) -> None:
-        how = (f"signal {-returncode}" if returncode < 0 else f"exit status {returncode}")
+        how = f"signal {-returncode}" if returncode < 0 else f"exit status {returncode}"
         super().__init__(f"{name} (pid {pid}) died ({how})" + (f": {tail}" if tail else ""))
         self.name, self.pid, self.returncode = name, pid, returncode
 
@@ -54,8 +54,7 @@ def ros_args(params: dict[str, Any]) -> list[str]:
         if isinstance(v, bool):
             text = "true" if v else "false"
         elif isinstance(v, list | tuple):
-            text = "[" + ", ".join(_yaml_str(x) if isinstance(x, str) else str(x)
-                                   for x in v) + "]"
+            text = "[" + ", ".join(_yaml_str(x) if isinstance(x, str) else str(x) for x in v) + "]"
         elif isinstance(v, float):
             text = repr(v) if v == v else ".nan"
         elif isinstance(v, str):
@@ -102,8 +101,13 @@ class Launch:
             else:
                 out = subprocess.DEVNULL
             self.procs[spec.name] = subprocess.Popen(
-                spec.argv(), stdout=out, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                env=env, preexec_fn=_die_with_parent)
+                spec.argv(),
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                env=env,
+                preexec_fn=_die_with_parent,
+            )
 
     def pids(self) -> dict[str, int]:
         return {n: p.pid for n, p in self.procs.items()}
@@ -130,8 +134,11 @@ class Launch:
             p = self.procs.get(name)
             if p is None or p.poll() is not None:
                 continue
-            for sig, wait in ((signal.SIGINT, grace_s), (signal.SIGTERM, 3.0),
-                              (signal.SIGKILL, 3.0)):
+            for sig, wait in (
+                (signal.SIGINT, grace_s),
+                (signal.SIGTERM, 3.0),
+                (signal.SIGKILL, 3.0),
+            ):
                 try:
                     p.send_signal(sig)
                 except ProcessLookupError:

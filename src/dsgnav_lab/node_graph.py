@@ -71,20 +71,54 @@ class RunSpec:
         if self.dsg_source == "reveal":
             # no start-up episode: the launcher resets each one once every subscriber is
             # matched, so a bag holds exactly the episodes that ran
-            specs.append(NodeSpec("sim_node", "sim_node.node", {
-                "scene": self.scene, "seed": episode_seed(self.seed, 0), "mode": "lockstep",
-                "reset_on_start": False, "sensors": list(self.sim_sensors()),
-                **self.extra_params.get("sim_node", {})}))
-        specs.append(NodeSpec("dsg_node", "dsg_node.node", {
-            "source": self.dsg_source, **obs, **self.extra_params.get("dsg_node", {})}))
-        specs.append(NodeSpec("policy_node", "policy_node.node", {
-            "policy": self.policy, "greedy": self.greedy, "seed": episode_seed(self.seed, 0),
-            "strict_observation": self.strict_observation, "cmd_vel": self.cmd_vel, **obs,
-            **self.extra_params.get("policy_node", {})}))
+            specs.append(
+                NodeSpec(
+                    "sim_node",
+                    "sim_node.node",
+                    {
+                        "scene": self.scene,
+                        "seed": episode_seed(self.seed, 0),
+                        "mode": "lockstep",
+                        "reset_on_start": False,
+                        "sensors": list(self.sim_sensors()),
+                        **self.extra_params.get("sim_node", {}),
+                    },
+                )
+            )
+        specs.append(
+            NodeSpec(
+                "dsg_node",
+                "dsg_node.node",
+                {"source": self.dsg_source, **obs, **self.extra_params.get("dsg_node", {})},
+            )
+        )
+        specs.append(
+            NodeSpec(
+                "policy_node",
+                "policy_node.node",
+                {
+                    "policy": self.policy,
+                    "greedy": self.greedy,
+                    "seed": episode_seed(self.seed, 0),
+                    "strict_observation": self.strict_observation,
+                    "cmd_vel": self.cmd_vel,
+                    **obs,
+                    **self.extra_params.get("policy_node", {}),
+                },
+            )
+        )
         if self.record is not None:
-            specs.append(NodeSpec("recorder", "record_node.node", {
-                "profile": self.record_profile, "output": str(self.record),
-                **self.extra_params.get("recorder", {})}))
+            specs.append(
+                NodeSpec(
+                    "recorder",
+                    "record_node.node",
+                    {
+                        "profile": self.record_profile,
+                        "output": str(self.record),
+                        **self.extra_params.get("recorder", {}),
+                    },
+                )
+            )
         return specs
 
 
@@ -102,8 +136,12 @@ class _Driver:
         self.reset = self.node.create_client(ResetEpisode, topics.RESET_EPISODE.name)
         self.statuses: dict[int, list[Any]] = {}
         self.last_progress = time.monotonic()
-        self.node.create_subscription(EpisodeStatus, topics.EPISODE_STATUS.name,
-                                      self._on_status, topics.qos(topics.EPISODE_STATUS.qos))
+        self.node.create_subscription(
+            EpisodeStatus,
+            topics.EPISODE_STATUS.name,
+            self._on_status,
+            topics.qos(topics.EPISODE_STATUS.qos),
+        )
         self.ResetEpisode = ResetEpisode
 
     def _on_status(self, msg: Any) -> None:
@@ -137,14 +175,17 @@ class _Driver:
             profile = topics.RECORD_PROFILES.get(self.spec.record_profile, ())
             subs = {t: k + (t in profile) for t, k in subs.items()}
         subs = {t: k for t, k in subs.items() if k > 0}
-        ready = {"sim_node's reset_episode service": self.reset.service_is_ready,
-                 "dsg_node's graph_observation publisher":
-                     lambda: n.count_publishers(topics.GRAPH_OBSERVATION.name) >= 1,
-                 "policy_node's command publisher":
-                     lambda: n.count_publishers(topics.COMMAND.name) >= 1}
+        ready = {
+            "sim_node's reset_episode service": self.reset.service_is_ready,
+            "dsg_node's graph_observation publisher": lambda: (
+                n.count_publishers(topics.GRAPH_OBSERVATION.name) >= 1
+            ),
+            "policy_node's command publisher": lambda: n.count_publishers(topics.COMMAND.name) >= 1,
+        }
         for t, k in subs.items():
-            ready[f"{k} subscriber(s) of {t.name}"] = (
-                lambda t=t, k=k: n.count_subscribers(t.name) >= k)
+            ready[f"{k} subscriber(s) of {t.name}"] = lambda t=t, k=k: (
+                n.count_subscribers(t.name) >= k
+            )
         for what, ok in ready.items():
             self.spin_until(ok, READY_TIMEOUT_S, what)
         # discovery says who exists; give the reliable writers a moment to match readers
@@ -168,13 +209,19 @@ class _Driver:
             # message was lost, the lockstep never starts. The episode is a function of its
             # seed, so resetting again with the same seed replays the same episode.
             started = time.monotonic()
-            self.spin_until(lambda ep=ep, started=started: len(self.statuses.get(ep, ())) > 1
-                            or time.monotonic() - started > STEP0_TIMEOUT_S,
-                            STEP0_TIMEOUT_S + 5, f"episode {ep} step 1")
+            self.spin_until(
+                lambda ep=ep, started=started: (
+                    len(self.statuses.get(ep, ())) > 1
+                    or time.monotonic() - started > STEP0_TIMEOUT_S
+                ),
+                STEP0_TIMEOUT_S + 5,
+                f"episode {ep} step 1",
+            )
             if len(self.statuses.get(ep, ())) > 1:
                 break
             self.node.get_logger().warning(
-                f"episode {ep} did not start within {STEP0_TIMEOUT_S:.0f} s; resetting again")
+                f"episode {ep} did not start within {STEP0_TIMEOUT_S:.0f} s; resetting again"
+            )
             self.statuses.pop(ep, None)
             ep = self._reset(seed)
 
@@ -189,8 +236,9 @@ class _Driver:
         by_step = {int(s.step): s for s in self.statuses.pop(ep)}
         last = by_step[max(by_step)]
         actions = [int(by_step[k].action) for k in sorted(by_step) if k > 0]
-        return EpisodeRecord(self.spec.scene, int(seed), actions,
-                             EpisodeRecord.measures(metrics_from_status(last)))
+        return EpisodeRecord(
+            self.spec.scene, int(seed), actions, EpisodeRecord.measures(metrics_from_status(last))
+        )
 
     def close(self) -> None:
         self.node.destroy_node()
@@ -246,14 +294,33 @@ class ExternalSpec:
         obs = ros_parameters(self.observation, "observation.")
         ox, oy, oyaw = self.map_from_odom
         return [
-            NodeSpec("dsg_node", "dsg_node.node", {
-                "source": self.dsg_source, "free_space": self.free_space,
-                "odom_topic": self.odom_topic, "seed": self.seed, "map_from_odom.x": ox,
-                "map_from_odom.y": oy, "map_from_odom.yaw": oyaw, **obs}),
-            NodeSpec("policy_node", "policy_node.node", {
-                "policy": self.policy, "greedy": self.greedy, "seed": self.seed,
-                "wait_for_status": False, "strict_observation": self.strict_observation,
-                "cmd_vel": self.cmd_vel, **obs}),
+            NodeSpec(
+                "dsg_node",
+                "dsg_node.node",
+                {
+                    "source": self.dsg_source,
+                    "free_space": self.free_space,
+                    "odom_topic": self.odom_topic,
+                    "seed": self.seed,
+                    "map_from_odom.x": ox,
+                    "map_from_odom.y": oy,
+                    "map_from_odom.yaw": oyaw,
+                    **obs,
+                },
+            ),
+            NodeSpec(
+                "policy_node",
+                "policy_node.node",
+                {
+                    "policy": self.policy,
+                    "greedy": self.greedy,
+                    "seed": self.seed,
+                    "wait_for_status": False,
+                    "strict_observation": self.strict_observation,
+                    "cmd_vel": self.cmd_vel,
+                    **obs,
+                },
+            ),
         ]
 
 
@@ -275,13 +342,18 @@ def run_external(spec: ExternalSpec, duration_s: float | None = None) -> dict[st
     try:
         launch.start()
         node = rclpy.create_node("dsgnav_run_external")
-        node.create_subscription(GraphObservation, topics.GRAPH_OBSERVATION.name,
-                                 lambda m: counts.__setitem__("graph_observations",
-                                                              counts["graph_observations"] + 1),
-                                 topics.qos(topics.GRAPH_OBSERVATION.qos))
-        node.create_subscription(DiscreteCommand, topics.COMMAND.name,
-                                 lambda m: counts.__setitem__("commands", counts["commands"] + 1),
-                                 topics.qos(topics.COMMAND.qos))
+        node.create_subscription(
+            GraphObservation,
+            topics.GRAPH_OBSERVATION.name,
+            lambda m: counts.__setitem__("graph_observations", counts["graph_observations"] + 1),
+            topics.qos(topics.GRAPH_OBSERVATION.qos),
+        )
+        node.create_subscription(
+            DiscreteCommand,
+            topics.COMMAND.name,
+            lambda m: counts.__setitem__("commands", counts["commands"] + 1),
+            topics.qos(topics.COMMAND.qos),
+        )
         end = None if duration_s is None else time.monotonic() + duration_s
         while end is None or time.monotonic() < end:
             launch.check()
@@ -294,5 +366,11 @@ def run_external(spec: ExternalSpec, duration_s: float | None = None) -> dict[st
     return counts
 
 
-__all__ = ["ExternalSpec", "NodeDied", "NodeGraphError", "RunSpec", "run_external",
-           "run_node_graph"]
+__all__ = [
+    "ExternalSpec",
+    "NodeDied",
+    "NodeGraphError",
+    "RunSpec",
+    "run_external",
+    "run_node_graph",
+]

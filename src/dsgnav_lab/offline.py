@@ -46,6 +46,7 @@ class DatasetError(ValueError):
 
 # ---- the dataset ---------------------------------------------------------------------------
 
+
 @dataclass
 class OfflineDataset:
     """Recorded episodes as flat arrays (see module doc); `observation(i)` is a view."""
@@ -64,10 +65,15 @@ class OfflineDataset:
         n0, n1 = a["node_offsets"][i], a["node_offsets"][i + 1]
         e0, e1 = a["edge_offsets"][i], a["edge_offsets"][i + 1]
         return GraphObservation(
-            features=a["features"][n0:n1], edge_index=a["edge_index"][:, e0:e1],
-            edge_weight=a["edge_weight"][e0:e1], num_action_nodes=int(a["num_action_nodes"][i]),
-            node_layer=a["node_layer"][n0:n1], node_ids=a["node_ids"][n0:n1],
-            step=int(a["step"][i]), pruned=bool(a["pruned"][i]))
+            features=a["features"][n0:n1],
+            edge_index=a["edge_index"][:, e0:e1],
+            edge_weight=a["edge_weight"][e0:e1],
+            num_action_nodes=int(a["num_action_nodes"][i]),
+            node_layer=a["node_layer"][n0:n1],
+            node_ids=a["node_ids"][n0:n1],
+            step=int(a["step"][i]),
+            pruned=bool(a["pruned"][i]),
+        )
 
     def observations(self) -> list[GraphObservation]:
         return [self.observation(i) for i in range(len(self))]
@@ -81,8 +87,8 @@ class OfflineDataset:
         r = self.arrays["reward"].astype(np.float64)
         out = np.zeros(len(self), np.float64)
         for k in range(self.num_episodes):  # G_t = r_t + gamma G_{t+1}: an IIR filter, reversed
-            seg = r[off[k]:off[k + 1]]
-            out[off[k]:off[k + 1]] = lfilter([1.0], [1.0, -gamma], seg[::-1])[::-1]
+            seg = r[off[k] : off[k + 1]]
+            out[off[k] : off[k + 1]] = lfilter([1.0], [1.0, -gamma], seg[::-1])[::-1]
         return out.astype(np.float32)
 
 
@@ -104,10 +110,26 @@ def extract_dataset(bags: Iterable[str | Path], progress: bool = False) -> Offli
     from dsg_node.ros_convert import observation_from_msg
     from record_node.bag import BagError, bag_topics, read_episodes, transitions
 
-    cols: dict[str, list] = {k: [] for k in (
-        "features", "node_layer", "node_ids", "edge_index", "edge_weight", "n", "e",
-        "num_action_nodes", "pruned", "hops", "step", "action", "reward", "done",
-        "collision")}
+    cols: dict[str, list] = {
+        k: []
+        for k in (
+            "features",
+            "node_layer",
+            "node_ids",
+            "edge_index",
+            "edge_weight",
+            "n",
+            "e",
+            "num_action_nodes",
+            "pruned",
+            "hops",
+            "step",
+            "action",
+            "reward",
+            "done",
+            "collision",
+        )
+    }
     episodes: dict[str, list] = {k: [] for k in ("len", "scene", "seed", "id", "source")}
     bags = [Path(b) for b in bags]
     bar = tqdm(total=len(bags), unit="bag", desc="dataset", disable=not progress, leave=False)
@@ -118,8 +140,10 @@ def extract_dataset(bags: Iterable[str | Path], progress: bool = False) -> Offli
             raise DatasetError(str(e)) from e
         missing = [t.name for t in NEEDED_TOPICS if t.type not in recorded]
         if missing:
-            raise DatasetError(f"{bag}: no {', '.join(missing)} topic(s) in the bag (record "
-                               "with the `default` or `training` profile)")
+            raise DatasetError(
+                f"{bag}: no {', '.join(missing)} topic(s) in the bag (record "
+                "with the `default` or `training` profile)"
+            )
         names = [recorded[t.type] for t in NEEDED_TOPICS]
         for ep in read_episodes(bag, [n for n in names if n]):
             steps = transitions(ep, *names)
@@ -151,8 +175,10 @@ def extract_dataset(bags: Iterable[str | Path], progress: bool = False) -> Offli
         bar.update(1)
     bar.close()
     if not cols["action"]:
-        raise DatasetError(f"{', '.join(map(str, bags))}: no complete step (observation, "
-                           "command and the status after it) in any episode")
+        raise DatasetError(
+            f"{', '.join(map(str, bags))}: no complete step (observation, "
+            "command and the status after it) in any episode"
+        )
     arrays = {
         "format": np.array(DATASET_FORMAT),
         "features": _concat(cols["features"], np.float32, (10,)),
@@ -213,31 +239,52 @@ def load_dataset(path: str | Path) -> OfflineDataset:
 
 # ---- behaviour cloning ---------------------------------------------------------------------
 
-BC_LOG_FIELDS = ("epoch", "samples", "wall_s", "loss", "policy_loss", "value_loss",
-                 "entropy", "accuracy")
+BC_LOG_FIELDS = (
+    "epoch",
+    "samples",
+    "wall_s",
+    "loss",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "accuracy",
+)
 
 
 def _check_fits(ds: OfflineDataset, cfg: TrainConfig, source: str) -> None:
     model, obs = cfg.model, cfg.env.observation
     a = ds.arrays
     if a["features"].shape[1] != model.in_features:
-        raise DatasetError(f"{source}: features have {a['features'].shape[1]} columns, the "
-                           f"model reads {model.in_features}")
+        raise DatasetError(
+            f"{source}: features have {a['features'].shape[1]} columns, the "
+            f"model reads {model.in_features}"
+        )
     want = 0 if obs.no_action_layer else obs.num_action_nodes
     bad = a["num_action_nodes"] != want
     if bad.any():
-        raise DatasetError(f"{source}: observations with {int(a['num_action_nodes'][bad][0])} "
-                           f"action nodes; env.observation has {want}")
+        raise DatasetError(
+            f"{source}: observations with {int(a['num_action_nodes'][bad][0])} "
+            f"action nodes; env.observation has {want}"
+        )
     short = a["pruned"] & (a["receptive_hops"] < model.gcn_layers)
     if short.any() and model.readout == "action_nodes":
-        raise DatasetError(f"{source}: observations pruned to {int(a['receptive_hops'][short][0])}"
-                           f" hops, fewer than the model's {model.gcn_layers} GCN layers")
+        raise DatasetError(
+            f"{source}: observations pruned to {int(a['receptive_hops'][short][0])}"
+            f" hops, fewer than the model's {model.gcn_layers} GCN layers"
+        )
     if model.readout == "mean_pool" and a["pruned"].any():
         raise DatasetError(f"{source}: pruned observations cannot train a mean_pool model")
 
 
-def behaviour_cloning(model, ds: OfflineDataset, bc: BCConfig, gamma: float, seed: int = 0,
-                      on_epoch=None, quiet: bool = True) -> list[dict[str, float]]:
+def behaviour_cloning(
+    model,
+    ds: OfflineDataset,
+    bc: BCConfig,
+    gamma: float,
+    seed: int = 0,
+    on_epoch=None,
+    quiet: bool = True,
+) -> list[dict[str, float]]:
     """Fit `model` (a GraphPolicy) to the dataset's actions (and returns): one row per epoch.
 
     Minibatches are drawn from a seeded permutation; the loss is cross-entropy on the
@@ -261,7 +308,7 @@ def behaviour_cloning(model, ds: OfflineDataset, bc: BCConfig, gamma: float, see
         perm = rng.permutation(n)
         sums = np.zeros(5)
         for b in range(per_epoch):
-            idx = perm[b * bc.batch_size:(b + 1) * bc.batch_size]
+            idx = perm[b * bc.batch_size : (b + 1) * bc.batch_size]
             batch = model.collate([obs[i] for i in idx])
             hidden = model.hidden(batch)
             logits = model.actor(hidden)
@@ -277,13 +324,21 @@ def behaviour_cloning(model, ds: OfflineDataset, bc: BCConfig, gamma: float, see
             opt.step()
             acc = (logits.argmax(-1) == act).float().mean()
             k = len(idx)
-            sums += k * np.array([loss.item(), policy_loss.item(), value_loss.item(),
-                                  entropy.item(), acc.item()])
+            sums += k * np.array(
+                [loss.item(), policy_loss.item(), value_loss.item(), entropy.item(), acc.item()]
+            )
             bar.update(1)
         m = sums / n
-        row = {"epoch": epoch, "samples": (epoch + 1) * n,
-               "wall_s": round(time.perf_counter() - t0, 2), "loss": m[0], "policy_loss": m[1],
-               "value_loss": m[2], "entropy": m[3], "accuracy": m[4]}
+        row = {
+            "epoch": epoch,
+            "samples": (epoch + 1) * n,
+            "wall_s": round(time.perf_counter() - t0, 2),
+            "loss": m[0],
+            "policy_loss": m[1],
+            "value_loss": m[2],
+            "entropy": m[3],
+            "accuracy": m[4],
+        }
         rows.append(row)
         bar.set_postfix(loss=f"{m[0]:.3f}", acc=f"{m[4]:.2f}")
         if on_epoch is not None:
@@ -302,14 +357,20 @@ def action_agreement(model, ds: OfflineDataset, batch_size: int = 256) -> float:
     hits = 0
     with torch.inference_mode():
         for s in range(0, len(obs), batch_size):
-            logits = model.logits(model.collate(obs[s:s + batch_size]))
-            hits += int((logits.argmax(-1).numpy() == ds.arrays["action"][s:s + batch_size]).sum())
+            logits = model.logits(model.collate(obs[s : s + batch_size]))
+            hits += int(
+                (logits.argmax(-1).numpy() == ds.arrays["action"][s : s + batch_size]).sum()
+            )
     return hits / max(1, len(obs))
 
 
-def run_behaviour_cloning(cfg: TrainConfig, dataset: str | Path, out: str | Path,
-                          init_checkpoint: str | Path | None = None, quiet: bool = False
-                          ) -> dict[str, Any]:
+def run_behaviour_cloning(
+    cfg: TrainConfig,
+    dataset: str | Path,
+    out: str | Path,
+    init_checkpoint: str | Path | None = None,
+    quiet: bool = False,
+) -> dict[str, Any]:
     """`dsgnav train CONFIG --offline FILE`: BC into run directory `out` (config.yaml,
     bc_log.csv, checkpoint.pt in the format PPO's `--init` reads)."""
     import torch
@@ -340,16 +401,34 @@ def run_behaviour_cloning(cfg: TrainConfig, dataset: str | Path, out: str | Path
             f.flush()
 
         t0 = time.perf_counter()
-        rows = behaviour_cloning(model, ds, cfg.bc, cfg.ppo.gamma, cfg.ppo.seed, on_epoch,
-                                 quiet=quiet)
+        rows = behaviour_cloning(
+            model, ds, cfg.bc, cfg.ppo.gamma, cfg.ppo.seed, on_epoch, quiet=quiet
+        )
     after = action_agreement(model, ds)
     ckpt = out / "checkpoint.pt"
-    save_checkpoint(ckpt, model, cfg.env.observation, {
-        "train_config": to_dict(cfg), "bc": {"dataset": str(dataset), "samples": len(ds),
-                                             "episodes": ds.num_episodes,
-                                             "epochs": cfg.bc.epochs}})
-    return {"out": str(out), "checkpoint": str(ckpt), "samples": len(ds),
-            "episodes": ds.num_episodes, "wall_s": round(time.perf_counter() - t0, 2),
-            "first_loss": rows[0]["loss"], "last_loss": rows[-1]["loss"],
-            "accuracy_before": before, "accuracy_after": after,
-            "majority_action_fraction": majority}
+    save_checkpoint(
+        ckpt,
+        model,
+        cfg.env.observation,
+        {
+            "train_config": to_dict(cfg),
+            "bc": {
+                "dataset": str(dataset),
+                "samples": len(ds),
+                "episodes": ds.num_episodes,
+                "epochs": cfg.bc.epochs,
+            },
+        },
+    )
+    return {
+        "out": str(out),
+        "checkpoint": str(ckpt),
+        "samples": len(ds),
+        "episodes": ds.num_episodes,
+        "wall_s": round(time.perf_counter() - t0, 2),
+        "first_loss": rows[0]["loss"],
+        "last_loss": rows[-1]["loss"],
+        "accuracy_before": before,
+        "accuracy_after": after,
+        "majority_action_fraction": majority,
+    }

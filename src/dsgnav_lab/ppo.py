@@ -38,6 +38,7 @@ Collate = Callable[[list[Any]], Any]
 
 # ---- hyperparameters ----------------------------------------------------------------------
 
+
 @dataclass
 class PPOConfig:
     """Every PPO hyperparameter, one field each (batch sizes count environment steps).
@@ -91,8 +92,9 @@ class PPOConfig:
 
     def __post_init__(self) -> None:
         if self.batch_size % self.num_envs:
-            raise ValueError(f"batch_size {self.batch_size} is not a multiple of num_envs "
-                             f"{self.num_envs}")
+            raise ValueError(
+                f"batch_size {self.batch_size} is not a multiple of num_envs {self.num_envs}"
+            )
         if self.minibatch_size > self.batch_size or self.minibatch_size < 1:
             raise ValueError("minibatch_size must be in [1, batch_size]")
 
@@ -141,6 +143,7 @@ def seed_everything(seed: int) -> None:
 
 # ---- storage ------------------------------------------------------------------------------
 
+
 @dataclass
 class RolloutBuffer:
     """One batch of experience, time-major `[T, N]`.
@@ -177,8 +180,16 @@ class RolloutBuffer:
         self.obs = []
         self.advantages = self.returns = None
 
-    def add(self, t: int, obs: list[Any], episode_start: np.ndarray, action: np.ndarray,
-            logprob: np.ndarray, value: np.ndarray, reward: np.ndarray) -> None:
+    def add(
+        self,
+        t: int,
+        obs: list[Any],
+        episode_start: np.ndarray,
+        action: np.ndarray,
+        logprob: np.ndarray,
+        value: np.ndarray,
+        reward: np.ndarray,
+    ) -> None:
         """Store step t of every environment."""
         if t != len(self.obs):
             raise IndexError(f"RolloutBuffer.add: expected step {len(self.obs)}, got {t}")
@@ -191,17 +202,29 @@ class RolloutBuffer:
 
     def compute_advantages(self, gamma: float, gae_lambda: float) -> None:
         self.advantages, self.returns = compute_gae(
-            self.rewards, self.values, self.episode_starts, self.next_value,
-            self.next_episode_start, gamma, gae_lambda)
+            self.rewards,
+            self.values,
+            self.episode_starts,
+            self.next_value,
+            self.next_episode_start,
+            gamma,
+            gae_lambda,
+        )
 
     def flat_obs(self) -> list[Any]:
         """Observations in flat index order `t * N + e` (matches `.reshape(-1)`)."""
         return [o for step in self.obs for o in step]
 
 
-def compute_gae(rewards: np.ndarray, values: np.ndarray, episode_starts: np.ndarray,
-                next_value: np.ndarray, next_episode_start: np.ndarray, gamma: float,
-                gae_lambda: float) -> tuple[np.ndarray, np.ndarray]:
+def compute_gae(
+    rewards: np.ndarray,
+    values: np.ndarray,
+    episode_starts: np.ndarray,
+    next_value: np.ndarray,
+    next_episode_start: np.ndarray,
+    gamma: float,
+    gae_lambda: float,
+) -> tuple[np.ndarray, np.ndarray]:
     """Generalised advantage estimation over `[T, N]` arrays; returns (advantages, returns).
 
     A step whose successor starts a new episode does not bootstrap from the successor's
@@ -225,11 +248,13 @@ def compute_gae(rewards: np.ndarray, values: np.ndarray, episode_starts: np.ndar
 
 # ---- rollout collection -------------------------------------------------------------------
 
+
 class Agent(Protocol):
     def get_value(self, x: Any) -> torch.Tensor: ...
 
-    def get_action_and_value(self, x: Any, action: torch.Tensor | None = None
-                             ) -> tuple[torch.Tensor, ...]: ...
+    def get_action_and_value(
+        self, x: Any, action: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, ...]: ...
 
 
 class RolloutCollector:
@@ -243,8 +268,10 @@ class RolloutCollector:
     def __init__(self, envs: Any, agent: Agent, collate: Collate, config: PPOConfig) -> None:
         mode = getattr(envs, "metadata", {}).get("autoreset_mode")
         if mode is not None and getattr(mode, "name", str(mode)) != "SAME_STEP":
-            raise ValueError("RolloutCollector needs a vector env with same-step autoreset "
-                             f"(autoreset_mode=AutoresetMode.SAME_STEP), got {mode}")
+            raise ValueError(
+                "RolloutCollector needs a vector env with same-step autoreset "
+                f"(autoreset_mode=AutoresetMode.SAME_STEP), got {mode}"
+            )
         self.envs, self.agent, self.collate, self.config = envs, agent, collate, config
         obs, _ = envs.reset(seed=config.seed)
         self.next_obs = list(obs)
@@ -272,13 +299,24 @@ class RolloutCollector:
                 cut = np.flatnonzero(np.logical_and(truncated, np.logical_not(terminated)))
                 if len(cut):
                     final = [infos["final_obs"][i] for i in cut]
-                    boot[cut] += cfg.gamma * self.agent.get_value(self.collate(final)
-                                                                  ).reshape(-1).numpy()
-            buffer.add(t, obs, self.next_episode_start, action_np, logprob.numpy(),
-                       value.reshape(-1).numpy(), boot)
+                    boot[cut] += (
+                        cfg.gamma * self.agent.get_value(self.collate(final)).reshape(-1).numpy()
+                    )
+            buffer.add(
+                t,
+                obs,
+                self.next_episode_start,
+                action_np,
+                logprob.numpy(),
+                value.reshape(-1).numpy(),
+                boot,
+            )
             for i in np.flatnonzero(done):
-                ep = {"return": float(self.episode_return[i]),
-                      "length": int(self.episode_length[i]), "env": int(i)}
+                ep = {
+                    "return": float(self.episode_return[i]),
+                    "length": int(self.episode_length[i]),
+                    "env": int(i),
+                }
                 metrics = infos.get("episode_metrics") if isinstance(infos, dict) else None
                 if metrics is not None and metrics[i] is not None:
                     ep["metrics"] = metrics[i]
@@ -296,9 +334,15 @@ class RolloutCollector:
 
 # ---- learner ------------------------------------------------------------------------------
 
-def ppo_update(agent: nn.Module, optimizer: torch.optim.Optimizer, buffer: RolloutBuffer,
-               config: PPOConfig, collate: Collate, rng: np.random.Generator
-               ) -> dict[str, float]:
+
+def ppo_update(
+    agent: nn.Module,
+    optimizer: torch.optim.Optimizer,
+    buffer: RolloutBuffer,
+    config: PPOConfig,
+    collate: Collate,
+    rng: np.random.Generator,
+) -> dict[str, float]:
     """`update_epochs` passes of minibatch SGD on the clipped PPO objective.
 
     Returns TensorBoard-ready scalars (`losses/...`).
@@ -319,7 +363,7 @@ def ppo_update(agent: nn.Module, optimizer: torch.optim.Optimizer, buffer: Rollo
     for _epoch in range(cfg.update_epochs):
         order = rng.permutation(n)
         for start in range(0, n, cfg.minibatch_size):
-            mb = order[start:start + cfg.minibatch_size]
+            mb = order[start : start + cfg.minibatch_size]
             mb_t = torch.from_numpy(mb)
             x = collate([b_obs[i] for i in mb])
             _, newlogprob, entropy, newvalue = agent.get_action_and_value(x, b_actions[mb_t])
@@ -333,14 +377,16 @@ def ppo_update(agent: nn.Module, optimizer: torch.optim.Optimizer, buffer: Rollo
             if cfg.norm_adv and len(mb) > 1:
                 mb_adv = (mb_adv - mb_adv.mean()) / (mb_adv.std() + 1e-8)
             # clipped surrogate objective
-            pg_loss = torch.max(-mb_adv * ratio,
-                                -mb_adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)).mean()
+            pg_loss = torch.max(
+                -mb_adv * ratio, -mb_adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)
+            ).mean()
             # value loss, clipped around the value at collection time
             newvalue = newvalue.reshape(-1)
             v_unclipped = (newvalue - b_returns[mb_t]) ** 2
             if cfg.vf_clip is not None:
-                v_clipped = b_values[mb_t] + (newvalue - b_values[mb_t]).clamp(-cfg.vf_clip,
-                                                                               cfg.vf_clip)
+                v_clipped = b_values[mb_t] + (newvalue - b_values[mb_t]).clamp(
+                    -cfg.vf_clip, cfg.vf_clip
+                )
                 v_loss = torch.max(v_unclipped, (v_clipped - b_returns[mb_t]) ** 2).mean()
             else:
                 v_loss = v_unclipped.mean()
@@ -370,8 +416,9 @@ def ppo_update(agent: nn.Module, optimizer: torch.optim.Optimizer, buffer: Rollo
 def make_optimizer(agent: nn.Module, config: PPOConfig) -> torch.optim.Adam:
     """Adam as CleanRL sets it up; the fused kernel (one pass over all parameters) is about
     3x faster than the per-tensor loop on CPU for the 0.5 M parameters of the readout."""
-    return torch.optim.Adam(agent.parameters(), lr=config.learning_rate, eps=config.adam_eps,
-                            fused=True)
+    return torch.optim.Adam(
+        agent.parameters(), lr=config.learning_rate, eps=config.adam_eps, fused=True
+    )
 
 
 def learning_rate_at(config: PPOConfig, update: int) -> float:
@@ -383,11 +430,18 @@ def learning_rate_at(config: PPOConfig, update: int) -> float:
 
 # ---- the loop -----------------------------------------------------------------------------
 
-def train(config: PPOConfig, envs: Any, agent: nn.Module, collate: Collate,
-          optimizer: torch.optim.Optimizer | None = None, writer: Any = None,
-          on_update: Callable[[int, dict[str, float], Sequence[dict]], bool | None] | None = None,
-          start_update: int = 0, start_step: int = 0,
-          ) -> dict[str, float]:
+
+def train(
+    config: PPOConfig,
+    envs: Any,
+    agent: nn.Module,
+    collate: Collate,
+    optimizer: torch.optim.Optimizer | None = None,
+    writer: Any = None,
+    on_update: Callable[[int, dict[str, float], Sequence[dict]], bool | None] | None = None,
+    start_update: int = 0,
+    start_step: int = 0,
+) -> dict[str, float]:
     """Collect, learn, repeat for `config.num_updates` updates; returns the last stats.
 
     `writer` is anything with `add_scalar(tag, value, step)` (a TensorBoard

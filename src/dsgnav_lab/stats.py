@@ -24,8 +24,12 @@ BOOTSTRAP_RESAMPLES = 10_000
 BOOTSTRAP_SEED = 0
 
 
-def bootstrap_ci(values: Sequence[float] | np.ndarray, resamples: int = BOOTSTRAP_RESAMPLES,
-                 seed: int = BOOTSTRAP_SEED, level: float = 0.95) -> tuple[float, float]:
+def bootstrap_ci(
+    values: Sequence[float] | np.ndarray,
+    resamples: int = BOOTSTRAP_RESAMPLES,
+    seed: int = BOOTSTRAP_SEED,
+    level: float = 0.95,
+) -> tuple[float, float]:
     """Percentile bootstrap interval of the mean (vectorized over all resamples)."""
     x = np.asarray(values, np.float64).reshape(-1)
     if x.size == 0:
@@ -38,8 +42,10 @@ def bootstrap_ci(values: Sequence[float] | np.ndarray, resamples: int = BOOTSTRA
     return (float(lo), float(hi))
 
 
-def summarize(episodes: Mapping[str, Sequence[float]] | Sequence[Mapping[str, float]],
-              metrics: Sequence[str] = tuple(METRICS)) -> dict[str, Any]:
+def summarize(
+    episodes: Mapping[str, Sequence[float]] | Sequence[Mapping[str, float]],
+    metrics: Sequence[str] = tuple(METRICS),
+) -> dict[str, Any]:
     """`{metric: {mean, ci95: [lo, hi]}, ..., "episodes": n}` over per-episode values.
 
     Accepts either a mapping metric -> per-episode values or a list of per-episode dicts.
@@ -59,8 +65,11 @@ def summarize(episodes: Mapping[str, Sequence[float]] | Sequence[Mapping[str, fl
     return out
 
 
-def markdown_table(summaries: Mapping[str, Mapping[str, Any]],
-                   metrics: Sequence[str] = tuple(METRICS), digits: int = 1) -> str:
+def markdown_table(
+    summaries: Mapping[str, Mapping[str, Any]],
+    metrics: Sequence[str] = tuple(METRICS),
+    digits: int = 1,
+) -> str:
     """A markdown table, one row per method: `mean (lo, hi)` per metric, like the paper's."""
     header = "| Method | " + " | ".join(METRICS.get(m, m) for m in metrics) + " |"
     rule = "|---|" + "---|" * len(metrics)

@@ -35,8 +35,9 @@ class SyntheticObservation:
     pruned: bool = False
 
 
-def _undirected_with_self_loops(pairs: np.ndarray, num_nodes: int,
-                                rng: np.random.Generator) -> np.ndarray:
+def _undirected_with_self_loops(
+    pairs: np.ndarray, num_nodes: int, rng: np.random.Generator
+) -> np.ndarray:
     """Both directions of each pair plus one self loop per node, deduplicated, shuffled."""
     loops = np.repeat(np.arange(num_nodes, dtype=np.int64)[:, None], 2, axis=1)
     both = np.concatenate([pairs, pairs[:, ::-1], loops]).astype(np.int64)
@@ -45,8 +46,9 @@ def _undirected_with_self_loops(pairs: np.ndarray, num_nodes: int,
     return np.ascontiguousarray(both.T)
 
 
-def synthetic_observation(rng: np.random.Generator, num_nodes: int | None = None,
-                          action_layer: bool = True) -> SyntheticObservation:
+def synthetic_observation(
+    rng: np.random.Generator, num_nodes: int | None = None, action_layer: bool = True
+) -> SyntheticObservation:
     """One random office-like graph observation (places on a floor, rooms, objects)."""
     n = int(num_nodes if num_nodes is not None else rng.integers(50, 401))
     a = NUM_ACTION_NODES if action_layer else 0
@@ -64,16 +66,24 @@ def synthetic_observation(rng: np.random.Generator, num_nodes: int | None = None
     cells = int(np.ceil(np.sqrt(n_rooms)))
     cell = np.minimum((places / (side / cells + 1e-9)).astype(np.int64), cells - 1)
     room_of_place = (cell[:, 0] * cells + cell[:, 1]) % n_rooms
-    rooms = np.stack([places[room_of_place == r].mean(0) if (room_of_place == r).any()
-                      else rng.uniform(0, side, 2) for r in range(n_rooms)])
+    rooms = np.stack(
+        [
+            places[room_of_place == r].mean(0)
+            if (room_of_place == r).any()
+            else rng.uniform(0, side, 2)
+            for r in range(n_rooms)
+        ]
+    )
     objects = places[rng.integers(n_places, size=n_objects)] + rng.normal(0, 0.5, (n_objects, 2))
     obj_place = np.argmin(np.linalg.norm(objects[:, None] - places[None], axis=-1), axis=1)
     # node order: action nodes, objects, places, rooms
     o0, p0 = a, a + n_objects
     r0 = p0 + n_places
-    pairs = [np.stack([p0 + pi, p0 + pj], 1),
-             np.stack([r0 + room_of_place, p0 + np.arange(n_places)], 1),
-             np.stack([o0 + np.arange(n_objects), p0 + obj_place], 1)]
+    pairs = [
+        np.stack([p0 + pi, p0 + pj], 1),
+        np.stack([r0 + room_of_place, p0 + np.arange(n_places)], 1),
+        np.stack([o0 + np.arange(n_objects), p0 + obj_place], 1),
+    ]
     if n_rooms > 1:
         pairs.append(np.stack([r0 + np.arange(n_rooms - 1), r0 + np.arange(1, n_rooms)], 1))
     xy = np.concatenate([objects, places, rooms])
@@ -85,28 +95,43 @@ def synthetic_observation(rng: np.random.Generator, num_nodes: int | None = None
         ai, aj = np.nonzero(da < 1.0)
         pairs.append(np.stack([ai, a + aj], 1))
     edge_index = _undirected_with_self_loops(np.concatenate(pairs), n, rng)
-    layer = np.concatenate([np.full(a, LAYER_ACTION), np.full(n_objects, LAYER_OBJECT),
-                            np.full(n_places, LAYER_PLACE), np.full(n_rooms, LAYER_ROOM)])
+    layer = np.concatenate(
+        [
+            np.full(a, LAYER_ACTION),
+            np.full(n_objects, LAYER_OBJECT),
+            np.full(n_places, LAYER_PLACE),
+            np.full(n_rooms, LAYER_ROOM),
+        ]
+    )
     feats = np.full((n, NUM_FEATURES), -1.0, np.float32)
     feats[:, 0:2] = xy - robot
     feats[:, 2] = np.where(layer == LAYER_ROOM, 1.5, 0.0)
     is_obj = layer == LAYER_OBJECT
     feats[is_obj, 3:6] = rng.uniform(0.3, 2.0, (n_objects, 3))
     feats[:, 6] = layer
-    feats[:, 7] = np.where(layer == LAYER_OBJECT, rng.integers(0, 17, n),
-                           np.where(layer == LAYER_ROOM, rng.integers(0, 6, n), -1))
+    feats[:, 7] = np.where(
+        layer == LAYER_OBJECT,
+        rng.integers(0, 17, n),
+        np.where(layer == LAYER_ROOM, rng.integers(0, 6, n), -1),
+    )
     feats[:, 8] = rng.random(n) < 0.3
     feats[:, 9] = np.where(is_obj, 0.0, rng.uniform(0.1, 2.0, n))
     feats[layer == LAYER_ROOM, 9] = np.nan
     return SyntheticObservation(
-        features=feats, edge_index=edge_index,
-        edge_weight=gcn_coefficients(edge_index, n), num_action_nodes=a,
+        features=feats,
+        edge_index=edge_index,
+        edge_weight=gcn_coefficients(edge_index, n),
+        num_action_nodes=a,
         node_layer=layer.astype(np.uint8),
-        node_ids=np.where(layer == LAYER_ACTION, 0, np.arange(n)).astype(np.uint64))
+        node_ids=np.where(layer == LAYER_ACTION, 0, np.arange(n)).astype(np.uint64),
+    )
 
 
-def synthetic_observations(count: int, seed: int = 0, action_layer: bool = True,
-                           ) -> list[SyntheticObservation]:
+def synthetic_observations(
+    count: int,
+    seed: int = 0,
+    action_layer: bool = True,
+) -> list[SyntheticObservation]:
     """`count` independent observations from one seeded generator."""
     rng = np.random.default_rng(seed)
     return [synthetic_observation(rng, action_layer=action_layer) for _ in range(count)]
@@ -130,6 +155,11 @@ def prune_k_hop(obs, hops: int = 3):
     edge_keep = keep[src] & keep[dst]
     new_id = np.cumsum(keep) - 1
     return replace(
-        obs, features=obs.features[keep], edge_index=new_id[obs.edge_index[:, edge_keep]],
-        edge_weight=obs.edge_weight[edge_keep], node_layer=obs.node_layer[keep],
-        node_ids=obs.node_ids[keep] if len(obs.node_ids) == n else obs.node_ids, pruned=True)
+        obs,
+        features=obs.features[keep],
+        edge_index=new_id[obs.edge_index[:, edge_keep]],
+        edge_weight=obs.edge_weight[edge_keep],
+        node_layer=obs.node_layer[keep],
+        node_ids=obs.node_ids[keep] if len(obs.node_ids) == n else obs.node_ids,
+        pruned=True,
+    )

@@ -25,9 +25,23 @@ from dsgnav_lab.train_config import TrainConfig, model_config
 from policy_node.model import GraphPolicy
 from policy_node.policies import load_checkpoint, save_checkpoint
 
-LOG_FIELDS = ("update", "global_step", "wall_s", "sps", "episodes", "episodic_return",
-              "targets_found_pct", "collisions", "area_explored", "learning_rate",
-              "policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac")
+LOG_FIELDS = (
+    "update",
+    "global_step",
+    "wall_s",
+    "sps",
+    "episodes",
+    "episodic_return",
+    "targets_found_pct",
+    "collisions",
+    "area_explored",
+    "learning_rate",
+    "policy_loss",
+    "value_loss",
+    "entropy",
+    "approx_kl",
+    "clipfrac",
+)
 
 
 class _RunLog:
@@ -44,19 +58,29 @@ class _RunLog:
         if new:
             self._csv.writeheader()
         self.writer = SummaryWriter(str(out / "tb"), purge_step=start_step or None)
-        self.bar = tqdm(total=total_steps, initial=start_step, unit="step", disable=quiet,
-                        dynamic_ncols=True, desc="train")
+        self.bar = tqdm(
+            total=total_steps,
+            initial=start_step,
+            unit="step",
+            disable=quiet,
+            dynamic_ncols=True,
+            desc="train",
+        )
         self.t0 = time.perf_counter()
         self.recent: list[dict[str, Any]] = []
 
-    def update(self, update: int, stats: dict[str, float], finished: list[dict[str, Any]],
-               global_step: int) -> None:
+    def update(
+        self, update: int, stats: dict[str, float], finished: list[dict[str, Any]], global_step: int
+    ) -> None:
         self.recent = (self.recent + finished)[-64:]
-        row: dict[str, Any] = {"update": update, "global_step": global_step,
-                               "wall_s": round(time.perf_counter() - self.t0, 2),
-                               "sps": round(stats.get("charts/SPS", 0.0), 1),
-                               "episodes": len(finished),
-                               "learning_rate": stats.get("charts/learning_rate")}
+        row: dict[str, Any] = {
+            "update": update,
+            "global_step": global_step,
+            "wall_s": round(time.perf_counter() - self.t0, 2),
+            "sps": round(stats.get("charts/SPS", 0.0), 1),
+            "episodes": len(finished),
+            "learning_rate": stats.get("charts/learning_rate"),
+        }
         for k in ("policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac"):
             row[k] = stats.get(f"losses/{k}")
         if finished:
@@ -74,9 +98,11 @@ class _RunLog:
             self.writer.add_scalar(k, v, global_step)
         ret = [e["return"] for e in self.recent]
         found = [e["metrics"].targets_found_pct for e in self.recent if "metrics" in e]
-        self.bar.set_postfix(sps=f"{stats.get('charts/SPS', 0):.0f}",
-                             ret=f"{np.mean(ret):.2f}" if ret else "-",
-                             found=f"{np.mean(found):.1f}%" if found else "-")
+        self.bar.set_postfix(
+            sps=f"{stats.get('charts/SPS', 0):.0f}",
+            ret=f"{np.mean(ret):.2f}" if ret else "-",
+            found=f"{np.mean(found):.1f}%" if found else "-",
+        )
         self.bar.n = global_step
         self.bar.refresh()
 
@@ -86,16 +112,19 @@ class _RunLog:
         self._file.close()
 
 
-def run_training(cfg: TrainConfig, out: str | Path, resume: bool = False,
-                 init_checkpoint: str | Path | None = None, quiet: bool = False
-                 ) -> dict[str, Any]:
+def run_training(
+    cfg: TrainConfig,
+    out: str | Path,
+    resume: bool = False,
+    init_checkpoint: str | Path | None = None,
+    quiet: bool = False,
+) -> dict[str, Any]:
     """Train with PPO into run directory `out`; returns a summary of the run."""
     out = Path(out)
     ckpt_path = out / "checkpoint.pt"
     torch.set_num_threads(max(1, cfg.torch_threads))
     model = GraphPolicy(model_config(cfg))
-    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.ppo.learning_rate,
-                                 eps=cfg.ppo.adam_eps)
+    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.ppo.learning_rate, eps=cfg.ppo.adam_eps)
     start_update, start_step = 0, 0
     if resume:
         if not ckpt_path.is_file():
@@ -118,9 +147,17 @@ def run_training(cfg: TrainConfig, out: str | Path, resume: bool = False,
     state = {"last_ckpt": start_step, "global_step": start_step, "update": start_update - 1}
 
     def checkpoint(update: int, global_step: int) -> None:
-        save_checkpoint(ckpt_path, model, cfg.env.observation, {
-            "optimizer_state": optimizer.state_dict(), "update": update,
-            "global_step": global_step, "train_config": to_dict(cfg)})
+        save_checkpoint(
+            ckpt_path,
+            model,
+            cfg.env.observation,
+            {
+                "optimizer_state": optimizer.state_dict(),
+                "update": update,
+                "global_step": global_step,
+                "train_config": to_dict(cfg),
+            },
+        )
 
     def on_update(update: int, stats: dict[str, float], finished: list[dict]) -> bool:
         global_step = int(stats["charts/global_step"])
@@ -133,15 +170,31 @@ def run_training(cfg: TrainConfig, out: str | Path, resume: bool = False,
 
     t0 = time.perf_counter()
     try:
-        train(cfg.ppo, envs, model, model.collate, optimizer=optimizer,
-              writer=None, on_update=on_update, start_update=start_update,
-              start_step=start_step)
+        train(
+            cfg.ppo,
+            envs,
+            model,
+            model.collate,
+            optimizer=optimizer,
+            writer=None,
+            on_update=on_update,
+            start_update=start_update,
+            start_step=start_step,
+        )
     finally:
         if state["update"] >= start_update:
             checkpoint(state["update"], state["global_step"])
             # weights + configs only (no optimizer state): small enough to commit
-            save_checkpoint(out / "policy.pt", model, cfg.env.observation, {
-                "global_step": state["global_step"], "train_config": to_dict(cfg)})
+            save_checkpoint(
+                out / "policy.pt",
+                model,
+                cfg.env.observation,
+                {"global_step": state["global_step"], "train_config": to_dict(cfg)},
+            )
         log.close()
-    return {"out": str(out), "global_step": state["global_step"],
-            "wall_s": time.perf_counter() - t0, "checkpoint": str(ckpt_path)}
+    return {
+        "out": str(out),
+        "global_step": state["global_step"],
+        "wall_s": time.perf_counter() - t0,
+        "checkpoint": str(ckpt_path),
+    }

@@ -81,8 +81,7 @@ class BumpPolicy:
     def act(self, obs: Any, rng: np.random.Generator, collided: bool = False) -> int:
         if collided and self._turns_left == 0:
             self._turn_action = TURN_LEFT if rng.random() < 0.5 else TURN_RIGHT
-            self._turns_left = int(rng.integers(self.config.min_turns,
-                                                self.config.max_turns + 1))
+            self._turns_left = int(rng.integers(self.config.min_turns, self.config.max_turns + 1))
         if self._turns_left > 0:
             self._turns_left -= 1
             return self._turn_action

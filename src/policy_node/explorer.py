@@ -91,7 +91,8 @@ class ExplorerPolicy:
         keep = (src != dst) & (
             (is_place[src] & is_place[dst])
             | ((src < a) & is_place[dst] & act_free[np.minimum(src, a - 1)])
-            | ((dst < a) & is_place[src] & act_free[np.minimum(dst, a - 1)]))
+            | ((dst < a) & is_place[src] & act_free[np.minimum(dst, a - 1)])
+        )
         s, d = src[keep], dst[keep]
         w = np.linalg.norm(xy[s] - xy[d], axis=1) + 1e-3
         robot = np.full(a, n)
@@ -146,8 +147,9 @@ class ExplorerPolicy:
         out[dst[target_room[src] & is_place[dst]]] = True
         return out
 
-    def _keep_goal(self, obs: GraphObservation, unvisited: np.ndarray, dist: np.ndarray
-                   ) -> int | None:
+    def _keep_goal(
+        self, obs: GraphObservation, unvisited: np.ndarray, dist: np.ndarray
+    ) -> int | None:
         if self._goal_id is None:
             return None
         hit = np.flatnonzero(obs.node_ids == np.uint64(self._goal_id))
@@ -156,8 +158,9 @@ class ExplorerPolicy:
         self._goal_id = None
         return None
 
-    def _travel_goal(self, obs: GraphObservation, is_place: np.ndarray, dist: np.ndarray,
-                     xy: np.ndarray) -> int | None:
+    def _travel_goal(
+        self, obs: GraphObservation, is_place: np.ndarray, dist: np.ndarray, xy: np.ndarray
+    ) -> int | None:
         """The farthest reachable known place, kept until within 1 m of it."""
         n = obs.num_nodes
         if self._travel_id is not None:
@@ -173,8 +176,7 @@ class ExplorerPolicy:
         self._travel_id = int(obs.node_ids[goal])
         return goal
 
-    def _first_waypoint(self, goal: int, pred: np.ndarray, n: int, a: int, xy: np.ndarray
-                        ) -> int:
+    def _first_waypoint(self, goal: int, pred: np.ndarray, n: int, a: int, xy: np.ndarray) -> int:
         """The first place on the path robot -> goal that is not yet reached."""
         path = [goal]
         while pred[path[-1]] >= 0 and pred[path[-1]] != n:

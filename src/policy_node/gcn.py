@@ -50,9 +50,14 @@ class LayerAdjacency:
     of an undirected graph (both directions, self loops) are, and serves as its own.
     """
 
-    def __init__(self, crow: np.ndarray, col: np.ndarray, val: np.ndarray,
-                 shape: tuple[int, int],
-                 transpose: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None) -> None:
+    def __init__(
+        self,
+        crow: np.ndarray,
+        col: np.ndarray,
+        val: np.ndarray,
+        shape: tuple[int, int],
+        transpose: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    ) -> None:
         self._csr = (crow, col, val)
         self._transpose = transpose
         self.shape = shape
@@ -101,8 +106,9 @@ class GraphBatch:
 
 
 @njit(cache=True)
-def csr_by_target(src: np.ndarray, dst: np.ndarray, w: np.ndarray, num_nodes: int
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def csr_by_target(
+    src: np.ndarray, dst: np.ndarray, w: np.ndarray, num_nodes: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """CSR (row = target i) of COO edges by a stable counting sort: O(E), no argsort."""
     crow = np.zeros(num_nodes + 1, np.int64)
     for e in range(dst.shape[0]):
@@ -121,8 +127,9 @@ def csr_by_target(src: np.ndarray, dst: np.ndarray, w: np.ndarray, num_nodes: in
 
 
 @njit(cache=True)
-def hops_to_action_nodes(crow: np.ndarray, col: np.ndarray, is_action: np.ndarray,
-                         max_hops: int) -> np.ndarray:
+def hops_to_action_nodes(
+    crow: np.ndarray, col: np.ndarray, is_action: np.ndarray, max_hops: int
+) -> np.ndarray:
     """Hops from each node to the nearest action node along in-edges (BFS, capped)."""
     n = crow.shape[0] - 1
     dist = np.full(n, max_hops + 1, np.int64)
@@ -148,8 +155,14 @@ def hops_to_action_nodes(crow: np.ndarray, col: np.ndarray, is_action: np.ndarra
 
 
 @njit(cache=True)
-def layer_csr(crow: np.ndarray, col: np.ndarray, val: np.ndarray, dist: np.ndarray,
-              max_row_hops: int, max_col_hops: int):
+def layer_csr(
+    crow: np.ndarray,
+    col: np.ndarray,
+    val: np.ndarray,
+    dist: np.ndarray,
+    max_row_hops: int,
+    max_col_hops: int,
+):
     """The sub-adjacency rows {dist <= max_row_hops} x cols {dist <= max_col_hops}, renumbered
     in node order, as CSR plus the CSR of its transpose."""
     n = crow.shape[0] - 1
@@ -197,21 +210,29 @@ def layer_csr(crow: np.ndarray, col: np.ndarray, val: np.ndarray, dist: np.ndarr
     return crow_l, col_l, val_l, n_rows, crow_t, col_t, val_t, n_cols
 
 
-def _csr(crow: np.ndarray, col: np.ndarray, val: np.ndarray, shape: tuple[int, int]
-         ) -> torch.Tensor:
-    return torch.sparse_csr_tensor(torch.from_numpy(crow), torch.from_numpy(col),
-                                   torch.from_numpy(val), size=shape, check_invariants=False)
+def _csr(
+    crow: np.ndarray, col: np.ndarray, val: np.ndarray, shape: tuple[int, int]
+) -> torch.Tensor:
+    return torch.sparse_csr_tensor(
+        torch.from_numpy(crow),
+        torch.from_numpy(col),
+        torch.from_numpy(val),
+        size=shape,
+        check_invariants=False,
+    )
 
 
-def receptive_field_plan(crow: np.ndarray, col: np.ndarray, val: np.ndarray,
-                         is_action: np.ndarray, num_layers: int) -> tuple[LayerAdjacency, ...]:
+def receptive_field_plan(
+    crow: np.ndarray, col: np.ndarray, val: np.ndarray, is_action: np.ndarray, num_layers: int
+) -> tuple[LayerAdjacency, ...]:
     """Per-layer adjacencies of a `num_layers` GCN read out at the action nodes."""
     dist = hops_to_action_nodes(crow, col, is_action, num_layers)
     plan = []
     for layer in range(1, num_layers + 1):
         col_hops = num_layers + 1 if layer == 1 else num_layers - layer + 1
-        cl, ccol, cval, nr, ct, tcol, tval, nc = layer_csr(crow, col, val, dist,
-                                                           num_layers - layer, col_hops)
+        cl, ccol, cval, nr, ct, tcol, tval, nc = layer_csr(
+            crow, col, val, dist, num_layers - layer, col_hops
+        )
         plan.append(LayerAdjacency(cl, ccol, cval, (nr, nc), (ct, tcol, tval)))
     return tuple(plan)
 
@@ -224,13 +245,16 @@ def is_symmetric(obs: Any, atol: float = 1e-6) -> bool:
     w = np.asarray(obs.edge_weight, np.float64)
     forward = np.argsort(dst * n + src, kind="stable")
     backward = np.argsort(src * n + dst, kind="stable")
-    return bool(np.array_equal(dst[forward], src[backward])
-                and np.array_equal(src[forward], dst[backward])
-                and np.allclose(w[forward], w[backward], atol=atol, rtol=0.0))
+    return bool(
+        np.array_equal(dst[forward], src[backward])
+        and np.array_equal(src[forward], dst[backward])
+        and np.allclose(w[forward], w[backward], atol=atol, rtol=0.0)
+    )
 
 
-def batch_graphs(obs_list: Sequence[GraphObservationLike],
-                 readout_layers: int | None = 3) -> GraphBatch:
+def batch_graphs(
+    obs_list: Sequence[GraphObservationLike], readout_layers: int | None = 3
+) -> GraphBatch:
     """Stack observations block-diagonally into one CSR adjacency (rows = targets i).
 
     The coefficients are taken as given (no normalisation recomputed). NaN feature values
@@ -253,8 +277,7 @@ def batch_graphs(obs_list: Sequence[GraphObservationLike],
     else:
         if any(int(o.num_action_nodes) != num_action for o in obs_list):
             raise ValueError("batch_graphs: observations mix action-layer sizes")
-        n_edges = np.fromiter((o.edge_weight.shape[0] for o in obs_list), np.int64,
-                              len(obs_list))
+        n_edges = np.fromiter((o.edge_weight.shape[0] for o in obs_list), np.int64, len(obs_list))
         x = np.concatenate([o.features for o in obs_list]).astype(np.float32, copy=False)
         shift = np.repeat(offsets[:-1], n_edges)
         src = np.concatenate([o.edge_index[0] for o in obs_list]) + shift
@@ -262,9 +285,12 @@ def batch_graphs(obs_list: Sequence[GraphObservationLike],
         w = np.concatenate([o.edge_weight for o in obs_list])
     if np.isnan(x).any():
         x = np.nan_to_num(x, nan=0.0)
-    crow, col, val = csr_by_target(np.ascontiguousarray(src, np.int64),
-                                   np.ascontiguousarray(dst, np.int64),
-                                   np.ascontiguousarray(w, np.float32), total)
+    crow, col, val = csr_by_target(
+        np.ascontiguousarray(src, np.int64),
+        np.ascontiguousarray(dst, np.int64),
+        np.ascontiguousarray(w, np.float32),
+        total,
+    )
     if num_action:
         action_rows = (offsets[:-1, None] + np.arange(num_action)[None, :]).reshape(-1)
     else:

@@ -56,9 +56,9 @@ def layer_init(layer: nn.Linear, std: float = float(np.sqrt(2)), bias: float = 0
     return layer
 
 
-def actor_critic_heads(actor: nn.Module, critic: nn.Module, hidden: torch.Tensor,
-                       action: torch.Tensor | None = None
-                       ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+def actor_critic_heads(
+    actor: nn.Module, critic: nn.Module, hidden: torch.Tensor, action: torch.Tensor | None = None
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """(action, log_prob, entropy, value) from the backbone output; argument checks off
     (hot path: one call per PPO minibatch)."""
     dist = Categorical(logits=actor(hidden), validate_args=False)
@@ -76,8 +76,9 @@ class GraphPolicy(nn.Module):
         widths = [cfg.in_features] + [cfg.gcn_channels] * cfg.gcn_layers
         pairs = zip(widths[:-1], widths[1:], strict=True)
         self.gcn = nn.ModuleList(GCNLayer(a, b) for a, b in pairs)
-        readout_in = cfg.gcn_channels * (cfg.num_action_nodes if cfg.readout == "action_nodes"
-                                         else 1)
+        readout_in = cfg.gcn_channels * (
+            cfg.num_action_nodes if cfg.readout == "action_nodes" else 1
+        )
         mlp: list[nn.Module] = []
         for w in cfg.mlp_hidden:
             mlp += [layer_init(nn.Linear(readout_in, w)), nn.ReLU()]
@@ -112,8 +113,10 @@ class GraphPolicy(nn.Module):
         cfg = self.config
         if cfg.readout == "action_nodes":
             if batch.num_action_nodes != cfg.num_action_nodes:
-                raise ValueError(f"model expects {cfg.num_action_nodes} action nodes per "
-                                 f"observation, got {batch.num_action_nodes}")
+                raise ValueError(
+                    f"model expects {cfg.num_action_nodes} action nodes per "
+                    f"observation, got {batch.num_action_nodes}"
+                )
             return self.action_embeddings(batch).reshape(batch.num_graphs, -1)
         h = self.node_embeddings(batch)
         sums = torch.zeros(batch.num_graphs, h.shape[1], dtype=h.dtype)
@@ -135,8 +138,9 @@ class GraphPolicy(nn.Module):
         """Sample (or score) actions: (action, log_prob, entropy, value[B, 1])."""
         return self.heads(self.hidden(x), action)
 
-    def heads(self, hidden: torch.Tensor, action: torch.Tensor | None = None
-              ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    def heads(
+        self, hidden: torch.Tensor, action: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         return actor_critic_heads(self.actor, self.critic, hidden, action)
 
     def logits(self, x: GraphBatch) -> torch.Tensor:

@@ -30,9 +30,19 @@ from dsgnav.config import to_dict
 
 # Observation fields that change what the network sees (a checkpoint must match them);
 # the reveal range / field of view and the noise of the studies may differ at evaluation.
-STRUCTURAL_FIELDS = ("num_action_nodes", "action_radius", "free_threshold",
-                     "action_edge_distance", "traversal_distance", "hops", "prune",
-                     "no_hierarchy", "no_memory", "no_occlusion_check", "no_action_layer")
+STRUCTURAL_FIELDS = (
+    "num_action_nodes",
+    "action_radius",
+    "free_threshold",
+    "action_edge_distance",
+    "traversal_distance",
+    "hops",
+    "prune",
+    "no_hierarchy",
+    "no_memory",
+    "no_occlusion_check",
+    "no_action_layer",
+)
 
 
 @dataclass
@@ -60,12 +70,12 @@ class PolicyNodeConfig:
     """The observation this node receives (the dsg_node's `observation.*`)."""
 
 
-def observation_mismatch(trained: ObservationConfig, configured: ObservationConfig
-                         ) -> list[str]:
+def observation_mismatch(trained: ObservationConfig, configured: ObservationConfig) -> list[str]:
     """Structural observation fields on which a checkpoint and the node disagree."""
     a, b = to_dict(trained), to_dict(configured)
-    return [f"{k}: trained {a[k]!r}, configured {b[k]!r}" for k in STRUCTURAL_FIELDS
-            if a[k] != b[k]]
+    return [
+        f"{k}: trained {a[k]!r}, configured {b[k]!r}" for k in STRUCTURAL_FIELDS if a[k] != b[k]
+    ]
 
 
 def _make_node(cfg_override: PolicyNodeConfig | None = None):
@@ -90,8 +100,10 @@ def _make_node(cfg_override: PolicyNodeConfig | None = None):
             if trained is not None and self.cfg.strict_observation:
                 bad = observation_mismatch(trained, self.cfg.observation)
                 if bad:
-                    raise ValueError(f"policy {self.cfg.policy} was trained on another "
-                                     f"observation ({'; '.join(bad)})")
+                    raise ValueError(
+                        f"policy {self.cfg.policy} was trained on another "
+                        f"observation ({'; '.join(bad)})"
+                    )
             self.needs_status = self.cfg.wait_for_status
             self.seeds: dict[int, int] = {}
             self.collided: dict[tuple[int, int], bool] = {}
@@ -100,18 +112,30 @@ def _make_node(cfg_override: PolicyNodeConfig | None = None):
             self.rng = policy_rng(self.cfg.seed)
             self.answered: set[tuple[int, int]] = set()
             q = topics.qos
-            self.pub = self.create_publisher(DiscreteCommand, topics.COMMAND.name,
-                                             q(topics.COMMAND.qos))
-            self.twist_pub = (self.create_publisher(Twist, topics.CMD_VEL.name,
-                                                    q(topics.CMD_VEL.qos))
-                              if self.cfg.cmd_vel else None)
+            self.pub = self.create_publisher(
+                DiscreteCommand, topics.COMMAND.name, q(topics.COMMAND.qos)
+            )
+            self.twist_pub = (
+                self.create_publisher(Twist, topics.CMD_VEL.name, q(topics.CMD_VEL.qos))
+                if self.cfg.cmd_vel
+                else None
+            )
             self._twist_timer = None
-            self.create_subscription(GraphObservation, topics.GRAPH_OBSERVATION.name,
-                                     self.on_observation, q(topics.GRAPH_OBSERVATION.qos))
-            self.create_subscription(EpisodeInfo, topics.EPISODE_INFO.name, self.on_info,
-                                     q(topics.EPISODE_INFO.qos))
-            self.create_subscription(EpisodeStatus, topics.EPISODE_STATUS.name,
-                                     self.on_status, q(topics.EPISODE_STATUS.qos))
+            self.create_subscription(
+                GraphObservation,
+                topics.GRAPH_OBSERVATION.name,
+                self.on_observation,
+                q(topics.GRAPH_OBSERVATION.qos),
+            )
+            self.create_subscription(
+                EpisodeInfo, topics.EPISODE_INFO.name, self.on_info, q(topics.EPISODE_INFO.qos)
+            )
+            self.create_subscription(
+                EpisodeStatus,
+                topics.EPISODE_STATUS.name,
+                self.on_status,
+                q(topics.EPISODE_STATUS.qos),
+            )
             self.get_logger().info(f"policy {self.cfg.policy} ready")
 
         # ---- inputs -----------------------------------------------------------------------
@@ -165,8 +189,9 @@ def _make_node(cfg_override: PolicyNodeConfig | None = None):
             out.header.frame_id = topics.BASE_FRAME
             out.episode_id, out.step, out.action = ep, step, action
             probs = getattr(self.policy, "last_probs", None)
-            out.action_probs = (np.asarray(probs, np.float32) if probs is not None
-                                else np.zeros(0, np.float32))
+            out.action_probs = (
+                np.asarray(probs, np.float32) if probs is not None else np.zeros(0, np.float32)
+            )
             out.value = float(getattr(self.policy, "last_value", math.nan))
             self.pub.publish(out)
             if self.twist_pub is not None:

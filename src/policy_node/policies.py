@@ -51,8 +51,13 @@ def sample_action(probs: np.ndarray, rng: np.random.Generator) -> int:
 
 # ---- checkpoints ----------------------------------------------------------------------------
 
-def save_checkpoint(path: str | Path, model: GraphPolicy, observation: ObservationConfig,
-                    extra: dict[str, Any] | None = None) -> None:
+
+def save_checkpoint(
+    path: str | Path,
+    model: GraphPolicy,
+    observation: ObservationConfig,
+    extra: dict[str, Any] | None = None,
+) -> None:
     """Write a checkpoint atomically (temp file + rename: never a half-written file)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -98,13 +103,13 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
         model.load_state_dict(raw["model_state"])
         obs = from_dict(ObservationConfig, raw["observation_config"])
     except (ConfigError, KeyError, RuntimeError) as e:
-        raise CheckpointError(f"{path}: checkpoint content does not fit this dsgnav ({e})"
-                              ) from e
+        raise CheckpointError(f"{path}: checkpoint content does not fit this dsgnav ({e})") from e
     model.eval()
     return Checkpoint(model, obs, raw)
 
 
 # ---- the learned policy ----------------------------------------------------------------------
+
 
 class GnnPolicy:
     """The paper's GCN policy from a checkpoint: stochastic (paper) or greedy actions.
@@ -115,8 +120,9 @@ class GnnPolicy:
 
     name = "gnn"
 
-    def __init__(self, model: GraphPolicy, observation: ObservationConfig | None = None,
-                 greedy: bool = False) -> None:
+    def __init__(
+        self, model: GraphPolicy, observation: ObservationConfig | None = None, greedy: bool = False
+    ) -> None:
         self.model = model.eval()
         self.observation_config = observation
         self.greedy = greedy
@@ -139,8 +145,12 @@ class GnnPolicy:
         values = self.model.critic(hidden).reshape(-1).numpy()
         return probs, values
 
-    def act_batch(self, obs_list: list[GraphObservation], rngs: list[np.random.Generator],
-                  collided: list[bool] | None = None) -> list[int]:
+    def act_batch(
+        self,
+        obs_list: list[GraphObservation],
+        rngs: list[np.random.Generator],
+        collided: list[bool] | None = None,
+    ) -> list[int]:
         probs, values = self.decide(obs_list)
         self.last_probs, self.last_value = probs[-1], float(values[-1])
         if self.greedy:
@@ -163,8 +173,9 @@ def make_policy(spec: str, greedy: bool = False) -> Policy:
 
         return ExplorerPolicy()
     if not Path(spec).exists():
-        raise CheckpointError(f"{spec}: neither a policy name ({', '.join(POLICY_NAMES)}) "
-                              "nor a checkpoint file")
+        raise CheckpointError(
+            f"{spec}: neither a policy name ({', '.join(POLICY_NAMES)}) nor a checkpoint file"
+        )
     return GnnPolicy.from_checkpoint(load_checkpoint(spec), greedy=greedy)
 
 

@@ -39,8 +39,23 @@ ROS_DISTRO = "jazzy"
 DEFAULT_CHUNK_SIZE = 1 << 20  # bytes of uncompressed messages per chunk (as rosbag2's mcap)
 DELIMITER = "=" * 80
 
-_PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16",
-               "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"}
+_PRIMITIVES = {
+    "bool",
+    "byte",
+    "char",
+    "float32",
+    "float64",
+    "int8",
+    "uint8",
+    "int16",
+    "uint16",
+    "int32",
+    "uint32",
+    "int64",
+    "uint64",
+    "string",
+    "wstring",
+}
 # rosbag2 writes "infinite" durations as this (sec, nsec) pair
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
@@ -50,6 +65,7 @@ class BagError(ValueError):
 
 
 # ---- message definitions ---------------------------------------------------------------
+
 
 def _share_dirs() -> list[Path]:
     dirs = [Path(sys.prefix) / "share"]
@@ -133,17 +149,19 @@ def type_hash(type_name: str) -> str:
 
 def qos_profiles(spec: T.QosSpec) -> list[dict[str, Any]]:
     """rosbag2 v9 `offered_qos_profiles` for a QoS spec (one publisher)."""
-    return [{
-        "history": "keep_last",
-        "depth": spec.depth,
-        "reliability": "reliable" if spec.reliable else "best_effort",
-        "durability": "transient_local" if spec.transient_local else "volatile",
-        "deadline": dict(_INFINITE),
-        "lifespan": dict(_INFINITE),
-        "liveliness": "automatic",
-        "liveliness_lease_duration": dict(_INFINITE),
-        "avoid_ros_namespace_conventions": False,
-    }]
+    return [
+        {
+            "history": "keep_last",
+            "depth": spec.depth,
+            "reliability": "reliable" if spec.reliable else "best_effort",
+            "durability": "transient_local" if spec.transient_local else "volatile",
+            "deadline": dict(_INFINITE),
+            "lifespan": dict(_INFINITE),
+            "liveliness": "automatic",
+            "liveliness_lease_duration": dict(_INFINITE),
+            "avoid_ros_namespace_conventions": False,
+        }
+    ]
 
 
 def find_topic(name: str) -> T.Topic | None:
@@ -161,12 +179,16 @@ def spec_from_profiles(profiles: list[dict[str, Any]] | None) -> T.QosSpec | Non
     if not profiles:
         return None
     p = profiles[0]
-    return T.QosSpec("recorded", depth=max(1, int(p.get("depth", 10) or 10)),
-                     reliable=str(p.get("reliability", "reliable")) in ("reliable", "1"),
-                     transient_local=str(p.get("durability", "")) in ("transient_local", "1"))
+    return T.QosSpec(
+        "recorded",
+        depth=max(1, int(p.get("depth", 10) or 10)),
+        reliable=str(p.get("reliability", "reliable")) in ("reliable", "1"),
+        transient_local=str(p.get("durability", "")) in ("transient_local", "1"),
+    )
 
 
 # ---- writing ---------------------------------------------------------------------------
+
 
 @dataclass
 class TopicRecord:
@@ -185,8 +207,13 @@ class BagWriter:
     Not thread-safe: one thread writes. Every full chunk goes to the OS at once.
     """
 
-    def __init__(self, path: str | Path, chunk_size: int = DEFAULT_CHUNK_SIZE,
-                 compression: str = "zstd", mcap_name: str | None = None):
+    def __init__(
+        self,
+        path: str | Path,
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        compression: str = "zstd",
+        mcap_name: str | None = None,
+    ):
         from mcap.writer import CompressionType, Writer
 
         self.path = Path(path)
@@ -195,8 +222,11 @@ class BagWriter:
         self.path.mkdir(parents=True)
         self.mcap_name = mcap_name or f"{self.path.name}_0.mcap"
         self._file = open(self.path / self.mcap_name, "wb")  # noqa: SIM115 (closed in close)
-        comp = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                "none": CompressionType.NONE}[compression]
+        comp = {
+            "zstd": CompressionType.ZSTD,
+            "lz4": CompressionType.LZ4,
+            "none": CompressionType.NONE,
+        }[compression]
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=comp)
         from dsgnav import __version__ as ver
 
@@ -215,21 +245,28 @@ class BagWriter:
         t = normalize_type(type_name)
         if t not in self._schemas:
             self._schemas[t] = self._writer.register_schema(
-                name=t, encoding="ros2msg", data=message_definition(t).encode())
+                name=t, encoding="ros2msg", data=message_definition(t).encode()
+            )
         meta = {"offered_qos_profiles": yaml.safe_dump(qos, sort_keys=False).strip()}
         h = type_hash(t)
         if h:
             meta["topic_type_hash"] = h
-        cid = self._writer.register_channel(topic=name, message_encoding="cdr",
-                                            schema_id=self._schemas[t], metadata=meta)
+        cid = self._writer.register_channel(
+            topic=name, message_encoding="cdr", schema_id=self._schemas[t], metadata=meta
+        )
         self.topics[name] = TopicRecord(name, t, qos, channel_id=cid)
         return cid
 
     def write(self, name: str, data: bytes, log_time: int, publish_time: int = 0) -> None:
         """Append one serialized (CDR) message of a registered topic."""
         rec = self.topics[name]
-        self._writer.add_message(rec.channel_id, log_time=log_time, data=data,
-                                 publish_time=publish_time or log_time, sequence=rec.count)
+        self._writer.add_message(
+            rec.channel_id,
+            log_time=log_time,
+            data=data,
+            publish_time=publish_time or log_time,
+            sequence=rec.count,
+        )
         rec.count += 1
         self.start_ns = log_time if self.start_ns is None else min(self.start_ns, log_time)
         self.end_ns = log_time if self.end_ns is None else max(self.end_ns, log_time)
@@ -259,19 +296,29 @@ class BagWriter:
             "starting_time": {"nanoseconds_since_epoch": start},
             "message_count": self.message_count,
             "topics_with_message_count": [
-                {"topic_metadata": {"name": t.name, "type": t.type,
-                                    "serialization_format": "cdr",
-                                    "offered_qos_profiles": t.qos,
-                                    "type_description_hash": type_hash(t.type)},
-                 "message_count": t.count}
-                for t in self.topics.values()],
+                {
+                    "topic_metadata": {
+                        "name": t.name,
+                        "type": t.type,
+                        "serialization_format": "cdr",
+                        "offered_qos_profiles": t.qos,
+                        "type_description_hash": type_hash(t.type),
+                    },
+                    "message_count": t.count,
+                }
+                for t in self.topics.values()
+            ],
             "compression_format": "",
             "compression_mode": "",
             "relative_file_paths": [self.mcap_name],
-            "files": [{"path": self.mcap_name,
-                       "starting_time": {"nanoseconds_since_epoch": start},
-                       "duration": {"nanoseconds": duration},
-                       "message_count": self.message_count}],
+            "files": [
+                {
+                    "path": self.mcap_name,
+                    "starting_time": {"nanoseconds_since_epoch": start},
+                    "duration": {"nanoseconds": duration},
+                    "message_count": self.message_count,
+                }
+            ],
             "custom_data": None,
             "ros_distro": ROS_DISTRO,
         }
@@ -282,9 +329,13 @@ class BagWriter:
             return
         self._closed = True
         info = self.metadata()
-        self._writer.add_metadata("rosbag2", {
-            "serialized_metadata": yaml.safe_dump(info, sort_keys=False),
-            "ROS_DISTRO": ROS_DISTRO})
+        self._writer.add_metadata(
+            "rosbag2",
+            {
+                "serialized_metadata": yaml.safe_dump(info, sort_keys=False),
+                "ROS_DISTRO": ROS_DISTRO,
+            },
+        )
         self._writer.finish()
         self._file.flush()
         os.fsync(self._file.fileno())
@@ -300,6 +351,7 @@ def write_metadata_yaml(path: Path, info: dict[str, Any]) -> None:
 
 
 # ---- reading ---------------------------------------------------------------------------
+
 
 def mcap_path(path: str | Path) -> Path:
     """The .mcap file of a bag directory (or the file itself); BagError if there is none."""
@@ -326,8 +378,9 @@ def mcap_path(path: str | Path) -> Path:
     files = sorted(p.glob("*.mcap"))
     if not files:
         raise BagError(f"{p}: not a bag (no metadata.yaml, no .mcap file)")
-    raise BagError(f"{p}: no metadata.yaml (recorder killed?); "
-                   f"run `dsgnav bag recover {p}` to complete it")
+    raise BagError(
+        f"{p}: no metadata.yaml (recorder killed?); run `dsgnav bag recover {p}` to complete it"
+    )
 
 
 @dataclass(frozen=True)
@@ -355,9 +408,15 @@ def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[
     with open(mcap_path(path), "rb") as f:
         try:
             for schema, channel, msg in _mcap_reader(f).iter_messages(
-                    topics=wanted, log_time_order=True):
-                yield RawMessage(channel.topic, schema.name if schema else "", msg.log_time,
-                                 msg.publish_time, msg.data)
+                topics=wanted, log_time_order=True
+            ):
+                yield RawMessage(
+                    channel.topic,
+                    schema.name if schema else "",
+                    msg.log_time,
+                    msg.publish_time,
+                    msg.data,
+                )
         except McapError as e:
             raise BagError(f"{path}: unreadable MCAP ({e})") from e
 
@@ -367,8 +426,11 @@ def match_topics(path: str | Path, names: Iterable[str]) -> list[str]:
     recorded = [t.name for t in bag_topics(path)]
     out = []
     for n in names:
-        hits = [r for r in recorded if r == n or r.lstrip("/") == n.lstrip("/")
-                or r.endswith("/" + n.lstrip("/"))]
+        hits = [
+            r
+            for r in recorded
+            if r == n or r.lstrip("/") == n.lstrip("/") or r.endswith("/" + n.lstrip("/"))
+        ]
         if not hits:
             raise BagError(f"{path}: no topic {n!r} in the bag (has: {', '.join(recorded)})")
         out.extend(hits)
@@ -391,8 +453,15 @@ def bag_topics(path: str | Path) -> list[TopicRecord]:
     for cid, ch in sorted(summary.channels.items()):
         schema = summary.schemas.get(ch.schema_id)
         qos = yaml.safe_load(ch.metadata.get("offered_qos_profiles", "") or "[]") or []
-        out.append(TopicRecord(ch.topic, schema.name if schema else "", qos,
-                               count=int(counts.get(cid, 0)), channel_id=cid))
+        out.append(
+            TopicRecord(
+                ch.topic,
+                schema.name if schema else "",
+                qos,
+                count=int(counts.get(cid, 0)),
+                channel_id=cid,
+            )
+        )
     return out
 
 
@@ -417,7 +486,7 @@ class _Decoder:
             m = re.match(r"^MSG:\s+(\S+)\s*$", body.lstrip("\n"), flags=re.MULTILINE)
             if i > 0 and m:
                 name = normalize_type(m.group(1))
-                body = body.lstrip("\n")[m.end():]
+                body = body.lstrip("\n")[m.end() :]
             types.update(get_types_from_msg(body, name))
         self.store.register(types)
         self._known.add(type_name)
@@ -436,19 +505,22 @@ class _Decoder:
             return msgdef.deserialize_cdr_le(data[4:], 0, msgdef.cls, self.store)[0]
 
 
-def read_messages(path: str | Path, topics: Iterable[str] | None = None
-                  ) -> Iterator[tuple[str, int, Any]]:
+def read_messages(
+    path: str | Path, topics: Iterable[str] | None = None
+) -> Iterator[tuple[str, int, Any]]:
     """(topic, log_time ns, decoded message) in log-time order; arrays are numpy."""
     dec = _Decoder()
     wanted = None if topics is None else match_topics(path, topics)
     with open(mcap_path(path), "rb") as f:
-        for schema, channel, msg in _mcap_reader(f).iter_messages(topics=wanted,
-                                                                  log_time_order=True):
+        for schema, channel, msg in _mcap_reader(f).iter_messages(
+            topics=wanted, log_time_order=True
+        ):
             dec.register(schema.name, schema.data.decode())
             yield channel.topic, msg.log_time, dec.decode(msg.data, schema.name)
 
 
 # ---- episodes --------------------------------------------------------------------------
+
 
 @dataclass
 class EpisodeSummary:
@@ -484,12 +556,16 @@ class BagInfo:
         return sum(t.count for t in self.topics)
 
     def to_json(self) -> dict[str, Any]:
-        return {"path": self.path, "size_bytes": self.size_bytes,
-                "start_ns": self.start_ns, "end_ns": self.end_ns,
-                "duration_s": self.duration_s, "message_count": self.message_count,
-                "topics": [{"name": t.name, "type": t.type, "count": t.count}
-                           for t in self.topics],
-                "episodes": [dataclasses.asdict(e) for e in self.episodes]}
+        return {
+            "path": self.path,
+            "size_bytes": self.size_bytes,
+            "start_ns": self.start_ns,
+            "end_ns": self.end_ns,
+            "duration_s": self.duration_s,
+            "message_count": self.message_count,
+            "topics": [{"name": t.name, "type": t.type, "count": t.count} for t in self.topics],
+            "episodes": [dataclasses.asdict(e) for e in self.episodes],
+        }
 
 
 def _episode_topics(recorded: list[TopicRecord]) -> list[str]:
@@ -519,9 +595,14 @@ def bag_info(path: str | Path) -> BagInfo:
                 e.steps = max(e.steps, int(m.step))
                 e.targets_found, e.targets_total = int(m.targets_found), int(m.targets_total)
                 e.episode_return, e.done = float(m.episode_return), e.done or bool(m.done)
-    return BagInfo(str(path), recorded, int(stats.message_start_time if stats else 0),
-                   int(stats.message_end_time if stats else 0), f.stat().st_size,
-                   [eps[k] for k in sorted(eps)])
+    return BagInfo(
+        str(path),
+        recorded,
+        int(stats.message_start_time if stats else 0),
+        int(stats.message_end_time if stats else 0),
+        f.stat().st_size,
+        [eps[k] for k in sorted(eps)],
+    )
 
 
 @dataclass
@@ -560,9 +641,12 @@ class Transition:
     status: Any  # EpisodeStatus with step == step + 1
 
 
-def transitions(episode: Episode, observation: str = T.GRAPH_OBSERVATION.name,
-                command: str = T.COMMAND.name, status: str = T.EPISODE_STATUS.name
-                ) -> list[Transition]:
+def transitions(
+    episode: Episode,
+    observation: str = T.GRAPH_OBSERVATION.name,
+    command: str = T.COMMAND.name,
+    status: str = T.EPISODE_STATUS.name,
+) -> list[Transition]:
     """The episode's complete (observation, command, status) triples, in step order; a step
     missing any of the three (the recording stopped) ends the list."""
     obs, cmd, st = episode.by_step(observation), episode.by_step(command), episode.by_step(status)
@@ -606,6 +690,7 @@ def read_episodes(path: str | Path, topics: Iterable[str] | None = None) -> Iter
 
 
 # ---- recovery of a killed recording ----------------------------------------------------
+
 
 def recover(path: str | Path) -> int:
     """Complete a bag whose recorder was killed: keep every whole chunk, rewrite the MCAP

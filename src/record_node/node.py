@@ -57,8 +57,9 @@ def resolve_topics(cfg: RecorderConfig) -> list[tuple[str, str, T.QosSpec]]:
     """(name, type, QoS) of every topic to record; BagError on an unknown name."""
     if not cfg.topics:
         if cfg.profile not in T.RECORD_PROFILES:
-            raise BagError(f"profile {cfg.profile!r} unknown (known: "
-                           f"{', '.join(T.RECORD_PROFILES)})")
+            raise BagError(
+                f"profile {cfg.profile!r} unknown (known: {', '.join(T.RECORD_PROFILES)})"
+            )
         return [(t.name, t.type, t.qos) for t in T.RECORD_PROFILES[cfg.profile]]
     by_name = {t.name.lstrip("/"): t for t in T.ALL_TOPICS if t.kind == "topic"}
     out = []
@@ -101,8 +102,9 @@ class Recorder:
         for name, typ, spec in wanted:
             resolved: list[str] = []  # filled once the subscription exists (before spinning)
             deep = dataclasses.replace(spec, depth=max(spec.depth, RECORD_DEPTH))
-            sub = node.create_subscription(_message_class(typ), name, self._callback(resolved),
-                                           qos(deep), raw=True)
+            sub = node.create_subscription(
+                _message_class(typ), name, self._callback(resolved), qos(deep), raw=True
+            )
             resolved.append(sub.topic_name)  # the fully qualified name, as rosbag2 records
             self.bag.add_topic(sub.topic_name, typ, qos_profiles(spec))
             self._subs.append(sub)
@@ -201,8 +203,10 @@ def run(args: list[str] | None = None) -> int:
     secs = time.monotonic() - t0
     total = sum(counts.values())
     lines = [f"  {n}: {c}" for n, c in counts.items()]
-    log.info(f"bag {rec.path}: {total} messages in {secs:.1f} s "
-             f"({rec.received} received before the stop, {rec.late} after)\n" + "\n".join(lines))
+    log.info(
+        f"bag {rec.path}: {total} messages in {secs:.1f} s "
+        f"({rec.received} received before the stop, {rec.late} after)\n" + "\n".join(lines)
+    )
     status = EXIT_OK
     if rec.error is not None:
         log.error(f"recording stopped: {rec.error}")

@@ -54,9 +54,15 @@ def wait_for_subscribers(node, pubs: dict, timeout: float, stop: threading.Event
     stop.wait(min(0.3, max(0.0, deadline - time.monotonic())))
 
 
-def replay(path: str | Path, rate: float = 1.0, topics: Iterable[str] | None = None,
-           loop: bool = False, delay: float = 3.0, stop: threading.Event | None = None,
-           progress: bool = True) -> int:
+def replay(
+    path: str | Path,
+    rate: float = 1.0,
+    topics: Iterable[str] | None = None,
+    loop: bool = False,
+    delay: float = 3.0,
+    stop: threading.Event | None = None,
+    progress: bool = True,
+) -> int:
     """Publish the bag; returns the number of messages published (stops early on `stop`)."""
     import importlib
 

@@ -76,20 +76,23 @@ def build_gt_dsg(scene: Scene):
     b.name = "building"
     G.add_node(BLD, sd.NodeSymbol("B", 0), b)
     for o in scene.objects:
-        G.insert_edge(sd.NodeSymbol("p", int(scene.object_place[o.index])),
-                      sd.NodeSymbol("O", o.index))
+        G.insert_edge(
+            sd.NodeSymbol("p", int(scene.object_place[o.index])), sd.NodeSymbol("O", o.index)
+        )
     for i, room in enumerate(scene.place_room):
         G.insert_edge(sd.NodeSymbol("R", int(room)), sd.NodeSymbol("p", i))
     for r in scene.rooms:
         G.insert_edge(sd.NodeSymbol("B", 0), sd.NodeSymbol("R", r.index))
     G.set_labelspace(_labelspace(OBJECT_CLASSES), O, 0)
     G.set_labelspace(_labelspace(ROOM_CLASSES), R, 0)
-    G.metadata.add({
-        "scene": scene.name,
-        "floor_area_m2": float(scene.floor_area_m2),
-        "resolution": float(scene.resolution),
-        "origin": [float(scene.origin[0]), float(scene.origin[1])],
-        "class_names": list(CLASS_NAMES),
-        "source": "dsgnav sim_node ground truth",
-    })
+    G.metadata.add(
+        {
+            "scene": scene.name,
+            "floor_area_m2": float(scene.floor_area_m2),
+            "resolution": float(scene.resolution),
+            "origin": [float(scene.origin[0]), float(scene.origin[1])],
+            "class_names": list(CLASS_NAMES),
+            "source": "dsgnav sim_node ground truth",
+        }
+    )
     return G

@@ -126,8 +126,11 @@ def _plan(rng: np.random.Generator, area_m2: float) -> _Plan:
         h = p.height() * CELL_M
         if nb > 1:
             long_floor = area_m2 / h > 45.0
-            p.spine_fracs = ((float(rng.uniform(0.18, 0.32)), float(rng.uniform(0.68, 0.82)))
-                             if long_floor else (float(rng.uniform(0.3, 0.7)),))
+            p.spine_fracs = (
+                (float(rng.uniform(0.18, 0.32)), float(rng.uniform(0.68, 0.82)))
+                if long_floor
+                else (float(rng.uniform(0.3, 0.7)),)
+            )
         aspect = area_m2 / h / h
         plans.append(p)
         ok = 0.9 <= aspect <= 4.5
@@ -168,8 +171,9 @@ def _build(seed: int, plan: _Plan, width: int) -> Layout:
         rooms.append(r)
         return r
 
-    spines = [(sx, sx + plan.corridor)
-              for sx in (int(f * width) // 2 * 2 for f in plan.spine_fracs)]
+    spines = [
+        (sx, sx + plan.corridor) for sx in (int(f * width) // 2 * 2 for f in plan.spine_fracs)
+    ]
     y = 0
     corridors: list[tuple[int, int]] = []
     row_specs: list[tuple[int, int, str]] = []  # (y0, y1, door side)
@@ -200,8 +204,10 @@ def _build(seed: int, plan: _Plan, width: int) -> Layout:
         cut = bool(spines) and not (ri == 0 or ri == len(row_specs) - 1)
         segs = [(0, width)]
         if cut:
-            segs = [(a + (WALL if a else 0), b - (WALL if b != width else 0))
-                    for a, b in zip(cuts_x[0::2], cuts_x[1::2], strict=True)]
+            segs = [
+                (a + (WALL if a else 0), b - (WALL if b != width else 0))
+                for a, b in zip(cuts_x[0::2], cuts_x[1::2], strict=True)
+            ]
         for a, b in segs:
             x = a
             for kind, w in _split_row(rng, b - a):
@@ -234,14 +240,16 @@ def _build(seed: int, plan: _Plan, width: int) -> Layout:
     return lay
 
 
-def _hall_at(halls: list[Room], spines: list[tuple[int, int]], cx: int,
-             rooms: list[Room]) -> int:
+def _hall_at(halls: list[Room], spines: list[tuple[int, int]], cx: int, rooms: list[Room]) -> int:
     for h in halls:
         if h.x0 <= cx < h.x1:
             return h.index
     # a door in front of the spine junction opens onto the spine
-    return next(r.index for r in rooms if r.kind == "hallway" and r.x0 <= cx < r.x1
-                and any(r.x0 == s0 for s0, _ in spines))
+    return next(
+        r.index
+        for r in rooms
+        if r.kind == "hallway" and r.x0 <= cx < r.x1 and any(r.x0 == s0 for s0, _ in spines)
+    )
 
 
 def generate_layout(seed: int, area_m2: float) -> Layout:
@@ -264,12 +272,23 @@ def generate_layout(seed: int, area_m2: float) -> Layout:
 
 # class: (size along the wall, depth from the wall, height), metres
 SIZES = {
-    "desk": (1.4, 0.7, 0.75), "chair": (0.5, 0.5, 0.9), "cabinet": (0.5, 0.6, 1.2),
-    "shelf": (1.0, 0.4, 1.8), "plant": (0.4, 0.4, 1.1), "trash_can": (0.3, 0.3, 0.6),
-    "whiteboard": (1.6, 0.1, 2.0), "printer": (0.6, 0.5, 1.0), "toilet": (0.45, 0.7, 0.8),
-    "sink": (0.6, 0.5, 0.9), "counter": (1.6, 0.6, 0.9), "refrigerator": (0.8, 0.7, 1.8),
-    "sofa": (1.8, 0.8, 0.85), "coffee_table": (1.0, 0.5, 0.45), "table": (1.2, 0.8, 0.75),
-    "box": (0.5, 0.5, 0.5), "conference_table": (3.0, 1.2, 0.75),
+    "desk": (1.4, 0.7, 0.75),
+    "chair": (0.5, 0.5, 0.9),
+    "cabinet": (0.5, 0.6, 1.2),
+    "shelf": (1.0, 0.4, 1.8),
+    "plant": (0.4, 0.4, 1.1),
+    "trash_can": (0.3, 0.3, 0.6),
+    "whiteboard": (1.6, 0.1, 2.0),
+    "printer": (0.6, 0.5, 1.0),
+    "toilet": (0.45, 0.7, 0.8),
+    "sink": (0.6, 0.5, 0.9),
+    "counter": (1.6, 0.6, 0.9),
+    "refrigerator": (0.8, 0.7, 1.8),
+    "sofa": (1.8, 0.8, 0.85),
+    "coffee_table": (1.0, 0.5, 0.45),
+    "table": (1.2, 0.8, 0.75),
+    "box": (0.5, 0.5, 0.5),
+    "conference_table": (3.0, 1.2, 0.75),
 }
 
 
@@ -289,8 +308,16 @@ class _Placer:
             return (self.x0 + u0, self.y1 - v1, self.x0 + u1, self.y1 - v0)
         return (self.x0 + u0, self.y0 + v0, self.x0 + u1, self.y0 + v1)
 
-    def put(self, kind: str, u0: float, v0: float, du: float, dv: float,
-            z0: float = 0.0, z1: float | None = None) -> bool:
+    def put(
+        self,
+        kind: str,
+        u0: float,
+        v0: float,
+        du: float,
+        dv: float,
+        z0: float = 0.0,
+        z1: float | None = None,
+    ) -> bool:
         """Place a box at local (u0, v0) of size (du, dv); False when it does not fit."""
         x0, y0, x1, y1 = self.to_xy(u0, v0, u0 + du, v0 + dv)
         x0, y0, x1, y1 = (round(v, 2) for v in (x0, y0, x1, y1))
@@ -422,8 +449,13 @@ def _storage(p: _Placer, rng: np.random.Generator) -> None:
         if rng.random() < 0.7:
             p.side_wall("shelf", v, left=False)
     for _ in range(int(rng.integers(2, 5))):
-        p.put("box", float(rng.uniform(0.9, max(0.9, p.w - 1.4))),
-              float(rng.uniform(p.d - 1.5, p.d - 0.55)), 0.5, 0.5)
+        p.put(
+            "box",
+            float(rng.uniform(0.9, max(0.9, p.w - 1.4))),
+            float(rng.uniform(p.d - 1.5, p.d - 0.55)),
+            0.5,
+            0.5,
+        )
     p.put("cabinet", p.w / 2 - 0.25, p.d - 0.6, 0.5, 0.6)
 
 
@@ -442,6 +474,10 @@ def _hallway(p: _Placer, rng: np.random.Generator) -> None:
 
 
 FURNISH = {
-    "office": _office, "conference_room": _conference, "bathroom": _bathroom,
-    "break_room": _break_room, "storage_room": _storage, "hallway": _hallway,
+    "office": _office,
+    "conference_room": _conference,
+    "bathroom": _bathroom,
+    "break_room": _break_room,
+    "storage_room": _storage,
+    "hallway": _hallway,
 }

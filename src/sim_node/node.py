@@ -95,14 +95,16 @@ class SimNode(Node):
             s: self.create_publisher(Image, ros_convert.IMAGE_TOPICS[s][0].name, step_q)
             for s in self.config.sensors
         }
-        self.status_pub = self.create_publisher(EpisodeStatus, topics.EPISODE_STATUS.name,
-                                                step_q)
-        self.command_sub = self.create_subscription(DiscreteCommand, topics.COMMAND.name,
-                                                    self.on_command, step_q)
-        self.reset_srv = self.create_service(ResetEpisode, topics.RESET_EPISODE.name,
-                                             self.on_reset_episode)
-        self.timer = (self.create_timer(1.0 / self.rate, self.on_timer)
-                      if self.mode == "realtime" else None)
+        self.status_pub = self.create_publisher(EpisodeStatus, topics.EPISODE_STATUS.name, step_q)
+        self.command_sub = self.create_subscription(
+            DiscreteCommand, topics.COMMAND.name, self.on_command, step_q
+        )
+        self.reset_srv = self.create_service(
+            ResetEpisode, topics.RESET_EPISODE.name, self.on_reset_episode
+        )
+        self.timer = (
+            self.create_timer(1.0 / self.rate, self.on_timer) if self.mode == "realtime" else None
+        )
         if reset_on_start:
             try:
                 self.reset(self.scene_name, self.seed)
@@ -110,15 +112,17 @@ class SimNode(Node):
                 raise ParameterError(f"scene: {e}") from e
         self.get_logger().info(
             f"{self.mode} on {self.scene_name} seed {self.seed}, sensors "
-            f"{','.join(self.config.sensors) or 'none'}")
+            f"{','.join(self.config.sensors) or 'none'}"
+        )
 
     # ---- parameters ---------------------------------------------------------------------
 
     def on_set_parameters(self, params) -> SetParametersResult:
         """Parameters are read once at start-up; refuse later changes with a reason."""
         names = ", ".join(p.name for p in params)
-        return SetParametersResult(successful=False,
-                                   reason=f"{names}: read at start-up; restart {PROG}")
+        return SetParametersResult(
+            successful=False, reason=f"{names}: read at start-up; restart {PROG}"
+        )
 
     # ---- episode ------------------------------------------------------------------------
 
@@ -147,12 +151,14 @@ class SimNode(Node):
         if scene_name != self.loaded_scene:
             from sim_node.scene import PROFILE_Z
 
-            self.esdf_pub.publish(conv.esdf_slice_msg(scene.esdf, scene.resolution,
-                                                      scene.origin, PROFILE_Z, start_ns))
+            self.esdf_pub.publish(
+                conv.esdf_slice_msg(scene.esdf, scene.resolution, scene.origin, PROFILE_Z, start_ns)
+            )
             self.loaded_scene = scene_name
         self.gt_pub.publish(conv.dsg_update_msg(scene.gt_dsg_binary(), start_ns))
-        info = conv.episode_info_msg(start, self.episode_id, self.config, scene.floor_area_m2,
-                                     start_ns)
+        info = conv.episode_info_msg(
+            start, self.episode_id, self.config, scene.floor_area_m2, start_ns
+        )
         self.info_pub.publish(info)
         self.publish_step(conv.NO_ACTION, 0.0, False, False)
         return info
@@ -168,9 +174,18 @@ class SimNode(Node):
         if self.image_pubs:
             for sensor, image in self.sim.render(tuple(self.image_pubs)).items():
                 self.image_pubs[sensor].publish(conv.image_msg(sensor, image, stamp))
-        self.status_pub.publish(conv.episode_status_msg(
-            self.episode_id, action, reward, self.episode_return, collision, done, metrics,
-            stamp))
+        self.status_pub.publish(
+            conv.episode_status_msg(
+                self.episode_id,
+                action,
+                reward,
+                self.episode_return,
+                collision,
+                done,
+                metrics,
+                stamp,
+            )
+        )
 
     def step(self, action: int) -> None:
         result = self.sim.step(action)
@@ -204,8 +219,7 @@ class SimNode(Node):
             return
         if self.episode_id == 0:
             return  # no episode yet (reset_on_start:=false): nothing to step
-        if (msg.episode_id != self.episode_id or msg.step != self.sim.metrics.steps
-                or self.sim.done):
+        if msg.episode_id != self.episode_id or msg.step != self.sim.metrics.steps or self.sim.done:
             return  # stale, duplicate or after the end: the protocol ignores it
         self.step(action)
 

@@ -138,8 +138,26 @@ STATE_SIZE = 12
 
 
 @njit(cache=True)
-def sim_step(esdf, ox, oy, res, state, action, targets, found, visited, vox, voy,
-             radius, forward, turn, collect_r, step_reward, max_steps, found_now):
+def sim_step(
+    esdf,
+    ox,
+    oy,
+    res,
+    state,
+    action,
+    targets,
+    found,
+    visited,
+    vox,
+    voy,
+    radius,
+    forward,
+    turn,
+    collect_r,
+    step_reward,
+    max_steps,
+    found_now,
+):
     """One whole task step: motion, collision, target collection, area, termination.
 
     `visited` is a bool grid of 1 m cells with origin (vox, voy); `found` marks collected

@@ -21,8 +21,26 @@ from sim_node.semantics import CEILING, FLOOR, WALL
 
 
 @njit(cache=True)
-def raycast_images(blocks, block_z, block_class, colors, ox, oy, res, x, y, yaw, cam_h,
-                   ceil_h, hfov, far, rgb, depth, sem, want_rgb):
+def raycast_images(
+    blocks,
+    block_z,
+    block_class,
+    colors,
+    ox,
+    oy,
+    res,
+    x,
+    y,
+    yaw,
+    cam_h,
+    ceil_h,
+    hfov,
+    far,
+    rgb,
+    depth,
+    sem,
+    want_rgb,
+):
     """Render rgb[H, W, 3] uint8, depth[H, W] float32 and sem[H, W] uint8 in place."""
     hgt, wid = depth.shape
     gh, gw = blocks.shape

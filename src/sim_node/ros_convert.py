@@ -100,8 +100,13 @@ def image_msg(sensor: str, image: np.ndarray, stamp_ns: int) -> Image:
     return msg
 
 
-def esdf_slice_msg(esdf: np.ndarray, resolution: float, origin: tuple[float, float],
-                   z_range: tuple[float, float], stamp_ns: int) -> EsdfSlice:
+def esdf_slice_msg(
+    esdf: np.ndarray,
+    resolution: float,
+    origin: tuple[float, float],
+    z_range: tuple[float, float],
+    stamp_ns: int,
+) -> EsdfSlice:
     """dsgnav_msgs/EsdfSlice of the scene's global ESDF grid (float32[H, W], map frame)."""
     esdf = np.ascontiguousarray(esdf, dtype=np.float32)
     msg = EsdfSlice()
@@ -115,8 +120,9 @@ def esdf_slice_msg(esdf: np.ndarray, resolution: float, origin: tuple[float, flo
     return msg
 
 
-def episode_info_msg(start: EpisodeStart, episode_id: int, config: SimConfig,
-                     floor_area_m2: float, stamp_ns: int) -> EpisodeInfo:
+def episode_info_msg(
+    start: EpisodeStart, episode_id: int, config: SimConfig, floor_area_m2: float, stamp_ns: int
+) -> EpisodeInfo:
     """dsgnav_msgs/EpisodeInfo of a reset (stamp = the episode's step-0 stamp)."""
     msg = EpisodeInfo()
     msg.header.stamp = time_msg(stamp_ns)
@@ -134,9 +140,16 @@ def episode_info_msg(start: EpisodeStart, episode_id: int, config: SimConfig,
     return msg
 
 
-def episode_status_msg(episode_id: int, action: int, reward: float, episode_return: float,
-                       collision: bool, done: bool, metrics: EpisodeMetrics,
-                       stamp_ns: int) -> EpisodeStatus:
+def episode_status_msg(
+    episode_id: int,
+    action: int,
+    reward: float,
+    episode_return: float,
+    collision: bool,
+    done: bool,
+    metrics: EpisodeMetrics,
+    stamp_ns: int,
+) -> EpisodeStatus:
     """dsgnav_msgs/EpisodeStatus after a step (action NO_ACTION for the reset's status)."""
     msg = EpisodeStatus()
     msg.header.stamp = time_msg(stamp_ns)
@@ -159,8 +172,14 @@ def episode_status_msg(episode_id: int, action: int, reward: float, episode_retu
 def metrics_from_status(msg) -> EpisodeMetrics:
     """The EpisodeMetrics an EpisodeStatus carries (any object with the message's fields);
     exactly those of `OfficeSim.metrics` (area and path length travel as float64)."""
-    return EpisodeMetrics(int(msg.step), int(msg.targets_found), int(msg.targets_total),
-                          int(msg.collisions), float(msg.area_explored), float(msg.path_length))
+    return EpisodeMetrics(
+        int(msg.step),
+        int(msg.targets_found),
+        int(msg.targets_total),
+        int(msg.collisions),
+        float(msg.area_explored),
+        float(msg.path_length),
+    )
 
 
 def dsg_update_msg(payload: bytes, stamp_ns: int) -> DsgUpdate:

@@ -83,8 +83,11 @@ class SceneRoom:
     def contains(self, xy: np.ndarray) -> np.ndarray:
         """Which points (half-open box) lie in this room."""
         xy = np.atleast_2d(xy)
-        return (xy[:, 0] >= self.x0) & (xy[:, 0] < self.x1) & (xy[:, 1] >= self.y0) & (
-            xy[:, 1] < self.y1
+        return (
+            (xy[:, 0] >= self.x0)
+            & (xy[:, 0] < self.x1)
+            & (xy[:, 1] >= self.y0)
+            & (xy[:, 1] < self.y1)
         )
 
 
@@ -140,8 +143,12 @@ class Scene:
         """Map-frame x, y of cell centres for (row, col) rows."""
         rc = np.atleast_2d(rc)
         return np.stack(
-            [self.origin[0] + (rc[:, 1] + 0.5) * self.resolution,
-             self.origin[1] + (rc[:, 0] + 0.5) * self.resolution], axis=1)
+            [
+                self.origin[0] + (rc[:, 1] + 0.5) * self.resolution,
+                self.origin[1] + (rc[:, 0] + 0.5) * self.resolution,
+            ],
+            axis=1,
+        )
 
     def room_of(self, xy: np.ndarray) -> np.ndarray:
         """Room index of each point (-1 outside every room)."""
@@ -178,10 +185,10 @@ def _rasterise(lay: lay_mod.Layout):
     room_map = np.full((h, w), -1, dtype=np.int16)
     walls = np.ones((h, w), dtype=bool)
     for r in lay.rooms:
-        room_map[r.y0 + off:r.y1 + off, r.x0 + off:r.x1 + off] = r.index
-        walls[r.y0 + off:r.y1 + off, r.x0 + off:r.x1 + off] = False
+        room_map[r.y0 + off : r.y1 + off, r.x0 + off : r.x1 + off] = r.index
+        walls[r.y0 + off : r.y1 + off, r.x0 + off : r.x1 + off] = False
     for d in lay.doors:
-        walls[d.y0 + off:d.y1 + off, d.x0 + off:d.x1 + off] = False
+        walls[d.y0 + off : d.y1 + off, d.x0 + off : d.x1 + off] = False
     origin = (-off * CELL_M, -off * CELL_M)
     occupancy = walls.copy()
     blocks = np.where(walls, 1, 0).astype(np.int32)
@@ -257,8 +264,9 @@ def _places(scene_rooms, doors_px, esdf, reachable, room_map, origin, res):
 
     pairs = np.array(sorted(cKDTree(xy).query_pairs(PLACE_EDGE_RADIUS)), dtype=np.int64)
     pairs = pairs.reshape(-1, 2)
-    clear = segments_clearance(esdf, origin[0], origin[1], res, xy[pairs[:, 0]], xy[pairs[:, 1]],
-                               0.5 * res)
+    clear = segments_clearance(
+        esdf, origin[0], origin[1], res, xy[pairs[:, 0]], xy[pairs[:, 1]], 0.5 * res
+    )
     keep = clear >= ROBOT_RADIUS
     return xy, dist, room, pairs[keep], clear[keep]
 
@@ -281,8 +289,16 @@ def load_scene(name: str) -> Scene:
     counts[0] = 0
     reachable = labels == int(np.argmax(counts))
     rooms = [
-        SceneRoom(r.index, r.kind, CLASS_ID[r.kind], r.x0 * res, r.y0 * res, r.x1 * res,
-                  r.y1 * res, r.kind in TARGET_ROOM_CLASSES)
+        SceneRoom(
+            r.index,
+            r.kind,
+            CLASS_ID[r.kind],
+            r.x0 * res,
+            r.y0 * res,
+            r.x1 * res,
+            r.y1 * res,
+            r.kind in TARGET_ROOM_CLASSES,
+        )
         for r in lay.rooms
     ]
     objects = [
@@ -298,16 +314,42 @@ def load_scene(name: str) -> Scene:
         if len(cand) == 0:
             cand = np.arange(len(xy))
         obj_place[o.index] = cand[np.argmin(np.linalg.norm(xy[cand] - c, axis=1))]
-    arrays = (occupancy, esdf, room_map, reachable, blocks, block_z, xy, dist, proom, edges,
-              weights, obj_place)
+    arrays = (
+        occupancy,
+        esdf,
+        room_map,
+        reachable,
+        blocks,
+        block_z,
+        xy,
+        dist,
+        proom,
+        edges,
+        weights,
+        obj_place,
+    )
     for arr in arrays:  # shared by every user of the per-process cache: read-only
         arr.flags.writeable = False
     return Scene(
-        name=name, rooms=rooms, objects=objects, doors=[d[:4] for d in doors],
-        floor_area_m2=lay.floor_area_cells() * res * res, occupancy=occupancy, esdf=esdf,
-        resolution=res, origin=origin, room_map=room_map, reachable=reachable, blocks=blocks,
-        block_z=block_z, place_xy=xy, place_distance=dist, place_room=proom, place_edges=edges,
-        place_edge_weight=weights, object_place=obj_place,
+        name=name,
+        rooms=rooms,
+        objects=objects,
+        doors=[d[:4] for d in doors],
+        floor_area_m2=lay.floor_area_cells() * res * res,
+        occupancy=occupancy,
+        esdf=esdf,
+        resolution=res,
+        origin=origin,
+        room_map=room_map,
+        reachable=reachable,
+        blocks=blocks,
+        block_z=block_z,
+        place_xy=xy,
+        place_distance=dist,
+        place_room=proom,
+        place_edges=edges,
+        place_edge_weight=weights,
+        object_place=obj_place,
     )
 
 

@@ -13,13 +13,35 @@ from __future__ import annotations
 import numpy as np
 
 CLASS_NAMES: tuple[str, ...] = (
-    "unknown", "floor", "ceiling", "wall",
+    "unknown",
+    "floor",
+    "ceiling",
+    "wall",
     # objects (DSG layer 2)
-    "desk", "chair", "table", "conference_table", "cabinet", "shelf", "sofa", "plant",
-    "whiteboard", "printer", "trash_can", "refrigerator", "counter", "sink", "toilet",
-    "coffee_table", "box",
+    "desk",
+    "chair",
+    "table",
+    "conference_table",
+    "cabinet",
+    "shelf",
+    "sofa",
+    "plant",
+    "whiteboard",
+    "printer",
+    "trash_can",
+    "refrigerator",
+    "counter",
+    "sink",
+    "toilet",
+    "coffee_table",
+    "box",
     # rooms (DSG layer 4)
-    "office", "conference_room", "hallway", "bathroom", "break_room", "storage_room",
+    "office",
+    "conference_room",
+    "hallway",
+    "bathroom",
+    "break_room",
+    "storage_room",
 )
 CLASS_ID: dict[str, int] = {n: i for i, n in enumerate(CLASS_NAMES)}
 
@@ -32,26 +54,26 @@ UNKNOWN, FLOOR, CEILING, WALL = 0, 1, 2, 3
 
 CLASS_COLORS = np.array(
     [
-        (0, 0, 0),        # unknown
+        (0, 0, 0),  # unknown
         (150, 140, 125),  # floor
         (235, 235, 230),  # ceiling
         (205, 200, 190),  # wall
-        (140, 95, 55),    # desk
-        (40, 60, 150),    # chair
-        (170, 120, 70),   # table
-        (110, 70, 40),    # conference_table
+        (140, 95, 55),  # desk
+        (40, 60, 150),  # chair
+        (170, 120, 70),  # table
+        (110, 70, 40),  # conference_table
         (120, 120, 130),  # cabinet
-        (150, 110, 80),   # shelf
-        (160, 40, 50),    # sofa
-        (40, 150, 50),    # plant
+        (150, 110, 80),  # shelf
+        (160, 40, 50),  # sofa
+        (40, 150, 50),  # plant
         (245, 245, 250),  # whiteboard
-        (60, 60, 60),     # printer
-        (90, 90, 90),     # trash_can
+        (60, 60, 60),  # printer
+        (90, 90, 90),  # trash_can
         (210, 215, 220),  # refrigerator
         (185, 175, 160),  # counter
         (170, 200, 220),  # sink
         (240, 240, 240),  # toilet
-        (130, 90, 60),    # coffee_table
+        (130, 90, 60),  # coffee_table
         (190, 150, 100),  # box
         (255, 214, 165),  # office
         (255, 160, 120),  # conference_room

@@ -79,12 +79,18 @@ class SimConfig:
         bad = [s for s in self.sensors if s not in SENSORS]
         if bad:
             raise ValueError(f"sensors: unknown sensor {bad[0]!r} (known: {', '.join(SENSORS)})")
-        for name in ("robot_radius_m", "forward_m", "collect_radius_m", "far_clip_m",
-                     "camera_height_m", "esdf_crop_resolution_m", "step_dt_s"):
+        for name in (
+            "robot_radius_m",
+            "forward_m",
+            "collect_radius_m",
+            "far_clip_m",
+            "camera_height_m",
+            "esdf_crop_resolution_m",
+            "step_dt_s",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"{name}: must be positive, got {getattr(self, name)}")
-        for name in ("num_targets", "max_steps", "image_height", "image_width",
-                     "esdf_crop_cells"):
+        for name in ("num_targets", "max_steps", "image_height", "image_width", "esdf_crop_cells"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)}")
         if not 0 < self.hfov_deg < 180:
@@ -176,8 +182,11 @@ class OfficeSim:
             free = s.reachable.ravel() & (s.esdf.ravel() > self.config.robot_radius_m + 0.04)
             in_target = np.isin(s.room_map.ravel(), s.target_room_ids)
             self._scenes[name] = _SceneCache(
-                s, np.flatnonzero(free & (s.room_map.ravel() >= 0)),
-                np.flatnonzero(free & in_target), block_classes(s))
+                s,
+                np.flatnonzero(free & (s.room_map.ravel() >= 0)),
+                np.flatnonzero(free & in_target),
+                block_classes(s),
+            )
         return self._scenes[name]
 
     def reset(self, scene_name: str, seed: int) -> EpisodeStart:
@@ -212,9 +221,15 @@ class OfficeSim:
         self._scene = sc
         self._esdf = s.esdf
         tz = np.full((c.num_targets, 1), 0.5)
-        self.episode = EpisodeStart(scene_name, int(seed), float(start[0]), float(start[1]), yaw,
-                                    np.concatenate([txy, tz], axis=1),
-                                    np.arange(c.num_targets, dtype=np.int64))
+        self.episode = EpisodeStart(
+            scene_name,
+            int(seed),
+            float(start[0]),
+            float(start[1]),
+            yaw,
+            np.concatenate([txy, tz], axis=1),
+            np.arange(c.num_targets, dtype=np.int64),
+        )
         return self.episode
 
     def place_targets(self, xy: np.ndarray) -> None:
@@ -254,13 +269,34 @@ class OfficeSim:
         st = self._state
         self._prev_v[0], self._prev_v[1], self._prev_v[2] = st[S_VX], st[S_VY], st[S_WZ]
         reward, collided, n_now = physics.sim_step(
-            self._esdf, s.origin[0], s.origin[1], s.resolution, st, a, self._targets,
-            self._found, self._visited, s.origin[0], s.origin[1], c.robot_radius_m,
-            c.forward_m, math.radians(c.turn_deg), c.collect_radius_m, c.step_reward,
-            c.max_steps, self._found_now)
+            self._esdf,
+            s.origin[0],
+            s.origin[1],
+            s.resolution,
+            st,
+            a,
+            self._targets,
+            self._found,
+            self._visited,
+            s.origin[0],
+            s.origin[1],
+            c.robot_radius_m,
+            c.forward_m,
+            math.radians(c.turn_deg),
+            c.collect_radius_m,
+            c.step_reward,
+            c.max_steps,
+            self._found_now,
+        )
         x, y, yaw = st[:3].tolist()
-        return StepResult((x, y, yaw), reward, collided,
-                          self._found_now[:n_now].copy(), bool(st[S_DONE]), self.metrics)
+        return StepResult(
+            (x, y, yaw),
+            reward,
+            collided,
+            self._found_now[:n_now].copy(),
+            bool(st[S_DONE]),
+            self.metrics,
+        )
 
     # ---- state --------------------------------------------------------------------------
 
@@ -287,8 +323,14 @@ class OfficeSim:
     @property
     def metrics(self) -> EpisodeMetrics:
         st = self._state
-        return EpisodeMetrics(int(st[S_STEP]), int(st[S_FOUND]), self.config.num_targets,
-                              int(st[S_COLL]), float(st[S_CELLS]), float(st[S_PATH]))
+        return EpisodeMetrics(
+            int(st[S_STEP]),
+            int(st[S_FOUND]),
+            self.config.num_targets,
+            int(st[S_COLL]),
+            float(st[S_CELLS]),
+            float(st[S_PATH]),
+        )
 
     def odometry(self) -> Odometry:
         """Pose and body-frame twist over the last step."""
@@ -296,8 +338,14 @@ class OfficeSim:
         dt = self.config.step_dt_s
         c, s = math.cos(st[S_YAW]), math.sin(st[S_YAW])
         vx, vy = st[S_VX] / dt, st[S_VY] / dt
-        return Odometry(float(st[S_X]), float(st[S_Y]), float(st[S_YAW]),
-                        c * vx + s * vy, -s * vx + c * vy, st[S_WZ] / dt)
+        return Odometry(
+            float(st[S_X]),
+            float(st[S_Y]),
+            float(st[S_YAW]),
+            c * vx + s * vy,
+            -s * vx + c * vy,
+            st[S_WZ] / dt,
+        )
 
     def imu(self) -> ImuSample:
         """Linear acceleration (finite difference of the step velocities) + gravity; yaw rate."""
@@ -324,15 +372,40 @@ class OfficeSim:
         if {"rgb", "depth", "semantic"} & set(want):
             from sim_node.semantics import CLASS_COLORS
 
-            raycast_images(s.blocks, s.block_z, self._scene.block_class, CLASS_COLORS,
-                           s.origin[0], s.origin[1], s.resolution, x, y, yaw,
-                           c.camera_height_m, CEILING_M, math.radians(c.hfov_deg),
-                           c.far_clip_m, im["rgb"], im["depth"], im["semantic"], "rgb" in want)
+            raycast_images(
+                s.blocks,
+                s.block_z,
+                self._scene.block_class,
+                CLASS_COLORS,
+                s.origin[0],
+                s.origin[1],
+                s.resolution,
+                x,
+                y,
+                yaw,
+                c.camera_height_m,
+                CEILING_M,
+                math.radians(c.hfov_deg),
+                c.far_clip_m,
+                im["rgb"],
+                im["depth"],
+                im["semantic"],
+                "rgb" in want,
+            )
             for k in ("rgb", "depth", "semantic"):
                 if k in want:
                     out[k] = im[k].copy()
         if "esdf_crop" in want:
-            esdf_crop(s.esdf, s.origin[0], s.origin[1], s.resolution, x, y, yaw,
-                      c.esdf_crop_resolution_m, im["esdf_crop"])
+            esdf_crop(
+                s.esdf,
+                s.origin[0],
+                s.origin[1],
+                s.resolution,
+                x,
+                y,
+                yaw,
+                c.esdf_crop_resolution_m,
+                im["esdf_crop"],
+            )
             out["esdf_crop"] = im["esdf_crop"].copy()
         return out

@@ -25,9 +25,17 @@ from typing import Any
 
 WARMUP_STEPS = 10
 # Every per-step stream of the default record profile; all lead with a std_msgs/Header.
-PER_STEP_TOPICS = ("odom", "imu", "camera/color/image_raw", "camera/depth/image_raw",
-                   "camera/semantic/image_raw", "esdf/crop", "graph_observation", "command",
-                   "episode/status")
+PER_STEP_TOPICS = (
+    "odom",
+    "imu",
+    "camera/color/image_raw",
+    "camera/depth/image_raw",
+    "camera/semantic/image_raw",
+    "esdf/crop",
+    "graph_observation",
+    "command",
+    "episode/status",
+)
 
 
 def header_stamp_ns(cdr: bytes) -> int:
@@ -71,14 +79,24 @@ def count_bag(bag: Path, steps: list[int], step_dt_s: float) -> dict[str, Any]:
             n += (b - a) // dt
             secs += (by_stamp[b] - by_stamp[a]) / 1e9
         k += s + 1
-    return {"dropped": sum(dropped.values()),
-            "dropped_per_topic": {t: d for t, d in dropped.items() if d},
-            "steady_steps": int(n), "steady_s": secs, "counts": dict(counts)}
+    return {
+        "dropped": sum(dropped.values()),
+        "dropped_per_topic": {t: d for t, d in dropped.items() if d},
+        "steady_steps": int(n),
+        "steady_s": secs,
+        "counts": dict(counts),
+    }
 
 
-def run_bench_loop(policy: str = "random", scene: str = "office-5", episodes: int = 3,
-                   steps: int = 400, seed: int = 0, out: str | None = None,
-                   logs: str | None = None) -> dict[str, Any]:
+def run_bench_loop(
+    policy: str = "random",
+    scene: str = "office-5",
+    episodes: int = 3,
+    steps: int = 400,
+    seed: int = 0,
+    out: str | None = None,
+    logs: str | None = None,
+) -> dict[str, Any]:
     """One recorded node-graph run; the numbers of `dsgnav bench loop`."""
     from tqdm import tqdm
 
@@ -89,9 +107,16 @@ def run_bench_loop(policy: str = "random", scene: str = "office-5", episodes: in
     _, obs = build_policy(policy, False, {})
     tmp = tempfile.TemporaryDirectory(prefix="dsgnav_bench_loop_")
     bag = Path(out) if out else Path(tmp.name) / "bag"
-    spec = RunSpec(policy=policy, scene=scene, episodes=episodes, seed=seed, observation=obs,
-                   record=bag, log_dir=Path(logs) if logs else None,
-                   extra_params={"sim_node": {"max_steps": steps}})
+    spec = RunSpec(
+        policy=policy,
+        scene=scene,
+        episodes=episodes,
+        seed=seed,
+        observation=obs,
+        record=bag,
+        log_dir=Path(logs) if logs else None,
+        extra_params={"sim_node": {"max_steps": steps}},
+    )
     bar = tqdm(total=episodes, unit="episode", disable=not sys.stderr.isatty())
     t0 = time.monotonic()
     try:
@@ -103,11 +128,17 @@ def run_bench_loop(policy: str = "random", scene: str = "office-5", episodes: in
     c = count_bag(bag, ran, SimConfig().step_dt_s)
     size = sum(f.stat().st_size for f in bag.glob("*.mcap"))
     result = {
-        "bench": "loop", "policy": policy, "scene": scene, "episodes": episodes,
-        "steps": sum(ran), "profile": "default",
+        "bench": "loop",
+        "policy": policy,
+        "scene": scene,
+        "episodes": episodes,
+        "steps": sum(ran),
+        "profile": "default",
         "steps_per_s": round(c["steady_steps"] / c["steady_s"], 1) if c["steady_s"] else 0.0,
-        "wall_steps_per_s": round(sum(ran) / wall, 1), "wall_s": round(wall, 1),
-        "dropped": c["dropped"], "dropped_per_topic": c["dropped_per_topic"],
+        "wall_steps_per_s": round(sum(ran) / wall, 1),
+        "wall_s": round(wall, 1),
+        "dropped": c["dropped"],
+        "dropped_per_topic": c["dropped_per_topic"],
         "recorded": sum(c["counts"].values()),
         "bag_mb_per_episode": round(size / max(1, episodes) / 1e6, 2),
     }

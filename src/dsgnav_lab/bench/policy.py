@@ -33,8 +33,11 @@ GOAL_SPEEDUP = 4.0
 ATOL = 1e-5
 
 
-def office_observations(count: int, scene: str = "office-6", seed: int = 0,
-                        ) -> tuple[list[Any], list[Any]]:
+def office_observations(
+    count: int,
+    scene: str = "office-6",
+    seed: int = 0,
+) -> tuple[list[Any], list[Any]]:
     """(full, pruned) observations of the same steps of bump-policy episodes in `scene`.
 
     Two builders see the same poses, one with `prune=False`; observations are sampled
@@ -51,8 +54,10 @@ def office_observations(count: int, scene: str = "office-6", seed: int = 0,
     graph = SceneGraph.from_binary(loaded.gt_dsg_binary())
     free = EsdfFreeSpace(loaded.esdf, loaded.resolution, loaded.origin)
     sim = OfficeSim(SimConfig())
-    builders = (ObservationBuilder(ObservationConfig(prune=False)),
-                ObservationBuilder(ObservationConfig(prune=True)))
+    builders = (
+        ObservationBuilder(ObservationConfig(prune=False)),
+        ObservationBuilder(ObservationConfig(prune=True)),
+    )
     rng = np.random.default_rng(seed)
     policy = BumpPolicy()
     full: list[Any] = []
@@ -89,8 +94,9 @@ def prune(obs: Any, hops: int) -> Any:
     return prune_k_hop(obs, hops)
 
 
-def load_observations(count: int, source: str, seed: int, hops: int
-                      ) -> tuple[list[Any], list[Any], str, str | None]:
+def load_observations(
+    count: int, source: str, seed: int, hops: int
+) -> tuple[list[Any], list[Any], str, str | None]:
     """(full, pruned, source used, note); falls back to synthetic when office-6 is absent."""
     from dsgnav_lab.synthetic import synthetic_observations
 
@@ -150,9 +156,14 @@ def to_pyg(obs_list: list[Any]) -> list[Any]:
     """PyG `Data` objects of the observations (features with NULLs zeroed, as we do)."""
     from torch_geometric.data import Data
 
-    return [Data(x=torch.from_numpy(np.nan_to_num(o.features, nan=0.0)),
-                 edge_index=torch.from_numpy(o.edge_index), num_nodes=o.features.shape[0])
-            for o in obs_list]
+    return [
+        Data(
+            x=torch.from_numpy(np.nan_to_num(o.features, nan=0.0)),
+            edge_index=torch.from_numpy(o.edge_index),
+            num_nodes=o.features.shape[0],
+        )
+        for o in obs_list
+    ]
 
 
 def median_ms(fns: list[Callable[[], Any]], repeats: int, warmup: int = 3) -> list[float]:
@@ -170,9 +181,15 @@ def median_ms(fns: list[Callable[[], Any]], repeats: int, warmup: int = 3) -> li
     return [1e3 * float(v) for v in np.median(times, axis=0)]
 
 
-def run_policy_bench(batch: int = 128, repeats: int = 20, infer_calls: int = 2000,
-                     threads: int = 1, source: str = "auto", seed: int = 0,
-                     progress: Callable[[str], None] | None = None) -> dict[str, Any]:
+def run_policy_bench(
+    batch: int = 128,
+    repeats: int = 20,
+    infer_calls: int = 2000,
+    threads: int = 1,
+    source: str = "auto",
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
     """All measurements of `dsgnav bench policy` as one dict."""
     threads_before = torch.get_num_threads()
     try:
@@ -181,8 +198,15 @@ def run_policy_bench(batch: int = 128, repeats: int = 20, infer_calls: int = 200
         torch.set_num_threads(threads_before)
 
 
-def _run_policy_bench(batch: int, repeats: int, infer_calls: int, threads: int, source: str,
-                      seed: int, progress: Callable[[str], None] | None) -> dict[str, Any]:
+def _run_policy_bench(
+    batch: int,
+    repeats: int,
+    infer_calls: int,
+    threads: int,
+    source: str,
+    seed: int,
+    progress: Callable[[str], None] | None,
+) -> dict[str, Any]:
     from torch_geometric.data import Batch
 
     say = progress or (lambda _msg: None)
@@ -216,8 +240,9 @@ def _run_policy_bench(batch: int, repeats: int, infer_calls: int, threads: int, 
 
     def train_step_pyg() -> None:
         pbb = Batch.from_data_list(data_full)
-        _, logp, ent, value = actor_critic_heads(pyg.actor, pyg.critic, pyg.hidden(pbb),
-                                                 torch.zeros(batch, dtype=torch.long))
+        _, logp, ent, value = actor_critic_heads(
+            pyg.actor, pyg.critic, pyg.hidden(pbb), torch.zeros(batch, dtype=torch.long)
+        )
         (logp.sum() + ent.sum() + value.sum()).backward()
 
     say("timing training steps")
@@ -252,8 +277,9 @@ def _run_policy_bench(batch: int, repeats: int, infer_calls: int, threads: int, 
     infer_p50 = 1e3 * float(np.median(times))
 
     def mean_size(obs: list[Any], attr: str) -> float:
-        return float(np.mean([getattr(o, attr).shape[-1 if attr == "edge_weight" else 0]
-                              for o in obs]))
+        return float(
+            np.mean([getattr(o, attr).shape[-1 if attr == "edge_weight" else 0] for o in obs])
+        )
 
     result: dict[str, Any] = {
         "bench": "policy",
@@ -276,8 +302,9 @@ def _run_policy_bench(batch: int, repeats: int, infer_calls: int, threads: int, 
         "infer_ms_p50": infer_p50,
         "infer_ms_p90": 1e3 * float(np.quantile(times, 0.9)),
     }
-    result["goals_met"] = bool(result["infer_ms_p50"] <= GOAL_INFER_MS
-                               and result["speedup_vs_pyg"] >= GOAL_SPEEDUP)
+    result["goals_met"] = bool(
+        result["infer_ms_p50"] <= GOAL_INFER_MS and result["speedup_vs_pyg"] >= GOAL_SPEEDUP
+    )
     if note:
         result["note"] = note
     return result

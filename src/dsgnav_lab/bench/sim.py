@@ -25,9 +25,14 @@ def _time_steps(sim, scene: str, actions: list[int], render: bool) -> float:
     return len(actions) / (time.perf_counter() - t0)
 
 
-def run_sim_bench(scene: str = "office-6", steps: int = 20_000, render_steps: int = 2_000,
-                  repeats: int = 5, seed: int = 0,
-                  progress: Callable[[str], None] | None = None) -> dict:
+def run_sim_bench(
+    scene: str = "office-6",
+    steps: int = 20_000,
+    render_steps: int = 2_000,
+    repeats: int = 5,
+    seed: int = 0,
+    progress: Callable[[str], None] | None = None,
+) -> dict:
     """Median steps/s of `repeats` runs; random actions (60% forward), episode resets included."""
     from sim_node.scene import load_scene
     from sim_node.sim import OfficeSim, SimConfig
@@ -47,10 +52,16 @@ def run_sim_bench(scene: str = "office-6", steps: int = 20_000, render_steps: in
         say(f"repeat {i + 1}/{repeats}: {plain[-1]:.0f} steps/s, {rendered[-1]:.0f} with render")
     sps, spsr = float(np.median(plain)), float(np.median(rendered))
     return {
-        "scene": scene, "steps": steps, "render_steps": render_steps, "repeats": repeats,
+        "scene": scene,
+        "steps": steps,
+        "render_steps": render_steps,
+        "repeats": repeats,
         "scene_load_s": round(load_s, 4),
-        "steps_per_s": round(sps, 1), "steps_per_s_render": round(spsr, 1),
-        "us_per_step": round(1e6 / sps, 2), "us_per_step_render": round(1e6 / spsr, 2),
-        "goal_steps_per_s": GOAL_STEPS_PER_S, "goal_steps_per_s_render": GOAL_STEPS_PER_S_RENDER,
+        "steps_per_s": round(sps, 1),
+        "steps_per_s_render": round(spsr, 1),
+        "us_per_step": round(1e6 / sps, 2),
+        "us_per_step_render": round(1e6 / spsr, 2),
+        "goal_steps_per_s": GOAL_STEPS_PER_S,
+        "goal_steps_per_s_render": GOAL_STEPS_PER_S_RENDER,
         "meets_goals": bool(sps >= GOAL_STEPS_PER_S and spsr >= GOAL_STEPS_PER_S_RENDER),
     }

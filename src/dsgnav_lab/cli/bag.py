@@ -26,8 +26,11 @@ def register(root: Any) -> None:
 
 def _bag_error(path: str, e: Exception):
 
-    return CliError(str(e) if type(e).__name__ == "BagError"
-                    else f"{path}: not a readable bag ({type(e).__name__}: {e})")
+    return CliError(
+        str(e)
+        if type(e).__name__ == "BagError"
+        else f"{path}: not a readable bag ({type(e).__name__}: {e})"
+    )
 
 
 def cmd_info(args: argparse.Namespace) -> int:
@@ -40,10 +43,15 @@ def cmd_info(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(info.to_json()))
         return 0
-    start = (time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(info.start_ns / 1e9))
-             if info.message_count else "no messages")
-    print(f"bag:       {info.path}  ({info.size_bytes / 2**20:.2f} MiB, mcap, "
-          f"{info.message_count} messages)")
+    start = (
+        time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(info.start_ns / 1e9))
+        if info.message_count
+        else "no messages"
+    )
+    print(
+        f"bag:       {info.path}  ({info.size_bytes / 2**20:.2f} MiB, mcap, "
+        f"{info.message_count} messages)"
+    )
     print(f"duration:  {info.duration_s:.3f} s  (start {start})")
     w = max([len(t.name) for t in info.topics] + [5])
     wt = max([len(t.type) for t in info.topics] + [4])
@@ -51,12 +59,16 @@ def cmd_info(args: argparse.Namespace) -> int:
     for t in info.topics:
         print(f"{t.name:<{w}}  {t.type:<{wt}}  {t.count:>7}")
     if info.episodes:
-        print(f"\n{'episode':>8}  {'scene':<12} {'seed':>20}  {'steps':>5}  {'found':>9}  "
-              f"{'return':>8}  done")
+        print(
+            f"\n{'episode':>8}  {'scene':<12} {'seed':>20}  {'steps':>5}  {'found':>9}  "
+            f"{'return':>8}  done"
+        )
         for e in info.episodes:
-            print(f"{e.episode_id:>8}  {e.scene:<12} {e.seed:>20}  {e.steps:>5}  "
-                  f"{e.targets_found:>4}/{e.targets_total:<4}  {e.episode_return:>8.2f}  "
-                  f"{'yes' if e.done else 'no'}")
+            print(
+                f"{e.episode_id:>8}  {e.scene:<12} {e.seed:>20}  {e.steps:>5}  "
+                f"{e.targets_found:>4}/{e.targets_total:<4}  {e.episode_return:>8.2f}  "
+                f"{'yes' if e.done else 'no'}"
+            )
     else:
         print("\nepisodes: none (no EpisodeInfo / EpisodeStatus recorded)")
     return 0

@@ -20,21 +20,23 @@ def register(root: Any) -> None:
     bench = root.add_parser("bench", help="benchmarks (print one JSON line last)")
     bench.set_defaults(func=lambda a: bench.print_help() or 2)
     sub = bench.add_subparsers(title="benchmarks", metavar="BENCH")
-    for add in (_register_sim, _register_dsg, _register_policy, _register_record,
-                _register_loop):
+    for add in (_register_sim, _register_dsg, _register_policy, _register_record, _register_loop):
         add(sub)
 
 
 def _register_sim(bench: Any) -> None:
     b = bench.add_parser(
-        "sim", help="OfficeSim steps/s without and with rendering (one env, one core)",
+        "sim",
+        help="OfficeSim steps/s without and with rendering (one env, one core)",
         description="Times OfficeSim.step with random actions (episode resets included), "
-        "without rendering and with RGB + depth + semantic each step; medians of repeats.")
+        "without rendering and with RGB + depth + semantic each step; medians of repeats.",
+    )
     b.add_argument("--json", action="store_true", help="print only the JSON line")
     b.add_argument("--scene", default="office-6", help="scene to run in (office-6)")
     b.add_argument("--steps", type=int, default=20_000, help="timed steps per repeat (20000)")
-    b.add_argument("--render-steps", type=int, default=2_000,
-                   help="timed rendered steps per repeat (2000)")
+    b.add_argument(
+        "--render-steps", type=int, default=2_000, help="timed rendered steps per repeat (2000)"
+    )
     b.add_argument("--repeats", type=int, default=5, help="repeats, median reported (5)")
     b.set_defaults(func=_bench_sim)
 
@@ -54,12 +56,19 @@ def _bench_sim(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"bench sim: {msg}", file=sys.stderr)
 
-    r = run_sim_bench(scene=args.scene, steps=args.steps, render_steps=args.render_steps,
-                      repeats=args.repeats, progress=say)
+    r = run_sim_bench(
+        scene=args.scene,
+        steps=args.steps,
+        render_steps=args.render_steps,
+        repeats=args.repeats,
+        progress=say,
+    )
     if not args.json:
-        print(f"{r['steps_per_s']:.0f} steps/s ({r['us_per_step']:.1f} us/step, goal >= "
-              f"{r['goal_steps_per_s']}); with rgb+depth+semantic {r['steps_per_s_render']:.0f} "
-              f"steps/s (goal >= {r['goal_steps_per_s_render']})")
+        print(
+            f"{r['steps_per_s']:.0f} steps/s ({r['us_per_step']:.1f} us/step, goal >= "
+            f"{r['goal_steps_per_s']}); with rgb+depth+semantic {r['steps_per_s_render']:.0f} "
+            f"steps/s (goal >= {r['goal_steps_per_s_render']})"
+        )
     print(json.dumps(r))
     return 0
 
@@ -106,17 +115,27 @@ def _bench_dsg(args: argparse.Namespace) -> int:
 
 def _register_policy(bench: Any) -> None:
     p = bench.add_parser(
-        "policy", help="GCN policy speed: vs torch_geometric, kernel ratio, inference latency",
+        "policy",
+        help="GCN policy speed: vs torch_geometric, kernel ratio, inference latency",
         description="Times our sparse GCN policy against torch_geometric GCNConv on a batch "
-        "of graph observations (office-6 when available, else synthetic).")
+        "of graph observations (office-6 when available, else synthetic).",
+    )
     p.add_argument("--json", action="store_true", help="print only the JSON line")
     p.add_argument("--batch", type=int, default=128, help="observations per batch (128)")
     p.add_argument("--repeats", type=int, default=20, help="timed repeats per measure (20)")
-    p.add_argument("--infer-calls", type=int, default=2000,
-                   help="single-observation inference calls timed (2000)")
+    p.add_argument(
+        "--infer-calls",
+        type=int,
+        default=2000,
+        help="single-observation inference calls timed (2000)",
+    )
     p.add_argument("--threads", type=int, default=1, help="torch threads for batch timing (1)")
-    p.add_argument("--source", choices=("auto", "office-6", "synthetic"), default="auto",
-                   help="observations: office-6 if importable (auto), or force one")
+    p.add_argument(
+        "--source",
+        choices=("auto", "office-6", "synthetic"),
+        default="auto",
+        help="observations: office-6 if importable (auto), or force one",
+    )
     p.add_argument("--seed", type=int, default=0, help="observation / weight seed (0)")
     p.set_defaults(func=_bench_policy)
 
@@ -130,18 +149,30 @@ def _bench_policy(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"bench policy: {msg}", file=sys.stderr)
 
-    r = run_policy_bench(batch=args.batch, repeats=args.repeats, infer_calls=args.infer_calls,
-                         threads=args.threads, source=args.source, seed=args.seed,
-                         progress=say)
+    r = run_policy_bench(
+        batch=args.batch,
+        repeats=args.repeats,
+        infer_calls=args.infer_calls,
+        threads=args.threads,
+        source=args.source,
+        seed=args.seed,
+        progress=say,
+    )
     if not args.json:
-        print(f"source {r['source']}: {r['nodes_mean_full']:.0f} nodes/obs full, "
-              f"{r['nodes_mean_pruned']:.0f} pruned; max |diff| vs PyG "
-              f"{r['max_abs_diff_action_nodes']:.1e}")
-        print(f"train step: ours {r['train_step_ms_ours']:.2f} ms, PyG "
-              f"{r['train_step_ms_pyg']:.2f} ms -> speedup {r['speedup_vs_pyg']:.2f} "
-              f"(goal >= {GOAL_SPEEDUP})")
-        print(f"kernel: ours {r['kernel_ms_ours']:.2f} ms, PyG {r['kernel_ms_pyg']:.2f} ms "
-              f"-> {r['kernel_speedup_vs_pyg']:.2f}x")
+        print(
+            f"source {r['source']}: {r['nodes_mean_full']:.0f} nodes/obs full, "
+            f"{r['nodes_mean_pruned']:.0f} pruned; max |diff| vs PyG "
+            f"{r['max_abs_diff_action_nodes']:.1e}"
+        )
+        print(
+            f"train step: ours {r['train_step_ms_ours']:.2f} ms, PyG "
+            f"{r['train_step_ms_pyg']:.2f} ms -> speedup {r['speedup_vs_pyg']:.2f} "
+            f"(goal >= {GOAL_SPEEDUP})"
+        )
+        print(
+            f"kernel: ours {r['kernel_ms_ours']:.2f} ms, PyG {r['kernel_ms_pyg']:.2f} ms "
+            f"-> {r['kernel_speedup_vs_pyg']:.2f}x"
+        )
         print(f"inference p50 {r['infer_ms_p50']:.3f} ms (goal <= {GOAL_INFER_MS})")
     print(json.dumps(r))
     return 0
@@ -149,7 +180,8 @@ def _bench_policy(args: argparse.Namespace) -> int:
 
 def _register_record(bench: Any) -> None:
     p = bench.add_parser(
-        "record", help="bag size per episode and recorder throughput (default profile)")
+        "record", help="bag size per episode and recorder throughput (default profile)"
+    )
     p.add_argument("--steps", type=int, default=400, help="steps per episode")
     p.add_argument("--rate", type=float, default=100.0, help="steps/s to publish (0: max)")
     p.add_argument("--episodes", type=int, default=1)
@@ -168,10 +200,12 @@ def cmd_bench_record(args: argparse.Namespace) -> int:
 
 def _register_loop(bench: Any) -> None:
     p = bench.add_parser(
-        "loop", help="lockstep steps/s through ROS while recording; messages dropped",
+        "loop",
+        help="lockstep steps/s through ROS while recording; messages dropped",
         description="Runs the node graph (sim, dsg, policy, recorder: default profile) for "
         "a few episodes and prints steady-state lockstep steps/s and the messages the "
-        "publishers sent that are missing from the bag (one JSON line last).")
+        "publishers sent that are missing from the bag (one JSON line last).",
+    )
     p.add_argument("--policy", default="random", help="random | bump | explorer | checkpoint")
     p.add_argument("--scene", default="office-5")
     p.add_argument("--episodes", type=int, default=3)
@@ -191,7 +225,8 @@ def _cmd_bench_loop(args: argparse.Namespace) -> int:
         raise CliError(f"--episodes must be >= 1 and --steps >= {WARMUP_STEPS + 2}")
     if args.out and Path(args.out).exists():
         raise CliError(f"--out: {args.out} exists (choose a new bag path)")
-    result = run_bench_loop(args.policy, args.scene, args.episodes, args.steps, args.seed,
-                            args.out, args.logs)
+    result = run_bench_loop(
+        args.policy, args.scene, args.episodes, args.steps, args.seed, args.out, args.logs
+    )
     print(json.dumps(result))
     return 0

@@ -17,11 +17,13 @@ def register(root: Any) -> None:
 
 def _register_dataset(root: Any) -> None:
     p = root.add_parser(
-        "dataset", help="extract (graph observation, action, reward, done) sequences from bags",
+        "dataset",
+        help="extract (graph observation, action, reward, done) sequences from bags",
         description="Read recorded bags (profile `default` or `training`) and write every "
         "complete step of every episode -- the graph observation the policy saw, the action "
         "it sent, and the reward and done that followed -- into one .npz file of plain arrays "
-        "(loads with allow_pickle=False), for `dsgnav train CONFIG --offline FILE`.")
+        "(loads with allow_pickle=False), for `dsgnav train CONFIG --offline FILE`.",
+    )
     p.add_argument("bags", nargs="+", metavar="BAG", help="rosbag2 directories (or .mcap files)")
     p.add_argument("--out", required=True, metavar="FILE", help="output file (.npz)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -40,6 +42,15 @@ def _dataset(args: argparse.Namespace) -> int:
         raise CliError(str(e)) from e
     out = save_dataset(ds, args.out)
     acts = np.bincount(ds.arrays["action"], minlength=3)
-    print(json.dumps({"out": str(out), "episodes": ds.num_episodes, "samples": len(ds),
-                      "actions": acts.tolist(), "bytes": out.stat().st_size}))
+    print(
+        json.dumps(
+            {
+                "out": str(out),
+                "episodes": ds.num_episodes,
+                "samples": len(ds),
+                "actions": acts.tolist(),
+                "bytes": out.stat().st_size,
+            }
+        )
+    )
     return 0

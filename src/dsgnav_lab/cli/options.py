@@ -28,11 +28,11 @@ def add_observation_args(p: argparse.ArgumentParser) -> None:
     """The observation switches and noise of the paper's studies, as flags."""
     g = p.add_argument_group("observation (overrides the policy's own observation config)")
     for name, help_ in OBS_FLAGS.items():
-        g.add_argument(f"--{name.replace('_', '-')}", action="store_true", default=None,
-                       help=help_)
+        g.add_argument(f"--{name.replace('_', '-')}", action="store_true", default=None, help=help_)
     for name, help_ in OBS_VALUES.items():
-        g.add_argument(f"--{name.replace('_', '-')}", type=float, default=None, metavar="X",
-                       help=help_)
+        g.add_argument(
+            f"--{name.replace('_', '-')}", type=float, default=None, metavar="X", help=help_
+        )
 
 
 def observation_overrides(args: argparse.Namespace) -> dict[str, Any]:

@@ -50,9 +50,12 @@ def _plot_reveal(args: argparse.Namespace) -> int:
 
 
 def _register_curve(plot: Any) -> None:
-    p = plot.add_parser("curve", help="learning curves of training runs (train_log.csv)",
-                        description="Plot targets found, episode return and steps/s against "
-                        "environment steps for one or more run directories.")
+    p = plot.add_parser(
+        "curve",
+        help="learning curves of training runs (train_log.csv)",
+        description="Plot targets found, episode return and steps/s against "
+        "environment steps for one or more run directories.",
+    )
     p.add_argument("runs", nargs="+", metavar="RUN", help="run directories (runs/NAME)")
     p.add_argument("--out", required=True, metavar="FILE.png")
     p.add_argument("--labels", help="comma-separated legend labels (default: directory names)")
@@ -75,14 +78,17 @@ def _curve(args: argparse.Namespace) -> int:
 
 def _register_trajectory(plot: Any) -> None:
     p = plot.add_parser(
-        "trajectory", help="top-down robot paths of a recorded bag, with targets found",
+        "trajectory",
+        help="top-down robot paths of a recorded bag, with targets found",
         description="One panel per recorded episode (the first --episodes): the office "
         "floor plan of EpisodeInfo.scene_name, the path from odometry coloured by step, "
-        "start and end, and the targets (filled: found).")
+        "start and end, and the targets (filled: found).",
+    )
     p.add_argument("bag", metavar="BAG", help="rosbag2 directory (or .mcap file)")
     p.add_argument("--out", required=True, metavar="FILE.png")
-    p.add_argument("--episodes", type=int, default=4, metavar="N",
-                   help="plot the first N episodes (4)")
+    p.add_argument(
+        "--episodes", type=int, default=4, metavar="N", help="plot the first N episodes (4)"
+    )
     p.set_defaults(func=_trajectory)
 
 
@@ -101,7 +107,9 @@ def _trajectory(args: argparse.Namespace) -> int:
     plot_trajectories(trs, args.out, title=f"{Path(args.bag).name}")
     for t in trs:
         if int(t.found.sum()) != t.targets_found:
-            print(f"note: episode {t.episode_id}: {int(t.found.sum())} targets within reach of "
-                  f"the recorded path, status says {t.targets_found}")
+            print(
+                f"note: episode {t.episode_id}: {int(t.found.sum())} targets within reach of "
+                f"the recorded path, status says {t.targets_found}"
+            )
     print(f"wrote {args.out}")
     return 0

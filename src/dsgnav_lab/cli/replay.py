@@ -13,12 +13,21 @@ def register(root: Any) -> None:
     p = root.add_parser("replay", help="publish a bag's messages with their original timing")
     p.add_argument("bag", help="bag directory (or its .mcap file)")
     p.add_argument("--rate", type=float, default=1.0, help="speed factor (2 = twice as fast)")
-    p.add_argument("--topics", nargs="+", default=None, metavar="TOPIC",
-                   help="only these topics (recorded or dsgnav.topics names)")
+    p.add_argument(
+        "--topics",
+        nargs="+",
+        default=None,
+        metavar="TOPIC",
+        help="only these topics (recorded or dsgnav.topics names)",
+    )
     p.add_argument("--loop", action="store_true", help="start over at the end, until Ctrl-C")
-    p.add_argument("--delay", type=float, default=3.0,
-                   help="wait at most this many seconds for every topic to have a subscriber "
-                        "before the first message")
+    p.add_argument(
+        "--delay",
+        type=float,
+        default=3.0,
+        help="wait at most this many seconds for every topic to have a subscriber "
+        "before the first message",
+    )
     p.set_defaults(func=cmd_replay)
 
 

@@ -18,12 +18,14 @@ def register(root: Any) -> None:
     from dsgnav_lab.cli.options import add_observation_args
 
     p = root.add_parser(
-        "run", help="run episodes through the ROS 2 node graph (sim, dsg, policy, recorder)",
+        "run",
+        help="run episodes through the ROS 2 node graph (sim, dsg, policy, recorder)",
         description="Start sim_node, dsg_node and policy_node (and the recorder with "
         "--record) as separate ROS 2 processes, reset each episode through reset_episode, "
         "run lockstep, and print the same metrics table as `dsgnav eval` (same seeds, same "
         "code: `dsgnav eval --num-envs 1` gives identical episodes). Ctrl-C stops every "
-        "node cleanly; if a node dies the others are stopped and the exit status is 1.")
+        "node cleanly; if a node dies the others are stopped and the exit status is 1.",
+    )
     p.add_argument("--policy", required=True, help="checkpoint path, or random | bump | explorer")
     p.add_argument("--scene", default="office-5", help="scene name (office-5)")
     p.add_argument("--episodes", type=int, default=1, help="episodes (1)")
@@ -31,22 +33,41 @@ def register(root: Any) -> None:
     p.add_argument("--greedy", action="store_true", help="argmax instead of sampled actions")
     p.add_argument("--record", metavar="DIR", help="record a rosbag2 (MCAP) bag into DIR")
     p.add_argument("--record-profile", default="default", help="record profile (default)")
-    p.add_argument("--sensors", help="comma-separated sim sensors to publish "
-                   "(default: all with --record, none without)")
-    p.add_argument("--dsg-source", default="reveal", metavar="SRC",
-                   help="reveal (simulator), hydra (/hydra/backend/dsg, no simulator), "
-                   "or file:PATH (no simulator)")
-    p.add_argument("--free-space", default="auto",
-                   choices=("auto", "esdf", "occupancy", "place_balls"),
-                   help="free space for a real source: place balls (auto) or an "
-                   "OccupancyGrid on `occupancy`")
+    p.add_argument(
+        "--sensors",
+        help="comma-separated sim sensors to publish (default: all with --record, none without)",
+    )
+    p.add_argument(
+        "--dsg-source",
+        default="reveal",
+        metavar="SRC",
+        help="reveal (simulator), hydra (/hydra/backend/dsg, no simulator), "
+        "or file:PATH (no simulator)",
+    )
+    p.add_argument(
+        "--free-space",
+        default="auto",
+        choices=("auto", "esdf", "occupancy", "place_balls"),
+        help="free space for a real source: place balls (auto) or an OccupancyGrid on `occupancy`",
+    )
     p.add_argument("--odom-topic", default="", help="odometry topic of a real robot (odom)")
-    p.add_argument("--map-from-odom", default="0,0,0", metavar="X,Y,YAW",
-                   help="fixed map <- odom offset (default: frames equal)")
-    p.add_argument("--duration", type=float, metavar="S",
-                   help="with a real source: stop after S seconds (default: until Ctrl-C)")
-    p.add_argument("--cmd-vel", action="store_true",
-                   help="policy_node also publishes timed geometry_msgs/Twist primitives")
+    p.add_argument(
+        "--map-from-odom",
+        default="0,0,0",
+        metavar="X,Y,YAW",
+        help="fixed map <- odom offset (default: frames equal)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        metavar="S",
+        help="with a real source: stop after S seconds (default: until Ctrl-C)",
+    )
+    p.add_argument(
+        "--cmd-vel",
+        action="store_true",
+        help="policy_node also publishes timed geometry_msgs/Twist primitives",
+    )
     p.add_argument("--json", metavar="OUT", help="write the full report (every episode) here")
     p.add_argument("--logs", metavar="DIR", help="keep each node's output in DIR/NAME.log")
     add_observation_args(p)
@@ -73,17 +94,29 @@ def _run(args: argparse.Namespace) -> int:
     if args.record and Path(args.record).exists():
         raise CliError(f"--record: {args.record} exists (one bag per run; choose a new path)")
     sensors = tuple(s for s in args.sensors.split(",") if s) if args.sensors else None
-    spec = RunSpec(policy=args.policy, scene=args.scene, episodes=args.episodes,
-                   seed=args.seed, greedy=args.greedy, observation=obs,
-                   strict_observation=not overrides,
-                   record=Path(args.record) if args.record else None,
-                   record_profile=args.record_profile, sensors=sensors,
-                   log_dir=Path(args.logs) if args.logs else None, cmd_vel=args.cmd_vel)
+    spec = RunSpec(
+        policy=args.policy,
+        scene=args.scene,
+        episodes=args.episodes,
+        seed=args.seed,
+        greedy=args.greedy,
+        observation=obs,
+        strict_observation=not overrides,
+        record=Path(args.record) if args.record else None,
+        record_profile=args.record_profile,
+        sensors=sensors,
+        log_dir=Path(args.logs) if args.logs else None,
+        cmd_vel=args.cmd_vel,
+    )
     try:
         records = run_node_graph(
-            spec, on_episode=lambda r: print(
+            spec,
+            on_episode=lambda r: print(
                 f"episode seed {r.seed}: {r.metrics['targets_found_pct']:.1f}% targets, "
-                f"{r.metrics['collisions']:.0f} collisions", file=sys.stderr))
+                f"{r.metrics['collisions']:.0f} collisions",
+                file=sys.stderr,
+            ),
+        )
     except NodeDied as e:
         print(f"dsgnav run: {e}; stopped the other nodes", file=sys.stderr)
         return EXIT_NODE_DIED
@@ -93,9 +126,15 @@ def _run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print("dsgnav run: interrupted; stopped every node", file=sys.stderr)
         return 130
-    settings = {"driver": "node_graph", "scenes": [args.scene], "episodes": args.episodes,
-                "seed": args.seed, "greedy": args.greedy, "observation_overrides": overrides,
-                "actions_digest": actions_digest(records)}
+    settings = {
+        "driver": "node_graph",
+        "scenes": [args.scene],
+        "episodes": args.episodes,
+        "seed": args.seed,
+        "greedy": args.greedy,
+        "observation_overrides": overrides,
+        "actions_digest": actions_digest(records),
+    }
     report = evaluation_report(args.policy, records, settings)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
@@ -126,11 +165,19 @@ def _run_external_source(args: argparse.Namespace) -> int:
         raise CliError("--map-from-odom: expected X,Y,YAW (metres, metres, radians)")
     overrides = observation_overrides(args)
     _, obs = build_policy(args.policy, args.greedy, overrides)
-    spec = ExternalSpec(policy=args.policy, dsg_source=src, free_space=args.free_space,
-                        odom_topic=args.odom_topic, map_from_odom=offset, seed=args.seed,
-                        greedy=args.greedy, cmd_vel=args.cmd_vel, observation=obs,
-                        strict_observation=not overrides,
-                        log_dir=Path(args.logs) if args.logs else None)
+    spec = ExternalSpec(
+        policy=args.policy,
+        dsg_source=src,
+        free_space=args.free_space,
+        odom_topic=args.odom_topic,
+        map_from_odom=offset,
+        seed=args.seed,
+        greedy=args.greedy,
+        cmd_vel=args.cmd_vel,
+        observation=obs,
+        strict_observation=not overrides,
+        log_dir=Path(args.logs) if args.logs else None,
+    )
     print(f"dsgnav run: dsg_node ({src}) + policy_node; Ctrl-C to stop", file=sys.stderr)
     try:
         counts = run_external(spec, args.duration)

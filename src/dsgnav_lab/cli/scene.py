@@ -48,23 +48,39 @@ def _scene_list(args: argparse.Namespace) -> int:
     from sim_node.scene import TRAIN_SCENES, load_scene, parse_scene_name
 
     rows = []
-    for name in tqdm(TRAIN_SCENES + ("office-5", "office-6", "office-7"), disable=args.json,
-                     desc="scenes", file=sys.stderr, leave=False):
+    for name in tqdm(
+        TRAIN_SCENES + ("office-5", "office-6", "office-7"),
+        disable=args.json,
+        desc="scenes",
+        file=sys.stderr,
+        leave=False,
+    ):
         s, spec = load_scene(name), parse_scene_name(name)
         kinds = Counter(r.kind for r in s.rooms)
-        rows.append({"name": name, "split": spec.split, "paper_area_m2": spec.area_m2,
-                     "floor_area_m2": round(s.floor_area_m2, 1), "rooms": len(s.rooms),
-                     "target_rooms": len(s.target_room_ids), "objects": len(s.objects),
-                     "places": len(s.place_xy), "room_types": dict(kinds)})
+        rows.append(
+            {
+                "name": name,
+                "split": spec.split,
+                "paper_area_m2": spec.area_m2,
+                "floor_area_m2": round(s.floor_area_m2, 1),
+                "rooms": len(s.rooms),
+                "target_rooms": len(s.target_room_ids),
+                "objects": len(s.objects),
+                "places": len(s.place_xy),
+                "room_types": dict(kinds),
+            }
+        )
     for r in rows:
         if args.json:
             print(json.dumps(r))
         else:
             err = 100 * (r["floor_area_m2"] / r["paper_area_m2"] - 1)
-            print(f"{r['name']:9s} {r['split']:5s} {r['floor_area_m2']:7.1f} m2 "
-                  f"(paper {r['paper_area_m2']:.0f}, {err:+.1f}%)  {r['rooms']:3d} rooms "
-                  f"({r['target_rooms']} target)  {r['objects']:3d} objects  "
-                  f"{r['places']:4d} places")
+            print(
+                f"{r['name']:9s} {r['split']:5s} {r['floor_area_m2']:7.1f} m2 "
+                f"(paper {r['paper_area_m2']:.0f}, {err:+.1f}%)  {r['rooms']:3d} rooms "
+                f"({r['target_rooms']} target)  {r['objects']:3d} objects  "
+                f"{r['places']:4d} places"
+            )
     if not args.json:
         print("gen-<seed>: a generated office of 800-1900 m2 for any integer seed")
     return 0
@@ -80,11 +96,15 @@ def _scene_export(args: argparse.Namespace) -> int:
     np.save(out / "occupancy.npy", s.occupancy)
     np.save(out / "esdf.npy", s.esdf)
     meta = {
-        "scene": s.name, "resolution": s.resolution, "origin": list(s.origin),
-        "shape": list(s.esdf.shape), "floor_area_m2": s.floor_area_m2,
-        "profile_z_m": [0.475, 0.925], "dsg": f"{s.name}_dsg.json",
+        "scene": s.name,
+        "resolution": s.resolution,
+        "origin": list(s.origin),
+        "shape": list(s.esdf.shape),
+        "floor_area_m2": s.floor_area_m2,
+        "profile_z_m": [0.475, 0.925],
+        "dsg": f"{s.name}_dsg.json",
         "convention": "cell [r, c] covers x in [ox + c*res, ox + (c+1)*res), "
-                      "y in [oy + r*res, oy + (r+1)*res); esdf metres, negative inside",
+        "y in [oy + r*res, oy + (r+1)*res); esdf metres, negative inside",
     }
     (out / "metadata.json").write_text(json.dumps(meta, indent=2))
     print(f"wrote {out}/{{{s.name}_dsg.json, occupancy.npy, esdf.npy, metadata.json}}")

@@ -17,23 +17,31 @@ def register(root: Any) -> None:
 
 def _register_train(root: Any) -> None:
     p = root.add_parser(
-        "train", help="train the GNN policy with PPO (in-process, office-1..4)",
+        "train",
+        help="train the GNN policy with PPO (in-process, office-1..4)",
         description="Train the paper's GCN policy with PPO on the in-process environment. "
         "CONFIG is a TrainConfig YAML file (see configs/) or a preset: default, paper. "
         "Writes config.yaml, train_log.csv, TensorBoard events (tb/) and checkpoint.pt "
-        "(atomically, every checkpoint_every_steps and at the end) into --out.")
+        "(atomically, every checkpoint_every_steps and at the end) into --out.",
+    )
     p.add_argument("config", metavar="CONFIG", help="YAML file or preset name")
     p.add_argument("--out", required=True, metavar="DIR", help="run directory (runs/NAME)")
     p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
-    p.add_argument("--init", metavar="CHECKPOINT",
-                   help="start from these weights (e.g. behaviour cloning), fresh optimiser")
+    p.add_argument(
+        "--init",
+        metavar="CHECKPOINT",
+        help="start from these weights (e.g. behaviour cloning), fresh optimiser",
+    )
     p.add_argument("--steps", type=int, help="override ppo.total_steps")
     p.add_argument("--seed", type=int, help="override ppo.seed")
     p.add_argument("--num-envs", type=int, help="override ppo.num_envs")
     p.add_argument("--scenes", help="override env.scenes (comma-separated)")
-    p.add_argument("--offline", metavar="FILE",
-                   help="behaviour cloning on a `dsgnav dataset` file instead of PPO (CONFIG's "
-                   "bc: section); the checkpoint is an --init for PPO")
+    p.add_argument(
+        "--offline",
+        metavar="FILE",
+        help="behaviour cloning on a `dsgnav dataset` file instead of PPO (CONFIG's "
+        "bc: section); the checkpoint is an --init for PPO",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_train)
 
@@ -44,8 +52,11 @@ def _train(args: argparse.Namespace) -> int:
     from dsgnav_lab.train_config import train_config
 
     cfg = train_config(args.config)
-    ppo = {k: v for k, v in (("total_steps", args.steps), ("seed", args.seed),
-                             ("num_envs", args.num_envs)) if v is not None}
+    ppo = {
+        k: v
+        for k, v in (("total_steps", args.steps), ("seed", args.seed), ("num_envs", args.num_envs))
+        if v is not None
+    }
     if ppo:
         try:
             cfg = replace(cfg, ppo=replace(cfg.ppo, **ppo))
@@ -66,7 +77,8 @@ def _train(args: argparse.Namespace) -> int:
             raise CliError(str(e)) from e
         print(json.dumps(summary))
         return 0
-    summary = run_training(cfg, args.out, resume=args.resume, init_checkpoint=args.init,
-                           quiet=args.quiet)
+    summary = run_training(
+        cfg, args.out, resume=args.resume, init_checkpoint=args.init, quiet=args.quiet
+    )
     print(json.dumps(summary))
     return 0

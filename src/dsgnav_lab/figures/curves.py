@@ -43,8 +43,11 @@ def plot_learning_curves(runs: list[Path], labels: list[str], out: Path) -> None
         axes[0].plot(x, _smooth(c["targets_found_pct"]), label=f"{label} ({wall:.0f} min)")
         axes[1].plot(x, _smooth(c["episodic_return"]), label=label)
         axes[2].plot(x, c["sps"], label=label)
-    for ax, title in zip(axes, ("targets found % (train episodes, smoothed)",
-                                "episode return (smoothed)", "steps / s"), strict=True):
+    for ax, title in zip(
+        axes,
+        ("targets found % (train episodes, smoothed)", "episode return (smoothed)", "steps / s"),
+        strict=True,
+    ):
         ax.set_xlabel("environment steps")
         ax.set_title(title)
         ax.grid(alpha=0.3)

@@ -42,8 +42,7 @@ def found_targets(path_xy: np.ndarray, targets_xy: np.ndarray, radius: float) ->
     return (d2 <= radius * radius).any(axis=0)
 
 
-def read_trajectories(bag: str | Path, max_episodes: int | None = None
-                      ) -> list[EpisodeTrajectory]:
+def read_trajectories(bag: str | Path, max_episodes: int | None = None) -> list[EpisodeTrajectory]:
     """The bag's episodes that took at least one step, in order (the first `max_episodes`)."""
     from record_node.bag import BagError, bag_topics, read_episodes, read_messages
 
@@ -51,11 +50,11 @@ def read_trajectories(bag: str | Path, max_episodes: int | None = None
     need = (T.ODOM, T.EPISODE_INFO, T.EPISODE_STATUS)
     missing = [t.name for t in need if t.type not in recorded]
     if missing:
-        raise BagError(f"{bag}: no {', '.join(missing)} topic(s) in the bag (needed for the "
-                       "trajectory)")
+        raise BagError(
+            f"{bag}: no {', '.join(missing)} topic(s) in the bag (needed for the trajectory)"
+        )
     status_topic = recorded[T.EPISODE_STATUS.type]
-    episodes = [ep for ep in read_episodes(bag, [status_topic])
-                if ep.info is not None]
+    episodes = [ep for ep in read_episodes(bag, [status_topic]) if ep.info is not None]
     # odometry carries no episode id: an episode owns the stamps from its EpisodeInfo's to
     # the next one's (the simulated clock only moves forward), whatever the arrival order
     starts = np.array([_ns(ep.info.header.stamp) for ep in episodes], np.int64)
@@ -76,10 +75,20 @@ def read_trajectories(bag: str | Path, max_episodes: int | None = None
         targets = np.asarray(info.target_positions, np.float32).reshape(-1, 3)[:, :2]
         radius = float(info.collection_radius)
         last = max(statuses, key=lambda s: int(s.step))
-        out.append(EpisodeTrajectory(
-            ep.episode_id, str(info.scene_name), int(info.seed), xy, targets,
-            found_targets(xy, targets, radius), radius, int(last.targets_found),
-            int(last.step), bool(last.done)))
+        out.append(
+            EpisodeTrajectory(
+                ep.episode_id,
+                str(info.scene_name),
+                int(info.seed),
+                xy,
+                targets,
+                found_targets(xy, targets, radius),
+                radius,
+                int(last.targets_found),
+                int(last.step),
+                bool(last.done),
+            )
+        )
         if max_episodes is not None and len(out) >= max_episodes:
             break
     return out
@@ -89,8 +98,9 @@ def _ns(stamp) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
-def plot_trajectories(trajectories: list[EpisodeTrajectory], out: str | Path,
-                      title: str = "") -> Path:
+def plot_trajectories(
+    trajectories: list[EpisodeTrajectory], out: str | Path, title: str = ""
+) -> Path:
     """One panel per episode: floor plan, path coloured by time, start/end, targets."""
     import matplotlib
 
@@ -107,8 +117,13 @@ def plot_trajectories(trajectories: list[EpisodeTrajectory], out: str | Path,
     scenes = {t.scene: load_scene(t.scene) for t in trajectories}
     h, w = next(iter(scenes.values())).occupancy.shape
     panel_w = 12.0 if cols == 1 else 8.0
-    fig, axes = plt.subplots(rows, cols, figsize=(panel_w * cols, panel_w * h / w * rows + 1.5),
-                             squeeze=False, layout="constrained")
+    fig, axes = plt.subplots(
+        rows,
+        cols,
+        figsize=(panel_w * cols, panel_w * h / w * rows + 1.5),
+        squeeze=False,
+        layout="constrained",
+    )
     for ax in axes.ravel()[n:]:
         ax.set_axis_off()
     for ax, tr in zip(axes.ravel(), trajectories, strict=False):
@@ -120,22 +135,51 @@ def plot_trajectories(trajectories: list[EpisodeTrajectory], out: str | Path,
             lc.set_array(np.arange(len(segs), dtype=float))
             ax.add_collection(lc)
         if len(p):
-            ax.plot(*p[0], marker="o", ms=8, mfc="white", mec="k", zorder=8, ls="none",
-                    label="start")
-            ax.plot(*p[-1], marker="s", ms=7, mfc="k", mec="k", zorder=8, ls="none",
-                    label="end")
+            ax.plot(
+                *p[0], marker="o", ms=8, mfc="white", mec="k", zorder=8, ls="none", label="start"
+            )
+            ax.plot(*p[-1], marker="s", ms=7, mfc="k", mec="k", zorder=8, ls="none", label="end")
         t = tr.targets_xy
-        ax.scatter(t[~tr.found, 0], t[~tr.found, 1], marker="*", s=70, facecolors="none",
-                   edgecolors="#c0392b", linewidths=0.9, zorder=7, label="target (missed)")
-        ax.scatter(t[tr.found, 0], t[tr.found, 1], marker="*", s=110, c="#f1c40f",
-                   edgecolors="k", linewidths=0.6, zorder=7, label="target (found)")
+        ax.scatter(
+            t[~tr.found, 0],
+            t[~tr.found, 1],
+            marker="*",
+            s=70,
+            facecolors="none",
+            edgecolors="#c0392b",
+            linewidths=0.9,
+            zorder=7,
+            label="target (missed)",
+        )
+        ax.scatter(
+            t[tr.found, 0],
+            t[tr.found, 1],
+            marker="*",
+            s=110,
+            c="#f1c40f",
+            edgecolors="k",
+            linewidths=0.6,
+            zorder=7,
+            label="target (found)",
+        )
         path_m = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
-        ax.set_title(f"{tr.scene}, seed {tr.seed} (episode {tr.episode_id}): "
-                     f"{tr.targets_found}/{len(t)} targets found, {tr.steps} steps, "
-                     f"{path_m:.0f} m", fontsize=9)
+        ax.set_title(
+            f"{tr.scene}, seed {tr.seed} (episode {tr.episode_id}): "
+            f"{tr.targets_found}/{len(t)} targets found, {tr.steps} steps, "
+            f"{path_m:.0f} m",
+            fontsize=9,
+        )
     handles, labels = axes.ravel()[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="outside lower center", ncols=len(labels), fontsize=8,
-               frameon=False, title="path colour: step (dark = early)", title_fontsize=8)
+    fig.legend(
+        handles,
+        labels,
+        loc="outside lower center",
+        ncols=len(labels),
+        fontsize=8,
+        frameon=False,
+        title="path colour: step (dark = early)",
+        title_fontsize=8,
+    )
     if title:
         fig.suptitle(title, fontsize=10)
     out = Path(out)
