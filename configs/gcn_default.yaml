@@ -1,6 +1,6 @@
 # dsgnav train configs/gcn_default.yaml --out runs/gcn_default
 # The paper's GCN policy, PPO preset `default`, trained on office-1..4 (10^6 steps).
-# Every field of TrainConfig is spelled out; see src/policy_node/train.py.
+# Every field of TrainConfig is spelled out; see src/dsgnav_lab/train_config.py.
 ppo:
   total_steps: 1000000
   num_envs: 8

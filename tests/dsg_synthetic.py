@@ -12,7 +12,7 @@ import spark_dsg as sd
 
 from dsg_node.dsg import SceneGraph
 from dsg_node.free_space import EsdfFreeSpace
-from dsg_node.labels import CLASS_IDS, OBJECT_CLASSES, ROOM_CLASSES
+from dsgnav.labels import CLASS_IDS, OBJECT_CLASSES, ROOM_CLASSES
 
 RES = 0.05
 ROOM_M = 8.0

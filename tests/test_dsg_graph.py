@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 from dsg_synthetic import office
 
-from dsg_node.dsg import OBJECTS, PLACES, ROOMS, SceneGraph
-from dsg_node.labels import CLASS_IDS, CLASS_NAMES, UNKNOWN_ID, LabelMap
+from dsg_node.dsg import SceneGraph
+from dsg_node.labels import LabelMap
+from dsgnav.labels import CLASS_IDS, CLASS_NAMES, UNKNOWN_ID
+from dsgnav.layers import OBJECTS, PLACES, ROOMS
 
 
 def test_apartment_loads_without_agents(hydra_apartment):

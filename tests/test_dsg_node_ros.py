@@ -57,8 +57,9 @@ def test_lockstep_observations_equal_in_process(ros):
     from dsg_node.dsg import SceneGraph
     from dsg_node.free_space import EsdfFreeSpace
     from dsg_node.observation import ObservationBuilder
-    from dsg_node.ros_convert import observation_from_msg, scene_graph_from_msg, stamp_ns
+    from dsg_node.ros_convert import observation_from_msg, scene_graph_from_msg
     from dsgnav import topics
+    from dsgnav.ros_convert import stamp_ns
     from sim_node.sim import OfficeSim, SimConfig
 
     q = topics.qos(topics.STEP_QOS)
@@ -160,7 +161,8 @@ def test_lockstep_observations_equal_in_process(ros):
 
 def _apartment_pose(path):
     """A place of the apartment graph with room to spare, and the graph."""
-    from dsg_node.dsg import PLACES, SceneGraph
+    from dsg_node.dsg import SceneGraph
+    from dsgnav.layers import PLACES
 
     g = SceneGraph.load(path)
     rows = np.flatnonzero(g.layer == PLACES)
@@ -174,12 +176,12 @@ def _observe_apartment(ros, graph, pose, seed: int):
     from dsgnav_msgs.msg import GraphObservation
     from nav_msgs.msg import Odometry
 
-    from dsg_node.dsg import PLACES
     from dsg_node.free_space import PlaceBallFreeSpace
     from dsg_node.observation import ObservationBuilder
     from dsg_node.ros_convert import observation_from_msg
     from dsg_node.sources import ObservedSource
     from dsgnav import topics
+    from dsgnav.layers import PLACES
     from sim_node.ros_convert import odometry_msg
     from sim_node.sim import Odometry as SimOdometry
 
@@ -253,6 +255,7 @@ def test_reveal_protocol_under_any_arrival_order(ros, done_first):
     from dsg_node.node import DsgNode
     from dsg_node.observation import ObservationBuilder
     from dsg_node.ros_convert import observation_from_msg
+    from dsgnav.ros_convert import dsg_update_msg, esdf_slice_msg
     from sim_node import ros_convert as conv
     from sim_node.scene import PROFILE_Z
     from sim_node.sim import OfficeSim, SimConfig
@@ -268,8 +271,8 @@ def test_reveal_protocol_under_any_arrival_order(ros, done_first):
         for ep, (seed, actions) in plan.items():
             start = sim.reset(SCENE, seed)
             s = sim.scene
-            gt = conv.dsg_update_msg(s.gt_dsg_binary(), t)
-            esdf = conv.esdf_slice_msg(s.esdf, s.resolution, s.origin, PROFILE_Z, t)
+            gt = dsg_update_msg(s.gt_dsg_binary(), t)
+            esdf = esdf_slice_msg(s.esdf, s.resolution, s.origin, PROFILE_Z, t)
             info = conv.episode_info_msg(start, ep, sim.config, s.floor_area_m2, t)
             b = ObservationBuilder()
             b.reset(
@@ -312,12 +315,12 @@ def test_map_from_odom_offset_and_observation_parameters(ros, hydra_apartment):
 
     from rclpy.parameter import Parameter
 
-    from dsg_node.dsg import PLACES
     from dsg_node.free_space import PlaceBallFreeSpace
     from dsg_node.node import DsgNode
     from dsg_node.observation import ObservationBuilder, ObservationConfig
     from dsg_node.ros_convert import observation_from_msg
     from dsg_node.sources import ObservedSource
+    from dsgnav.layers import PLACES
     from sim_node.ros_convert import odometry_msg
     from sim_node.sim import Odometry as SimOdometry
 

@@ -8,7 +8,7 @@ import math
 import numpy as np
 from dsg_synthetic import office
 
-from dsg_node.dsg import OBJECTS, PLACES, ROOMS, SceneGraph
+from dsg_node.dsg import SceneGraph
 from dsg_node.free_space import PlaceBallFreeSpace, line_cells
 from dsg_node.observation import (
     F_CLASS,
@@ -20,6 +20,7 @@ from dsg_node.observation import (
     ObservationConfig,
 )
 from dsg_node.sources import ObservedSource
+from dsgnav.layers import OBJECTS, PLACES, ROOMS
 from dsgnav_lab.coverage_walk import coverage_walk
 
 FULL = ObservationConfig(prune=False)

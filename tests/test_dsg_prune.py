@@ -71,9 +71,9 @@ def test_pruned_observation_reports_full_graph_size():
     import numpy as np
 
     from dsg_node.observation import ObservationBuilder, ObservationConfig
-    from dsgnav_lab.cli.options import scene_observation_inputs
+    from dsgnav_lab.scenes import observation_inputs
 
-    graph, free = scene_observation_inputs("office-1")[:2]
+    graph, free = observation_inputs("office-1")
     full, pruned = ObservationBuilder(ObservationConfig(prune=False)), ObservationBuilder()
     full.reset(graph, free, 0)
     pruned.reset(graph, free, 0)
@@ -84,3 +84,32 @@ def test_pruned_observation_reports_full_graph_size():
         assert b.pruned and b.num_nodes <= a.num_nodes
         assert (b.full_num_nodes, b.full_num_edges) == (a.num_nodes, a.edge_index.shape[1])
         pose = pose + rng.normal(0, 0.3, 2)
+
+
+def test_hop_distances_walk_a_subgraph_as_its_own_csr():
+    """The one BFS (observation pruning, GCN layer plan): capped hop counts, the same on a
+    subgraph given by row and column maps as on that subgraph's own CSR."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import shortest_path
+
+    from dsg_node.prune import hop_distances
+
+    rng = np.random.default_rng(3)
+    n, max_hops = 300, 3
+    e = rng.integers(0, n, size=(500, 2))
+    full = csr_matrix((np.ones(1000), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (n, n))
+    sel = np.flatnonzero(rng.random(n) < 0.6)
+    local = np.full(n, -1, np.int64)
+    local[sel] = np.arange(sel.size)
+    sub = full[sel][:, sel].tocsr()
+    sources = rng.choice(sel.size, 8)
+    want = shortest_path(sub, unweighted=True, indices=sources).min(axis=0)
+    want = np.minimum(want, max_hops + 1).astype(np.int64)
+    own = hop_distances(
+        sub.indptr.astype(np.int64), sub.indices.astype(np.int64), sources, max_hops
+    )
+    mapped = hop_distances(
+        full.indptr.astype(np.int64), full.indices.astype(np.int64), sources, max_hops, sel, local
+    )
+    assert np.array_equal(own, want) and np.array_equal(mapped, want)
+    assert (want <= max_hops).sum() > sources.size  # the walk went somewhere

@@ -8,9 +8,9 @@ import math
 import numpy as np
 from dsg_synthetic import office
 
-from dsg_node.dsg import OBJECTS, PLACES, ROOMS
 from dsg_node.free_space import line_cells
 from dsg_node.sources import RevealSource
+from dsgnav.layers import OBJECTS, PLACES, ROOMS
 
 
 def brute_visible(g, fs, x, y, yaw, fov_deg=90.0, thr=0.05, max_range=0.0, occlusion=True):
@@ -107,13 +107,9 @@ def test_delayed_rooms():
 
 def test_reveal_on_a_simulator_office():
     """On the simulator's office-5 (its ground-truth DSG and ESDF) the reveal is exact too."""
-    from dsg_node.dsg import SceneGraph
-    from dsg_node.free_space import EsdfFreeSpace
-    from sim_node.scene import load_scene
+    from dsgnav_lab.scenes import observation_inputs
 
-    scene = load_scene("office-5")
-    g = SceneGraph.from_binary(scene.gt_dsg_binary())
-    fs = EsdfFreeSpace(scene.esdf, scene.resolution, scene.origin)
+    g, fs = observation_inputs("office-5")
     rng = np.random.default_rng(4)
     src = RevealSource(g, fs)
     seen = None

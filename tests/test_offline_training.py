@@ -21,7 +21,8 @@ from dsgnav_lab.offline import (
 )
 from dsgnav_lab.train_config import BCConfig
 from policy_node.explorer import ExplorerPolicy
-from record_node.bag import BagWriter, qos_profiles
+from record_node.definitions import qos_profiles
+from record_node.writer import BagWriter
 from sim_node.sim import SimConfig
 
 pytestmark = pytest.mark.ros

@@ -5,10 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from dsgnav.actions import Action
 from policy_node.baselines import (
-    FORWARD,
-    TURN_LEFT,
-    TURN_RIGHT,
     BumpConfig,
     BumpPolicy,
     Policy,
@@ -38,15 +36,15 @@ def test_bump_goes_forward_then_turns_one_way_after_a_collision() -> None:
     directions = set()
     for episode in range(20):
         p.reset(episode)
-        assert [p.act(None, rng, collided=False) for _ in range(5)] == [FORWARD] * 5
+        assert [p.act(None, rng, collided=False) for _ in range(5)] == [Action.FORWARD] * 5
         seq = [p.act(None, rng, collided=True)]
         # two more bumps while turning (ignored), then free space
         seq += [p.act(None, rng, collided=i < 2) for i in range(10)]
-        turns = seq[: seq.index(FORWARD)] if FORWARD in seq else seq
+        turns = seq[: seq.index(Action.FORWARD)] if Action.FORWARD in seq else seq
         assert cfg.min_turns <= len(turns) <= cfg.max_turns
-        assert len(set(turns)) == 1 and turns[0] in (TURN_LEFT, TURN_RIGHT)
+        assert len(set(turns)) == 1 and turns[0] in (Action.TURN_LEFT, Action.TURN_RIGHT)
         directions.add(turns[0])
-    assert directions == {TURN_LEFT, TURN_RIGHT}
+    assert directions == {Action.TURN_LEFT, Action.TURN_RIGHT}
 
 
 def test_bump_reset_clears_a_pending_turn() -> None:
@@ -55,7 +53,7 @@ def test_bump_reset_clears_a_pending_turn() -> None:
     rng = np.random.default_rng(1)
     p.act(None, rng, collided=True)
     p.reset(1)
-    assert p.act(None, rng) == FORWARD
+    assert p.act(None, rng) == Action.FORWARD
 
 
 def test_unknown_baseline_and_bad_config() -> None:

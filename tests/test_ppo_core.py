@@ -14,6 +14,7 @@ from dsgnav_lab.ppo import (
     compute_gae,
     hyperparameter_table,
     learning_rate_at,
+    make_optimizer,
     ppo_config,
     ppo_update,
 )
@@ -207,7 +208,7 @@ def test_ppo_update_on_graphs_improves_the_surrogate() -> None:
         learning_rate=1e-3,
         ent_coef=0.0,
     )
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.learning_rate)
+    opt = make_optimizer(model, cfg.learning_rate, cfg.adam_eps)
     stats = ppo_update(model, opt, buf, cfg, model.collate, np.random.default_rng(0))
     assert all(np.isfinite(v) for k, v in stats.items() if k != "losses/explained_variance")
     assert {

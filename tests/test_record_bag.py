@@ -166,7 +166,7 @@ def test_bag_has_the_jazzy_mcap_layout(recorded):
 def test_read_episodes_groups_by_episode_and_step(recorded):
     """read_episodes yields each episode with its info and every step of each topic."""
     from dsgnav import topics as T
-    from record_node.bag import read_episodes, transitions
+    from record_node.episodes import read_episodes, transitions
 
     bag, _ = recorded
     episodes = list(read_episodes(bag))
@@ -226,7 +226,7 @@ def test_stop_mid_stream_leaves_a_readable_bag(tmp_path, sig):
 
 def test_sigkill_leaves_whole_chunks_that_recover_completes(tmp_path):
     """SIGKILL: no metadata.yaml, but `dsgnav bag recover` keeps every flushed chunk."""
-    from record_node.bag import recover
+    from record_node.recover import recover
 
     out = tmp_path / "bag"
     with recorder(out, "flush_period_s:=0.2") as rec, publisher(1, 200, 100, at=500) as pub:
@@ -281,7 +281,9 @@ def test_read_episodes_keeps_a_late_message_in_its_own_episode(tmp_path):
     from rclpy.serialization import serialize_message
 
     from dsgnav import topics as T
-    from record_node.bag import BagWriter, qos_profiles, read_episodes
+    from record_node.definitions import qos_profiles
+    from record_node.episodes import read_episodes
+    from record_node.writer import BagWriter
 
     w = BagWriter(tmp_path / "bag")
     for t in (T.EPISODE_INFO, T.COMMAND):
@@ -297,3 +299,17 @@ def test_read_episodes_keeps_a_late_message_in_its_own_episode(tmp_path):
     assert [e.episode_id for e in eps] == [1, 2]
     assert sorted(eps[0].by_step(T.COMMAND.name)) == [0, 1]
     assert sorted(eps[1].by_step(T.COMMAND.name)) == [0]
+
+
+def test_recorded_names_match_topics_with_or_without_namespace():
+    """One rule between a recorded name and a topics.py name: namespace and '/' optional."""
+    from dsgnav import topics as T
+    from record_node.definitions import find_topic, topic_matches
+
+    assert topic_matches("/odom", "odom") and topic_matches("/robot1/odom", "odom")
+    assert topic_matches("/robot1/odom", "/odom") and topic_matches("/robot1/odom", "robot1/odom")
+    assert not topic_matches("/robot1/wheel_odom", "odom")
+    assert not topic_matches("/odom", "robot1/odom")
+    assert find_topic("/robot1/odom") is T.ODOM
+    assert find_topic("/robot1/hydra/backend/dsg") is T.HYDRA_DSG
+    assert find_topic("/robot1/unknown") is None

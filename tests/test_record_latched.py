@@ -18,7 +18,7 @@ def test_recorder_started_late_still_gets_latched_episode_info(tmp_path):
     from hydra_msgs.msg import DsgUpdate
 
     from dsgnav import topics as T
-    from record_node.bag import read_messages
+    from record_node.reader import read_messages
 
     rclpy.init()
     node = rclpy.create_node("latched_publisher")

@@ -21,7 +21,8 @@ def write_bag(path: Path) -> dict[str, list[bytes]]:
     """A bag of one episode of every default-profile topic; per-topic CDR in order."""
     from rclpy.serialization import serialize_message
 
-    from record_node.bag import BagWriter, qos_profiles
+    from record_node.definitions import qos_profiles
+    from record_node.writer import BagWriter
 
     w = BagWriter(path)
     for t in PROFILE:

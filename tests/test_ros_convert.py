@@ -1,4 +1,4 @@
-"""Core types <-> ROS messages (sim_node.ros_convert, dsg_node.ros_convert): round trips."""
+"""Core types <-> ROS messages (dsgnav, sim_node and dsg_node ros_convert): round trips."""
 
 from __future__ import annotations
 
@@ -111,20 +111,38 @@ def test_scene_graph_dsg_update_round_trip(episode):
     assert back.num_edges == sub.num_edges == want
 
 
+def test_stamps_and_dsg_update():
+    """A stamp survives Time exactly (up to int32 seconds); a DsgUpdate is a full map snapshot."""
+    from dsgnav.ros_convert import dsg_update_msg, stamp_ns, time_msg
+
+    for ns in (0, 1, 999_999_999, 1_000_000_000, 123_000_000_456, (2**31 - 1) * 10**9 + 7):
+        t = time_msg(ns)
+        assert stamp_ns(t) == ns and 0 <= t.nanosec < 1_000_000_000
+    msg = dsg_update_msg(b"\x01\x02", 5)
+    assert (bytes(msg.layer_contents), msg.full_update, msg.header.frame_id) == (
+        b"\x01\x02",
+        True,
+        "map",
+    )
+    assert stamp_ns(msg.header.stamp) == 5
+
+
 def test_esdf_slice_round_trip(episode):
     """The sim's EsdfSlice gives dsg_node the very grid, resolution and origin of the scene."""
-    from dsg_node.ros_convert import esdf_slice_msg, free_space_from_esdf_slice
-    from sim_node import ros_convert as sim_conv
+    from dsg_node.ros_convert import free_space_from_esdf_slice
+    from dsgnav.ros_convert import esdf_slice_msg
     from sim_node.scene import PROFILE_Z
 
     s = episode.scene
-    msg = sim_conv.esdf_slice_msg(s.esdf, s.resolution, s.origin, PROFILE_Z, 0)
+    msg = esdf_slice_msg(s.esdf, s.resolution, s.origin, PROFILE_Z, 0)
     assert (msg.height, msg.width) == s.esdf.shape
     for m in (msg, _plain(msg)):
         fs = free_space_from_esdf_slice(m)
         assert np.array_equal(fs.esdf, s.esdf) and fs.esdf.dtype == np.float32
         assert fs.resolution == s.resolution and fs.origin == tuple(s.origin)
-    again = free_space_from_esdf_slice(esdf_slice_msg(fs, 0, PROFILE_Z))
+    again = free_space_from_esdf_slice(
+        esdf_slice_msg(fs.esdf, fs.resolution, fs.origin, PROFILE_Z, 0)
+    )
     assert np.array_equal(again.esdf, fs.esdf) and again.origin == fs.origin
 
 
@@ -234,8 +252,8 @@ def test_markers_are_few_and_cover_the_observed_graph(episode):
     """One SPHERE_LIST per layer, one LINE_LIST of edges and the Action layer's two markers."""
     from visualization_msgs.msg import Marker
 
-    from dsg_node.dsg import OBJECTS, PLACES, ROOMS
     from dsg_node.ros_convert import dsg_markers
+    from dsgnav.layers import OBJECTS, PLACES, ROOMS
 
     g, observed, obs = episode.graph, episode.builder.source.observed, episode.obs
     arr = dsg_markers(g, observed, 0, obs, episode.sim.pose)

@@ -139,7 +139,7 @@ def test_replayed_sim_topics_reproduce_observations_and_commands(recorded, tmp_p
 
     from dsgnav.dds import ensure_profile
     from dsgnav_lab.launch import Launch
-    from record_node.bag import read_raw
+    from record_node.reader import read_raw
     from record_node.replay import replay as replay_bag
 
     bag, _ = recorded
@@ -216,7 +216,8 @@ def test_bench_loop_counts_a_missing_message_as_dropped(recorded, tmp_path):
     """`dsgnav bench loop`'s bag count: the launcher's bag drops none; a copy without one
     camera image and one command drops exactly two, and the steady rate is measured."""
     from dsgnav_lab.bench.loop import count_bag
-    from record_node.bag import BagWriter, bag_topics, read_raw
+    from record_node.reader import bag_topics, read_raw
+    from record_node.writer import BagWriter
     from sim_node.sim import SimConfig
 
     bag, records = recorded

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import spark_dsg as sd
 
+from dsgnav.labels import CLASS_NAMES
 from sim_node.scene import load_scene
-from sim_node.semantics import CLASS_NAMES
 
 
 def _layer_ids(G, layer):

@@ -32,9 +32,10 @@ def test_reset_command_status_and_odometry_equal_office_sim(ros):
     from dsgnav_msgs.srv import ResetEpisode
     from nav_msgs.msg import Odometry
 
-    from dsg_node.ros_convert import odometry_pose, quaternion_yaw, stamp_ns
+    from dsg_node.ros_convert import odometry_pose, quaternion_yaw
     from dsgnav import topics
     from dsgnav.actions import Action
+    from dsgnav.ros_convert import stamp_ns
     from sim_node.ros_convert import metrics_from_status
     from sim_node.sim import OfficeSim, SimConfig
 
@@ -121,8 +122,8 @@ def test_realtime_mode_steps_with_latest_command_and_auto_resets(ros):
     next seed starts (auto_reset)."""
     from dsgnav_msgs.msg import DiscreteCommand, EpisodeInfo, EpisodeStatus
 
-    from dsg_node.ros_convert import stamp_ns
     from dsgnav import topics
+    from dsgnav.ros_convert import stamp_ns
 
     statuses, infos = [], []
     subs = [

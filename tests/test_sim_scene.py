@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
+from dsgnav.labels import ROOM_CLASSES, TARGET_ROOM_CLASSES
 from sim_node.layout import generate_layout
 from sim_node.physics import segments_clearance
 from sim_node.scene import (
@@ -16,7 +17,6 @@ from sim_node.scene import (
     load_scene,
     parse_scene_name,
 )
-from sim_node.semantics import ROOM_CLASSES, TARGET_ROOM_CLASSES
 from sim_node.sim import OfficeSim
 
 GEN_SEEDS = [f"gen-{s}" for s in range(50)]

@@ -18,9 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-from dsg_node.labels import CLASS_NAMES, OBJECT_CLASS_IDS, ROOM_CLASS_IDS, UNKNOWN_ID, LabelMap
+from dsg_node.labels import LabelMap
+from dsgnav.labels import CLASS_NAMES, OBJECT_CLASS_IDS, ROOM_CLASS_IDS, UNKNOWN_ID
+from dsgnav.layers import BUILDINGS, OBJECTS, PLACES, ROOMS
 
-OBJECTS, PLACES, ROOMS, BUILDINGS = 2, 3, 4, 5
 KEPT_LAYERS = (OBJECTS, PLACES, ROOMS, BUILDINGS)
 NO_CLASS = -1  # semantic class of nodes that have none (places, buildings)
 
@@ -33,7 +34,7 @@ class SceneGraph:
     layer: np.ndarray  # uint8[N] 2 object, 3 place, 4 room, 5 building
     position: np.ndarray  # float64[N, 3] map frame, metres
     bbox: np.ndarray  # float32[N, 3] bounding box dimensions; NaN where none or invalid
-    semantic: np.ndarray  # int16[N] our class id (dsg_node.labels); -1 for places/buildings
+    semantic: np.ndarray  # int16[N] our class id (dsgnav.labels); -1 for places/buildings
     clearance: np.ndarray  # float32[N] place `distance` (metres); NaN for other layers
     edges: np.ndarray  # int64[M, 2] row indices, each undirected edge once, i < j
     index: dict[int, int] = field(default_factory=dict, repr=False)  # node id -> row

@@ -44,55 +44,57 @@ def cell_of(x: float, y: float, res: float, ox: float, oy: float) -> tuple[int, 
 
 
 @njit(cache=True)
+def _line_start(r0: int, c0: int, r1: int, c1: int) -> tuple[int, int, int, int, int]:
+    """The Bresenham line from (r0, c0) to (r1, c1): |dr|, |dc|, their steps, the error."""
+    dr = abs(r1 - r0)
+    dc = abs(c1 - c0)
+    return dr, dc, 1 if r1 > r0 else -1, 1 if c1 > c0 else -1, dc - dr
+
+
+@njit(cache=True)
+def _line_step(
+    r: int, c: int, err: int, dr: int, dc: int, sr: int, sc: int
+) -> tuple[int, int, int]:
+    """The next cell of a Bresenham line (8-connected) and its error term."""
+    e2 = 2 * err
+    if e2 > -dr:
+        err -= dr
+        c += sc
+    if e2 < dc:
+        err += dc
+        r += sr
+    return r, c, err
+
+
+@njit(cache=True)
 def line_free(esdf: np.ndarray, r0: int, c0: int, r1: int, c1: int, thr: float) -> bool:
     """Bresenham line from cell (r0, c0) to (r1, c1), both ends included: every cell inside
     the grid with value > thr, compared in float32 like the grid (a cell holding exactly
     the threshold is blocked). Stops at the first blocked cell."""
     h, w = esdf.shape
     thr = np.float32(thr)
-    dr = abs(r1 - r0)
-    dc = abs(c1 - c0)
-    sr = 1 if r1 > r0 else -1
-    sc = 1 if c1 > c0 else -1
-    err = dc - dr
+    dr, dc, sr, sc, err = _line_start(r0, c0, r1, c1)
     r, c = r0, c0
     while True:
         if r < 0 or c < 0 or r >= h or c >= w or esdf[r, c] <= thr:
             return False
         if r == r1 and c == c1:
             return True
-        e2 = 2 * err
-        if e2 > -dr:
-            err -= dr
-            c += sc
-        if e2 < dc:
-            err += dc
-            r += sr
+        r, c, err = _line_step(r, c, err, dr, dc, sr, sc)
 
 
 @njit(cache=True)
 def line_cells(r0: int, c0: int, r1: int, c1: int) -> np.ndarray:
-    """int64[L, 2] the cells `line_free` visits from (r0, c0) to (r1, c1) (plots, tests)."""
-    dr = abs(r1 - r0)
-    dc = abs(c1 - c0)
-    sr = 1 if r1 > r0 else -1
-    sc = 1 if c1 > c0 else -1
-    err = dc - dr
+    """int64[L, 2] the cells `line_free` visits from (r0, c0) to (r1, c1) (plots, tests):
+    one per step of the major axis, L = max(|dr|, |dc|) + 1."""
+    dr, dc, sr, sc, err = _line_start(r0, c0, r1, c1)
     out = np.empty((max(dr, dc) + 1, 2), dtype=np.int64)
-    r, c, n = r0, c0, 0
-    while True:
+    r, c = r0, c0
+    for n in range(out.shape[0]):
         out[n, 0] = r
         out[n, 1] = c
-        n += 1
-        if r == r1 and c == c1:
-            return out[:n]
-        e2 = 2 * err
-        if e2 > -dr:
-            err -= dr
-            c += sc
-        if e2 < dc:
-            err += dc
-            r += sr
+        r, c, err = _line_step(r, c, err, dr, dc, sr, sc)
+    return out
 
 
 @njit(cache=True)

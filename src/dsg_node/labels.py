@@ -1,8 +1,8 @@
-"""The one semantic label table of dsgnav, and label maps from a source's labels to it.
+"""Label maps: a source's semantic labels -> dsgnav's class ids (`dsgnav.labels`).
 
-Our class ids are the `semantic class` node feature (paper Sec. 3.2), so they must not
-change between training and deployment: the table below is append-only. Id 0 is
-`unknown`, the explicit class of every label a source gives that the map does not know.
+Our class ids are the `semantic class` node feature (paper Sec. 3.2), the same in
+training and deployment whatever the source; the one table is `dsgnav.labels`. Every
+label a source gives that the map does not know becomes `unknown` (0).
 
 A source (the simulator, a real Hydra) names its labels either by integer id or, when its
 graph carries labelspace metadata, by name. A `LabelMap` turns either into our class id:
@@ -19,49 +19,7 @@ from pathlib import Path
 
 import yaml
 
-UNKNOWN = "unknown"
-
-ROOM_CLASSES: tuple[str, ...] = (
-    "office",
-    "conference_room",
-    "hallway",
-    "bathroom",
-    "break_room",
-    "storage_room",
-)
-TARGET_ROOM_CLASSES: tuple[str, ...] = ("office", "conference_room")
-
-OBJECT_CLASSES: tuple[str, ...] = (
-    "desk",
-    "chair",
-    "table",
-    "conference_table",
-    "cabinet",
-    "shelf",
-    "sofa",
-    "plant",
-    "whiteboard",
-    "printer",
-    "trash_can",
-    "refrigerator",
-    "counter",
-    "sink",
-    "toilet",
-    "coffee_table",
-    "box",
-)
-
-# The label table: class id = index. Append only.
-CLASS_NAMES: tuple[str, ...] = (UNKNOWN, *ROOM_CLASSES, *OBJECT_CLASSES)
-CLASS_IDS: dict[str, int] = {name: i for i, name in enumerate(CLASS_NAMES)}
-UNKNOWN_ID = 0
-ROOM_CLASS_IDS: tuple[int, ...] = tuple(CLASS_IDS[n] for n in ROOM_CLASSES)
-OBJECT_CLASS_IDS: tuple[int, ...] = tuple(CLASS_IDS[n] for n in OBJECT_CLASSES)
-
-
-def class_id(name: str) -> int:
-    """Our class id for one of our class names; `unknown` (0) for anything else."""
-    return CLASS_IDS.get(name, UNKNOWN_ID)
+from dsgnav.labels import CLASS_IDS, UNKNOWN_ID, class_id
 
 
 @dataclass

@@ -8,7 +8,7 @@ A thin adapter around `dsg_node.observation.ObservationBuilder`:
   = the ground truth stamped with the episode's start, free space = the latest
   `esdf/slice` not newer than it, seed = `EpisodeInfo.seed`), queues odometry until the
   EpisodeInfo it belongs to is known, drops odometry older than the current episode, and
-  numbers steps `round((odom.stamp - info.stamp) / step_dt_s)`.
+  numbers steps `round((odom.stamp - info.stamp) / step_dt_s)` (`dsg_node.lockstep`).
 - `source:=hydra`: Hydra's full snapshots on `/hydra/backend/dsg` (volatile, as Hydra
   publishes), taken as observed; `source:=file:PATH`: a spark_dsg file. With no
   EpisodeInfo, every odometry is one step (counted from the first), episode_id 0, and the
@@ -28,31 +28,16 @@ from __future__ import annotations
 
 import math
 import sys
-from collections import deque
-from dataclasses import dataclass
 
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+
+from dsg_node.lockstep import Lockstep, Pose, Start, Step
+from dsgnav.ros_convert import stamp_ns
+from dsgnav.rosnode import ParameterError, refuse_parameter_changes, run_node
 
 PROG = "dsgnav-dsg"
 FREE_SPACES = ("auto", "esdf", "occupancy", "place_balls")
 DEFAULT_STEP_DT_S = 0.5  # SimConfig.step_dt_s (dsg_node must not import sim_node)
-KEEP = 8  # episode infos / ground-truth payloads / ESDF slices remembered
-MAX_PENDING = 1000  # odometry messages queued while their episode is unknown
-
-
-class ParameterError(ValueError):
-    """A node parameter that cannot be used (the message names it)."""
-
-
-@dataclass
-class Episode:
-    """What dsg_node knows of one simulator episode (from its EpisodeInfo)."""
-
-    episode_id: int
-    stamp_ns: int
-    seed: int
-    done_stamp_ns: int | None = None  # stamp of the status with done, once seen
 
 
 class DsgNode(Node):
@@ -105,20 +90,21 @@ class DsgNode(Node):
             free_space = "esdf" if source == "reveal" else "place_balls"
         self.source_kind = source.split(":", 1)[0]
         self.free_space_kind = free_space
-        self.add_on_set_parameters_callback(self.on_set_parameters)
+        refuse_parameter_changes(self, PROG)
 
         self.builder = ObservationBuilder(self.config)
         self.ready = False  # builder reset for the current graph / episode
         self.graph = None  # SceneGraph being observed
         self.free_space = None  # latest free space (hydra / file sources)
-        self.esdf_slices: deque = deque(maxlen=KEEP)  # (stamp ns, EsdfSlice msg)
-        self.gt_payloads: deque = deque(maxlen=KEEP)  # (stamp ns, payload bytes)
         self.gt_cache: tuple[bytes, object] | None = None  # last parsed (payload, SceneGraph)
-        self.episodes: deque[Episode] = deque(maxlen=KEEP)  # known, by increasing stamp
-        self.current: Episode | None = None
-        self.pending: list[tuple[int, float, float, float]] = []  # odometry to process
-        self.recent: deque = deque(maxlen=KEEP)  # odometry observed in the current episode
-        self.next_step = 0
+        # reveal: the lockstep protocol's bookkeeping (free space: EsdfSlice message or
+        # EsdfFreeSpace); hydra / file: only the latest odometry waits for graph and space
+        self.lockstep = (
+            Lockstep(self.step_dt_ns, needs_free_space=free_space != "place_balls")
+            if self.source_kind == "reveal"
+            else None
+        )
+        self.waiting: Pose | None = None
         self.dirty = False
         self.last_obs = None  # the latest observation, its map pose and stamp (markers)
         self.last_pose = None
@@ -178,21 +164,12 @@ class DsgNode(Node):
                 raise ParameterError(f"source: cannot read {path}: {e}") from e
         self.get_logger().info(f"source {source}, free space {free_space}, odometry {odom_topic}")
 
-    # ---- parameters ---------------------------------------------------------------------
-
-    def on_set_parameters(self, params) -> SetParametersResult:
-        """Parameters are read once at start-up; refuse later changes with a reason."""
-        names = ", ".join(p.name for p in params)
-        return SetParametersResult(
-            successful=False, reason=f"{names}: read at start-up; restart {PROG}"
-        )
-
     # ---- inputs -------------------------------------------------------------------------
 
     def on_esdf_slice(self, msg) -> None:
-        stamp = self.conv.stamp_ns(msg.header.stamp)
-        self.esdf_slices.append((stamp, msg))
-        if self.source_kind != "reveal":
+        if self.lockstep is not None:
+            self.lockstep.add_free_space(stamp_ns(msg.header.stamp), msg)  # converted at start
+        else:
             self.set_free_space(self.conv.free_space_from_esdf_slice(msg))
         self.drain()
 
@@ -202,34 +179,24 @@ class DsgNode(Node):
         except ValueError as e:
             self.get_logger().error(str(e))
             return
-        stamp = self.conv.stamp_ns(msg.header.stamp)
-        self.esdf_slices.append((stamp, fs))
-        if self.source_kind != "reveal":
+        if self.lockstep is not None:
+            self.lockstep.add_free_space(stamp_ns(msg.header.stamp), fs)
+        else:
             self.set_free_space(fs)
         self.drain()
 
     def on_ground_truth(self, msg) -> None:
-        self.gt_payloads.append((self.conv.stamp_ns(msg.header.stamp), self.conv.dsg_payload(msg)))
+        self.lockstep.add_ground_truth(stamp_ns(msg.header.stamp), self.conv.dsg_payload(msg))
         self.drain()
 
     def on_episode_info(self, msg) -> None:
-        ep = Episode(int(msg.episode_id), self.conv.stamp_ns(msg.header.stamp), int(msg.seed))
-        if any(e.episode_id == ep.episode_id and e.stamp_ns == ep.stamp_ns for e in self.episodes):
-            return  # the latched copy of one we know
-        self.episodes.append(ep)
-        self.episodes = deque(sorted(self.episodes, key=lambda e: e.stamp_ns), maxlen=KEEP)
-        cur = self.current
-        if cur is not None and ep.stamp_ns > cur.stamp_ns:
-            # odometry taken for the old episode that in fact began this one: redo it
-            redo = [o for o in self.recent if o[0] >= ep.stamp_ns]
-            self.pending.extend(redo)
+        self.lockstep.add_episode(msg.episode_id, stamp_ns(msg.header.stamp), msg.seed)
         self.drain()
 
     def on_episode_status(self, msg) -> None:
         """Remember the end of the current episode: later odometry waits for a new info."""
-        cur = self.current
-        if msg.done and cur is not None and msg.episode_id == cur.episode_id:
-            cur.done_stamp_ns = self.conv.stamp_ns(msg.header.stamp)
+        if msg.done:
+            self.lockstep.end_episode(msg.episode_id, stamp_ns(msg.header.stamp))
 
     def on_hydra_dsg(self, msg) -> None:
         try:
@@ -246,9 +213,10 @@ class DsgNode(Node):
             c, s = math.cos(oyaw), math.sin(oyaw)
             x, y = ox + c * x - s * y, oy + s * x + c * y
             yaw = math.atan2(math.sin(yaw + oyaw), math.cos(yaw + oyaw))
-        if len(self.pending) >= MAX_PENDING:
-            self.pending.pop(0)
-        self.pending.append((stamp, x, y, yaw))
+        if self.lockstep is not None:
+            self.lockstep.add_odometry((stamp, x, y, yaw))
+        elif self.waiting is None or stamp >= self.waiting[0]:
+            self.waiting = (stamp, x, y, yaw)  # the latest pose, until graph and space are here
         self.drain()
 
     # ---- graph and free space for the hydra / file sources ------------------------------
@@ -279,50 +247,35 @@ class DsgNode(Node):
 
     def drain(self) -> None:
         """Observe every queued odometry whose episode (and its inputs) is known."""
-        if not self.pending:
-            return
-        self.pending.sort(key=lambda o: o[0])
-        if self.source_kind == "reveal":
-            self.drain_reveal()
-        else:
+        if self.lockstep is None:
             self.drain_observed()
+            return
+        for todo in self.lockstep.drain():
+            if isinstance(todo, Step):
+                self.observe(todo.episode_id, todo.step, *todo.pose)
+            else:
+                self.start_episode(todo)
 
     def drain_observed(self) -> None:
+        """Hydra / file: each odometry is the next step of episode 0, once the builder has a
+        graph and free space."""
+        if self.waiting is None:
+            return
         if not self.ready:
             if self.graph is None or self.free_space is None:
-                del self.pending[:-1]  # keep only the latest pose until both are known
-                return
+                return  # keep only the latest pose until both are known
             from dsg_node.sources import ObservedSource
 
             self.builder.reset(ObservedSource(self.graph), self.free_space, self.seed)
             self.ready = True
-            self.current = Episode(0, self.pending[0][0], self.seed)
-        for stamp, x, y, yaw in self.pending:
-            self.observe(stamp, x, y, yaw, self.builder.step)
-        self.pending.clear()
+        pose, self.waiting = self.waiting, None
+        self.observe(0, self.builder.step, *pose)
 
-    def episode_of(self, stamp: int) -> Episode | None:
-        """The latest known episode that began at or before `stamp`."""
-        found = None
-        for ep in self.episodes:
-            if ep.stamp_ns <= stamp:
-                found = ep
-        return found
-
-    def start_episode(self, ep: Episode) -> bool:
-        """Reset the builder for `ep` if its ground truth and free space are here."""
-        payload = next((p for s, p in reversed(self.gt_payloads) if s == ep.stamp_ns), None)
-        if payload is None:
-            return False
-        if self.free_space_kind == "place_balls":
-            fs = None
-        else:
-            older = [m for s, m in self.esdf_slices if s <= ep.stamp_ns]
-            if not older:
-                return False
-            fs = older[-1]
-            if not hasattr(fs, "esdf"):  # an EsdfSlice message, converted once
-                fs = self.conv.free_space_from_esdf_slice(fs)
+    def start_episode(self, start: Start) -> None:
+        """Reset the builder for a new episode of the reveal source."""
+        payload, fs = start.payload, start.free_space
+        if fs is not None and not hasattr(fs, "esdf"):  # an EsdfSlice message
+            fs = self.conv.free_space_from_esdf_slice(fs)
         if self.gt_cache is not None and self.gt_cache[0] == payload:
             graph = self.gt_cache[1]
         else:
@@ -336,47 +289,15 @@ class DsgNode(Node):
             rows = graph.layer == 3
             fs = PlaceBallFreeSpace(graph.position[rows], graph.clearance[rows])
         self.graph = graph
-        self.builder.reset(graph, fs, ep.seed)
-        self.current = ep
+        self.builder.reset(graph, fs, start.episode.seed)
         self.ready = True
-        self.next_step = 0
-        self.recent.clear()
-        return True
 
-    def drain_reveal(self) -> None:
-        keep = []
-        for i, (stamp, x, y, yaw) in enumerate(self.pending):
-            cur = self.current
-            if cur is not None and stamp < cur.stamp_ns:
-                continue  # older than the current episode: drop
-            ep = self.episode_of(stamp)
-            if ep is None:
-                keep.append((stamp, x, y, yaw))  # its EpisodeInfo is not here yet
-                continue
-            if cur is None or ep.stamp_ns > cur.stamp_ns:
-                if not self.start_episode(ep):
-                    if ep is not self.episodes[-1]:
-                        continue  # its inputs never came and the simulator moved on: drop
-                    keep.extend(self.pending[i:])  # wait for the episode's inputs
-                    break
-                cur = ep
-            if cur.done_stamp_ns is not None and stamp > cur.done_stamp_ns:
-                keep.extend(self.pending[i:])  # after the end: a new episode is coming
-                break
-            step = round((stamp - cur.stamp_ns) / self.step_dt_ns)
-            if step < self.next_step:
-                continue  # a duplicate or out-of-order odometry of a step already observed
-            self.observe(stamp, x, y, yaw, step)
-        self.pending = keep
-
-    def observe(self, stamp: int, x: float, y: float, yaw: float, step: int) -> None:
+    def observe(
+        self, episode_id: int, step: int, stamp: int, x: float, y: float, yaw: float
+    ) -> None:
         obs = self.builder.observe(x, y, yaw)
         obs.step = int(step)
-        self.next_step = step + 1
-        self.recent.append((stamp, x, y, yaw))
-        self.obs_pub.publish(
-            self.conv.observation_to_msg(obs, self.current.episode_id, stamp, self.config.hops)
-        )
+        self.obs_pub.publish(self.conv.observation_to_msg(obs, episode_id, stamp, self.config.hops))
         self.last_obs, self.last_pose, self.last_stamp = obs, (x, y, yaw), stamp
         self.dirty = True
 
@@ -400,8 +321,6 @@ class DsgNode(Node):
 
 def main(args=None) -> int:
     """Entry point of `dsgnav-dsg` (ROS arguments: `--ros-args -p source:=hydra ...`)."""
-    from dsgnav.rosnode import run_node
-
     return run_node(PROG, __doc__, DsgNode, args)
 
 

@@ -12,7 +12,7 @@ Node features, 10 columns (action nodes first, then DSG nodes in graph-row order
     0-2  position relative to the robot, robot frame (x forward, y left, z up)
     3-5  bounding box dimensions (objects with a valid box; NULL otherwise)
     6    node category: 0 action, 2 object, 3 place, 4 room (= `node_layer`)
-    7    semantic class id (dsg_node.labels; objects and rooms, 0 = unknown; NULL otherwise)
+    7    semantic class id (dsgnav.labels; objects and rooms, 0 = unknown; NULL otherwise)
     8    traversal flag: DSG node 1 if the trajectory came within d_t (x-y) of it;
          action node 1 if it lies in free space (ESDF > d_f); 0 otherwise
     9    ESDF value: places their clearance, action nodes the ESDF at the node, objects 0,
@@ -35,11 +35,12 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from dsg_node.dsg import OBJECTS, PLACES, ROOMS, SceneGraph
+from dsg_node.dsg import SceneGraph
 from dsg_node.free_space import EsdfFreeSpace, cell_of, line_free
-from dsg_node.labels import OBJECT_CLASS_IDS, ROOM_CLASS_IDS
 from dsg_node.prune import assemble_observation_graph
 from dsg_node.sources import DsgSource, RevealSource
+from dsgnav.labels import OBJECT_CLASS_IDS, ROOM_CLASS_IDS
+from dsgnav.layers import ACTION, OBJECTS, PLACES, ROOMS
 
 NUM_FEATURES = 10
 F_POSITION = slice(0, 3)
@@ -49,7 +50,6 @@ F_CLASS = 7
 F_TRAVERSED = 8
 F_ESDF = 9
 NULL_VALUE = -1.0
-ACTION = 0  # node_layer / category of action nodes
 
 
 @dataclass

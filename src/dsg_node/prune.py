@@ -8,13 +8,59 @@ on the full observation graph and then keep only the K-hop subgraph: a GCN run o
 pruned graph with these fixed weights equals the full-graph GCN at the action nodes.
 
 `assemble_observation_graph` does both in one pass over the DSG's CSR adjacency, without
-ever materialising the full observation graph's edge list when pruning.
+ever materialising the full observation graph's edge list when pruning. Its hop count,
+`hop_distances`, is also the policy's: the GCN plans each layer's rows with it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+
+@njit(cache=True)
+def hop_distances(indptr, indices, sources, max_hops, rows=None, node_of=None):
+    """Hops from every node to its nearest source (multi-source BFS), walked no further than
+    `max_hops`: the receptive field of the action nodes, for the observation's pruning and
+    for the policy's per-layer plan (a batch of graphs as one block-diagonal CSR).
+
+    The graph is a CSR adjacency (node i's neighbours: the columns of row i), or a subgraph
+    of one given by `rows` and `node_of`: node u is CSR row rows[u], column j is node
+    node_of[j] (-1: outside, never entered). That walks the observed part of the DSG in its
+    own numbering without building its CSR.
+
+    Args:
+        indptr, indices: CSR adjacency, int64[R + 1] and int64[nnz].
+        sources: int64 nodes at hop 0 (repeats allowed).
+        max_hops: >= 0; no node is expanded beyond it.
+        rows: int64[N] CSR row of each node, node_of: int64[R] node of each CSR column; both
+            None for the whole graph (N = R).
+
+    Returns:
+        int64[N]: the hop count, max_hops + 1 for a node farther or unreachable.
+    """
+    n = indptr.shape[0] - 1 if rows is None else rows.shape[0]
+    dist = np.full(n, max_hops + 1, np.int64)
+    queue = np.empty(n, np.int64)
+    head = tail = 0
+    for i in sources:
+        if dist[i] != 0:
+            dist[i] = 0
+            queue[tail] = i
+            tail += 1
+    while head < tail:
+        i = queue[head]
+        head += 1
+        if dist[i] >= max_hops:
+            continue
+        r = i if rows is None else rows[i]
+        for k in range(indptr[r], indptr[r + 1]):
+            j = indices[k] if node_of is None else node_of[indices[k]]
+            if j >= 0 and dist[j] > dist[i] + 1:
+                dist[j] = dist[i] + 1
+                queue[tail] = j
+                tail += 1
+    return dist
 
 
 @njit(cache=True)
@@ -83,32 +129,16 @@ def assemble_observation_graph(
                 d += 1
         deg[num_action + s] += d
 
-    # hop distance from the action nodes (BFS); all nodes kept when not pruning
+    # hop distance from the action nodes; all nodes kept when not pruning. An action node's
+    # DSG neighbours are 1 hop away and every shortest path from an action node runs through
+    # one of them, so a BFS of the observed DSG from them gives the rest.
     hop = np.full(n_full, -1, dtype=np.int64)
     if prune:
-        queue = np.empty(n_full, dtype=np.int64)
-        head, tail = 0, 0
-        for k in range(num_action):
-            hop[k] = 0
-        for k in range(num_action):
-            for p in range(a_ptr[k], a_ptr[k + 1]):
-                u = num_action + a_nb[p]
-                if hop[u] < 0:
-                    hop[u] = 1
-                    queue[tail] = u
-                    tail += 1
-        while head < tail:
-            u = queue[head]
-            head += 1
-            if hop[u] >= hops:
-                continue
-            row = sel[u - num_action]
-            for p in range(indptr[row], indptr[row + 1]):
-                s = local[indices[p]]
-                if s >= 0 and hop[num_action + s] < 0:
-                    hop[num_action + s] = hop[u] + 1
-                    queue[tail] = num_action + s
-                    tail += 1
+        hop[:num_action] = 0
+        dist = hop_distances(indptr, indices, act_dst, hops - 1, sel, local)
+        for s in range(s_count):
+            if dist[s] < hops:
+                hop[num_action + s] = dist[s] + 1
     else:
         hop[:] = 0
     new_id = np.full(n_full, -1, dtype=np.int64)

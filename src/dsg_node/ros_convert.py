@@ -2,14 +2,15 @@
 
 - `GraphObservation` (core) <-> `dsgnav_msgs/GraphObservation`;
 - `SceneGraph` <-> `hydra_msgs/DsgUpdate` (spark_dsg binary in `layer_contents`);
-- `dsgnav_msgs/EsdfSlice` <-> `EsdfFreeSpace`, `nav_msgs/OccupancyGrid` -> `EsdfFreeSpace`;
+- `dsgnav_msgs/EsdfSlice` -> `EsdfFreeSpace`, `nav_msgs/OccupancyGrid` -> `EsdfFreeSpace`;
 - odometry -> (stamp, x, y, yaw); the observed DSG -> `visualization_msgs/MarkerArray`.
 
 Every `*_from_msg` / `*_to_*` reader works on any object with the message's attribute
 names (rclpy messages, rosbags dataclasses, mcap_ros2 namespaces): arrays may come as
 array.array, numpy arrays, bytes or lists. Writers fill array fields from whole numpy
 arrays. Message classes are imported where a message is built, so that readers also work
-without the interface packages (offline bag tools).
+without the interface packages (offline bag tools). Stamps, the DsgUpdate and the
+EsdfSlice writer are `dsgnav.ros_convert`'s, shared with sim_node.
 """
 
 from __future__ import annotations
@@ -19,12 +20,14 @@ from typing import Any
 
 import numpy as np
 
-from dsg_node.dsg import OBJECTS, PLACES, ROOMS, SceneGraph
+from dsg_node.dsg import SceneGraph
 from dsg_node.free_space import EsdfFreeSpace
 from dsg_node.labels import LabelMap
 from dsg_node.observation import GraphObservation
 from dsg_node.prune import gcn_coefficients
 from dsgnav import topics
+from dsgnav.layers import OBJECTS, PLACES, ROOMS
+from dsgnav.ros_convert import dsg_update_msg, stamp_ns, time_msg
 
 
 def as_array(values: Any, dtype) -> np.ndarray:
@@ -32,18 +35,6 @@ def as_array(values: Any, dtype) -> np.ndarray:
     if isinstance(values, bytes | bytearray | memoryview):
         return np.frombuffer(values, dtype=np.uint8).astype(dtype, copy=False)
     return np.asarray(values).astype(dtype, copy=False)
-
-
-def stamp_ns(stamp: Any) -> int:
-    """Nanoseconds of a builtin_interfaces/Time (any object with sec and nanosec)."""
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def time_msg(ns: int):
-    from builtin_interfaces.msg import Time
-
-    sec, nsec = divmod(int(ns), 1_000_000_000)
-    return Time(sec=sec, nanosec=nsec)
 
 
 def quaternion_yaw(q: Any) -> float:
@@ -153,17 +144,6 @@ def scene_graph_to_msg(graph: SceneGraph, stamp: int):
     return dsg_update_msg(graph.to_binary(), stamp)
 
 
-def dsg_update_msg(payload: bytes, stamp: int):
-    from hydra_msgs.msg import DsgUpdate
-
-    msg = DsgUpdate()
-    msg.header.stamp = time_msg(stamp)
-    msg.header.frame_id = topics.MAP_FRAME
-    msg.layer_contents = bytes(payload)
-    msg.full_update = True
-    return msg
-
-
 def dsg_payload(msg: Any) -> bytes:
     """The spark_dsg binary a DsgUpdate carries."""
     c = msg.layer_contents
@@ -201,21 +181,6 @@ def free_space_from_esdf_slice(msg: Any) -> EsdfFreeSpace:
     h, w = int(msg.height), int(msg.width)
     esdf = as_array(msg.data, np.float32).reshape(h, w)
     return EsdfFreeSpace(esdf, float(msg.resolution), (float(msg.origin_x), float(msg.origin_y)))
-
-
-def esdf_slice_msg(fs: EsdfFreeSpace, stamp: int, z_range: tuple[float, float] = (0.0, 0.0)):
-    """dsgnav_msgs/EsdfSlice of a free-space grid (map frame)."""
-    from dsgnav_msgs.msg import EsdfSlice
-
-    msg = EsdfSlice()
-    msg.header.stamp = time_msg(stamp)
-    msg.header.frame_id = topics.MAP_FRAME
-    msg.resolution = fs.resolution
-    msg.origin_x, msg.origin_y = fs.origin
-    msg.z_min, msg.z_max = float(z_range[0]), float(z_range[1])
-    msg.height, msg.width = (int(s) for s in fs.esdf.shape)
-    msg.data = fs.esdf.ravel()
-    return msg
 
 
 def free_space_from_occupancy(msg: Any) -> EsdfFreeSpace:

@@ -21,9 +21,10 @@ from typing import Protocol
 import numpy as np
 from numba import njit
 
-from dsg_node.dsg import OBJECTS, PLACES, ROOMS, SceneGraph
+from dsg_node.dsg import SceneGraph
 from dsg_node.free_space import EsdfFreeSpace, cell_of, line_free
 from dsg_node.labels import LabelMap
+from dsgnav.layers import OBJECTS, PLACES, ROOMS
 
 
 class DsgSource(Protocol):

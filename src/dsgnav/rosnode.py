@@ -5,6 +5,10 @@ ros2/examples style: refuse stale or missing message packages with one line, ans
 covers bad parameters, config errors and unusable checkpoints, is one error line and
 exit status 2), spin until Ctrl-C / SIGTERM / external shutdown, destroy the node and
 shut down quietly.
+
+Also what every node does with its parameters: a bad one raises `ParameterError` while the
+node is built (one error line, exit 2), and later changes are refused with a reason
+(`refuse_parameter_changes`), since each node reads its parameters once at start-up.
 """
 
 from __future__ import annotations
@@ -15,6 +19,24 @@ from collections.abc import Callable
 from typing import Any
 
 EXIT_BAD_INPUT = 2
+
+
+class ParameterError(ValueError):
+    """A node parameter that cannot be used (the message names it)."""
+
+
+def refuse_parameter_changes(node: Any, prog: str) -> None:
+    """Make `node` refuse every later parameter change with a reason: parameters are read
+    once at start-up, so a change would be accepted and silently do nothing."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    def on_set_parameters(params) -> SetParametersResult:
+        names = ", ".join(p.name for p in params)
+        return SetParametersResult(
+            successful=False, reason=f"{names}: read at start-up; restart {prog}"
+        )
+
+    node.add_on_set_parameters_callback(on_set_parameters)
 
 
 def run_node(

@@ -86,7 +86,7 @@ SEMANTIC = Topic(
     "sensor_msgs/msg/Image",
     STEP_QOS,
     "sim_node",
-    "mono8 semantic class ids of the one label table",
+    "mono8 semantic class ids of the one label table, `dsgnav.labels`",
 )
 ESDF_CROP = Topic(
     "esdf/crop",

@@ -14,7 +14,8 @@ from collections import deque
 
 import numpy as np
 
-from dsg_node.dsg import PLACES, ROOMS, SceneGraph
+from dsg_node.dsg import SceneGraph
+from dsgnav.layers import PLACES, ROOMS
 
 
 def _bfs_path(adj: list[list[int]], start: int, goal_ok) -> list[int] | None:

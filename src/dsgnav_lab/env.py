@@ -2,11 +2,10 @@
 
 This is the first of the two drivers of docs/interfaces.md (the node graph is the
 other). Per episode it does exactly what the nodes do across processes:
-`OfficeSim.reset(scene, seed)`, the ground-truth DSG read back from the spark_dsg binary
-the simulator publishes (`SceneGraph.from_binary(scene.gt_dsg_binary())`), free space
-from the float32 ESDF the simulator publishes, `ObservationBuilder.reset(..., seed)`, and
-`observe(pose)` after every step. So the same (scene, seed, actions) give the same
-observations and metrics in both drivers.
+`OfficeSim.reset(scene, seed)`, the ground-truth DSG and free space read back from what
+the simulator publishes (`dsgnav_lab.scenes.observation_inputs`),
+`ObservationBuilder.reset(..., seed)`, and `observe(pose)` after every step. So the same
+(scene, seed, actions) give the same observations and metrics in both drivers.
 
 Observations are `dsg_node.observation.GraphObservation` objects of varying size, which
 no fixed gymnasium space describes; the declared `observation_space` is a
@@ -23,8 +22,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
 
-from dsg_node.dsg import SceneGraph
-from dsg_node.free_space import EsdfFreeSpace
 from dsg_node.observation import (
     NUM_FEATURES,
     GraphObservation,
@@ -32,6 +29,7 @@ from dsg_node.observation import (
     ObservationConfig,
 )
 from dsgnav.actions import NUM_ACTIONS
+from dsgnav_lab.scenes import observation_inputs
 from sim_node.metrics import EpisodeMetrics
 from sim_node.scene import TRAIN_SCENES, parse_scene_name
 from sim_node.sim import OfficeSim, SimConfig
@@ -55,21 +53,6 @@ class EnvConfig:
             raise ValueError("scenes: need at least one scene")
         for name in self.scenes:
             parse_scene_name(name)
-
-
-class _SceneInputs:
-    """Per-scene inputs of the observation builder, built once (as the nodes receive them)."""
-
-    _cache: dict[str, tuple[SceneGraph, EsdfFreeSpace]] = {}
-
-    @classmethod
-    def get(cls, sim: OfficeSim) -> tuple[SceneGraph, EsdfFreeSpace]:
-        scene = sim.scene
-        if scene.name not in cls._cache:
-            graph = SceneGraph.from_binary(scene.gt_dsg_binary())
-            free = EsdfFreeSpace(np.asarray(scene.esdf, np.float32), scene.resolution, scene.origin)
-            cls._cache[scene.name] = (graph, free)
-        return cls._cache[scene.name]
 
 
 class ObjectSearchEnv(gym.Env):
@@ -109,7 +92,7 @@ class ObjectSearchEnv(gym.Env):
         )
         self.episode_seed = int(seed) if seed is not None else int(rng.integers(2**31))
         self.sim.reset(self.scene_name, self.episode_seed)
-        graph, free = _SceneInputs.get(self.sim)
+        graph, free = observation_inputs(self.scene_name)
         self.builder.reset(graph, free, self.episode_seed)
         obs = self._observe()
         return obs, {"scene": self.scene_name, "seed": self.episode_seed, "collision": False}

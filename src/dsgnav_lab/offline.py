@@ -34,6 +34,8 @@ import numpy as np
 
 from dsg_node.observation import GraphObservation
 from dsgnav import topics as T
+from dsgnav.actions import NUM_ACTIONS
+from dsgnav_lab.ppo import make_optimizer
 from dsgnav_lab.train_config import BCConfig, TrainConfig, model_config
 
 DATASET_FORMAT = "dsgnav-offline-v1"
@@ -108,7 +110,9 @@ def extract_dataset(bags: Iterable[str | Path], progress: bool = False) -> Offli
     from tqdm import tqdm
 
     from dsg_node.ros_convert import observation_from_msg
-    from record_node.bag import BagError, bag_topics, read_episodes, transitions
+    from record_node.bag import BagError
+    from record_node.episodes import read_episodes, transitions
+    from record_node.reader import bag_topics
 
     cols: dict[str, list] = {
         k: []
@@ -298,7 +302,7 @@ def behaviour_cloning(
     returns = torch.as_tensor(ds.discounted_returns(gamma))
     n = len(obs)
     rng = np.random.default_rng(seed)
-    opt = torch.optim.Adam(model.parameters(), lr=bc.learning_rate, eps=1e-5)
+    opt = make_optimizer(model, bc.learning_rate)
     per_epoch = (n + bc.batch_size - 1) // bc.batch_size
     bar = tqdm(total=bc.epochs * per_epoch, unit="batch", desc="bc", disable=quiet)
     rows = []
@@ -390,7 +394,7 @@ def run_behaviour_cloning(
     out.mkdir(parents=True, exist_ok=True)
     save_yaml(cfg, out / "config.yaml")
     acts = ds.arrays["action"]
-    majority = float(np.bincount(acts, minlength=3).max() / len(acts))
+    majority = float(np.bincount(acts, minlength=NUM_ACTIONS).max() / len(acts))
     before = action_agreement(model, ds)
     with (out / "bc_log.csv").open("w", newline="") as f:
         log = csv.DictWriter(f, fieldnames=BC_LOG_FIELDS)

@@ -413,12 +413,11 @@ def ppo_update(
     }
 
 
-def make_optimizer(agent: nn.Module, config: PPOConfig) -> torch.optim.Adam:
-    """Adam as CleanRL sets it up; the fused kernel (one pass over all parameters) is about
-    3x faster than the per-tensor loop on CPU for the 0.5 M parameters of the readout."""
-    return torch.optim.Adam(
-        agent.parameters(), lr=config.learning_rate, eps=config.adam_eps, fused=True
-    )
+def make_optimizer(model: nn.Module, learning_rate: float, eps: float = 1e-5) -> torch.optim.Adam:
+    """The one optimizer of dsgnav's training (PPO and behaviour cloning): Adam as CleanRL
+    sets it up; the fused kernel (one pass over all parameters) is about 3x faster than
+    the per-tensor loop on CPU for the 0.5 M parameters of the readout."""
+    return torch.optim.Adam(model.parameters(), lr=learning_rate, eps=eps, fused=True)
 
 
 def learning_rate_at(config: PPOConfig, update: int) -> float:
@@ -449,17 +448,19 @@ def train(
     stop early (evaluation, checkpointing and progress bars hook in there).
     `start_update` / `start_step` continue a run (resume): the environments and the
     minibatch order are then seeded from (seed, start_update), not replayed from 0.
+    The writer also gets the config as the text `hyperparameters` (as given, before that
+    reseeding).
     """
+    if writer is not None and hasattr(writer, "add_text"):
+        writer.add_text("hyperparameters", hyperparameter_table(config))
     if start_update:
         config = replace(config, seed=config.seed * 1_000_003 + start_update)
     seed_everything(config.seed)
-    optimizer = optimizer or make_optimizer(agent, config)
+    optimizer = optimizer or make_optimizer(agent, config.learning_rate, config.adam_eps)
     collector = RolloutCollector(envs, agent, collate, config)
     collector.global_step = start_step
     buffer = RolloutBuffer(config.rollout_steps, config.num_envs)
     rng = np.random.default_rng(config.seed)
-    if writer is not None and hasattr(writer, "add_text"):
-        writer.add_text("hyperparameters", hyperparameter_table(config))
     stats: dict[str, float] = {}
     t_start = time.perf_counter()
     for update in range(start_update, config.num_updates):

@@ -14,11 +14,19 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from dsg_node.observation import (
+    F_BBOX,
+    F_CATEGORY,
+    F_CLASS,
+    F_ESDF,
+    F_TRAVERSED,
+    NULL_VALUE,
+    NUM_FEATURES,
+    ObservationConfig,
+)
 from dsg_node.prune import gcn_coefficients  # the one GCN normalisation
-
-NUM_FEATURES = 10
-NUM_ACTION_NODES = 8
-LAYER_ACTION, LAYER_OBJECT, LAYER_PLACE, LAYER_ROOM = 0, 2, 3, 4
+from dsgnav.labels import OBJECT_CLASSES, ROOM_CLASSES
+from dsgnav.layers import ACTION, OBJECTS, PLACES, ROOMS
 
 
 @dataclass
@@ -51,7 +59,7 @@ def synthetic_observation(
 ) -> SyntheticObservation:
     """One random office-like graph observation (places on a floor, rooms, objects)."""
     n = int(num_nodes if num_nodes is not None else rng.integers(50, 401))
-    a = NUM_ACTION_NODES if action_layer else 0
+    a = ObservationConfig.num_action_nodes if action_layer else 0
     n_dsg = n - a
     n_rooms = max(1, n_dsg // 25)
     n_places = max(2, int(0.6 * (n_dsg - n_rooms)))
@@ -97,33 +105,34 @@ def synthetic_observation(
     edge_index = _undirected_with_self_loops(np.concatenate(pairs), n, rng)
     layer = np.concatenate(
         [
-            np.full(a, LAYER_ACTION),
-            np.full(n_objects, LAYER_OBJECT),
-            np.full(n_places, LAYER_PLACE),
-            np.full(n_rooms, LAYER_ROOM),
+            np.full(a, ACTION),
+            np.full(n_objects, OBJECTS),
+            np.full(n_places, PLACES),
+            np.full(n_rooms, ROOMS),
         ]
     )
-    feats = np.full((n, NUM_FEATURES), -1.0, np.float32)
+    feats = np.full((n, NUM_FEATURES), NULL_VALUE, np.float32)
     feats[:, 0:2] = xy - robot
-    feats[:, 2] = np.where(layer == LAYER_ROOM, 1.5, 0.0)
-    is_obj = layer == LAYER_OBJECT
-    feats[is_obj, 3:6] = rng.uniform(0.3, 2.0, (n_objects, 3))
-    feats[:, 6] = layer
-    feats[:, 7] = np.where(
-        layer == LAYER_OBJECT,
-        rng.integers(0, 17, n),
-        np.where(layer == LAYER_ROOM, rng.integers(0, 6, n), -1),
+    feats[:, 2] = np.where(layer == ROOMS, 1.5, 0.0)
+    is_obj = layer == OBJECTS
+    feats[is_obj, F_BBOX] = rng.uniform(0.3, 2.0, (n_objects, 3))
+    feats[:, F_CATEGORY] = layer
+    # class column: indices into the object / room class tuples (any values do here)
+    feats[:, F_CLASS] = np.where(
+        layer == OBJECTS,
+        rng.integers(0, len(OBJECT_CLASSES), n),
+        np.where(layer == ROOMS, rng.integers(0, len(ROOM_CLASSES), n), NULL_VALUE),
     )
-    feats[:, 8] = rng.random(n) < 0.3
-    feats[:, 9] = np.where(is_obj, 0.0, rng.uniform(0.1, 2.0, n))
-    feats[layer == LAYER_ROOM, 9] = np.nan
+    feats[:, F_TRAVERSED] = rng.random(n) < 0.3
+    feats[:, F_ESDF] = np.where(is_obj, 0.0, rng.uniform(0.1, 2.0, n))
+    feats[layer == ROOMS, F_ESDF] = np.nan
     return SyntheticObservation(
         features=feats,
         edge_index=edge_index,
         edge_weight=gcn_coefficients(edge_index, n),
         num_action_nodes=a,
         node_layer=layer.astype(np.uint8),
-        node_ids=np.where(layer == LAYER_ACTION, 0, np.arange(n)).astype(np.uint64),
+        node_ids=np.where(layer == ACTION, 0, np.arange(n)).astype(np.uint64),
     )
 
 

@@ -20,7 +20,7 @@ import torch
 
 from dsgnav.config import ConfigError, load_yaml, save_yaml, to_dict
 from dsgnav_lab.env import ObjectSearchVectorEnv
-from dsgnav_lab.ppo import train
+from dsgnav_lab.ppo import make_optimizer, train
 from dsgnav_lab.train_config import TrainConfig, model_config
 from policy_node.model import GraphPolicy
 from policy_node.policies import load_checkpoint, save_checkpoint
@@ -45,7 +45,8 @@ LOG_FIELDS = (
 
 
 class _RunLog:
-    """CSV + TensorBoard + progress bar of one run."""
+    """CSV + TensorBoard + progress bar of one run (`ppo.train` writes its own scalars and
+    the hyperparameter table to `writer`; this adds the episode metrics)."""
 
     def __init__(self, out: Path, total_steps: int, start_step: int, quiet: bool) -> None:
         from torch.utils.tensorboard import SummaryWriter
@@ -94,8 +95,6 @@ class _RunLog:
                     self.writer.add_scalar(f"charts/{k}", row[k], global_step)
         self._csv.writerow(row)
         self._file.flush()
-        for k, v in stats.items():
-            self.writer.add_scalar(k, v, global_step)
         ret = [e["return"] for e in self.recent]
         found = [e["metrics"].targets_found_pct for e in self.recent if "metrics" in e]
         self.bar.set_postfix(
@@ -124,7 +123,7 @@ def run_training(
     ckpt_path = out / "checkpoint.pt"
     torch.set_num_threads(max(1, cfg.torch_threads))
     model = GraphPolicy(model_config(cfg))
-    optimizer = torch.optim.Adam(model.parameters(), lr=cfg.ppo.learning_rate, eps=cfg.ppo.adam_eps)
+    optimizer = make_optimizer(model, cfg.ppo.learning_rate, cfg.ppo.adam_eps)
     start_update, start_step = 0, 0
     if resume:
         if not ckpt_path.is_file():
@@ -176,7 +175,7 @@ def run_training(
             model,
             model.collate,
             optimizer=optimizer,
-            writer=None,
+            writer=log.writer,
             on_update=on_update,
             start_update=start_update,
             start_step=start_step,

@@ -17,9 +17,7 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-# dsgnav.actions values (docs/interfaces.md); kept literal so the baselines import nothing.
-FORWARD, TURN_LEFT, TURN_RIGHT = 0, 1, 2
-NUM_ACTIONS = 3
+from dsgnav.actions import NUM_ACTIONS, Action
 
 
 @runtime_checkable
@@ -72,7 +70,7 @@ class BumpPolicy:
 
     def __init__(self, config: BumpConfig | None = None) -> None:
         self.config = config or BumpConfig()
-        self._turn_action = TURN_LEFT
+        self._turn_action = Action.TURN_LEFT
         self._turns_left = 0
 
     def reset(self, seed: int) -> None:
@@ -80,12 +78,12 @@ class BumpPolicy:
 
     def act(self, obs: Any, rng: np.random.Generator, collided: bool = False) -> int:
         if collided and self._turns_left == 0:
-            self._turn_action = TURN_LEFT if rng.random() < 0.5 else TURN_RIGHT
+            self._turn_action = Action.TURN_LEFT if rng.random() < 0.5 else Action.TURN_RIGHT
             self._turns_left = int(rng.integers(self.config.min_turns, self.config.max_turns + 1))
         if self._turns_left > 0:
             self._turns_left -= 1
             return self._turn_action
-        return FORWARD
+        return Action.FORWARD
 
 
 BASELINES = {"random": RandomPolicy, "bump": BumpPolicy}

@@ -26,7 +26,6 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from dsg_node.labels import CLASS_IDS, TARGET_ROOM_CLASSES
 from dsg_node.observation import (
     F_CATEGORY,
     F_CLASS,
@@ -35,10 +34,9 @@ from dsg_node.observation import (
     GraphObservation,
     ObservationConfig,
 )
-from policy_node.baselines import FORWARD, TURN_LEFT, TURN_RIGHT
-
-PLACE, ROOM, ACTION = 3, 4, 0
-TARGET_ROOM_IDS = np.array([CLASS_IDS[n] for n in TARGET_ROOM_CLASSES])
+from dsgnav.actions import FORWARD_M, TURN_RAD, Action
+from dsgnav.labels import TARGET_ROOM_CLASS_IDS
+from dsgnav.layers import PLACES, ROOMS
 
 
 @dataclass
@@ -73,7 +71,7 @@ class ExplorerPolicy:
         self._travel_id: int | None = None
         self._spin = 0
         self._escape = 0
-        self._turn_dir = TURN_LEFT
+        self._turn_dir = Action.TURN_LEFT
 
     def act(self, obs: GraphObservation, rng: np.random.Generator, collided: bool = False) -> int:
         cfg = self.config
@@ -87,7 +85,7 @@ class ExplorerPolicy:
         xy = f[:, :2].astype(np.float64)
         # robot = virtual node n; free action nodes hang off it
         act_free = f[:a, F_TRAVERSED] > 0.5
-        is_place = cat == PLACE
+        is_place = cat == PLACES
         keep = (src != dst) & (
             (is_place[src] & is_place[dst])
             | ((src < a) & is_place[dst] & act_free[np.minimum(src, a - 1)])
@@ -108,7 +106,7 @@ class ExplorerPolicy:
         goal = self._keep_goal(obs, unvisited, dist)
         if goal is None and unvisited.any():
             bearing_all = np.abs(np.degrees(np.arctan2(xy[:, 1], xy[:, 0])))
-            turn_m = bearing_all / 8.0 * 0.5  # an 8-degree turn costs a 0.5 m step
+            turn_m = bearing_all / math.degrees(TURN_RAD) * FORWARD_M  # a turn costs a step
             cost = dist[:n] + turn_m - cfg.target_room_bonus_m * target_place
             cost = np.where(unvisited, cost, np.inf)
             goal = int(np.argmin(cost))
@@ -131,9 +129,9 @@ class ExplorerPolicy:
         waypoint = self._first_waypoint(goal, pred, n, a, xy)
         bearing = math.degrees(math.atan2(xy[waypoint, 1], xy[waypoint, 0]))
         if abs(bearing) <= cfg.heading_tolerance_deg:
-            return FORWARD  # even if the node 1 m ahead is not free: the move slides
+            return Action.FORWARD  # even if the node 1 m ahead is not free: the move slides
         if abs(bearing) < 120.0:  # behind the robot keep the turn: no left-right dither
-            self._turn_dir = TURN_LEFT if bearing > 0 else TURN_RIGHT
+            self._turn_dir = Action.TURN_LEFT if bearing > 0 else Action.TURN_RIGHT
         return self._turn_dir
 
     # ---- helpers ------------------------------------------------------------------------
@@ -142,7 +140,7 @@ class ExplorerPolicy:
         """bool[N]: places with an edge to a room of a target type."""
         f = obs.features
         src, dst = obs.edge_index
-        target_room = (f[:, F_CATEGORY] == ROOM) & np.isin(f[:, F_CLASS], TARGET_ROOM_IDS)
+        target_room = (f[:, F_CATEGORY] == ROOMS) & np.isin(f[:, F_CLASS], TARGET_ROOM_CLASS_IDS)
         out = np.zeros(obs.num_nodes, bool)
         out[dst[target_room[src] & is_place[dst]]] = True
         return out
@@ -196,11 +194,11 @@ class ExplorerPolicy:
         ang = 2 * np.pi * np.arange(a) / a
         left = esdf[(ang > 0) & (ang < np.pi)].sum()
         right = esdf[ang > np.pi].sum()
-        return TURN_LEFT if left >= right else TURN_RIGHT
+        return Action.TURN_LEFT if left >= right else Action.TURN_RIGHT
 
     def _open_space(self, f: np.ndarray, a: int, collided: bool) -> int:
         """Forward when the way ahead is clear, else turn toward the freer side."""
         if not collided and f[0, F_TRAVERSED] > 0.5 and f[0, F_ESDF] > 0.3:
-            return FORWARD
+            return Action.FORWARD
         self._turn_dir = self._freer_side(f, a)
         return self._turn_dir

@@ -28,6 +28,8 @@ import torch
 from numba import njit
 from torch import nn
 
+from dsg_node.prune import hop_distances
+
 # CSR tensors are "beta" in torch 2.13 but stable for spmm; one warning per process is noise.
 warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta state")
 
@@ -127,34 +129,6 @@ def csr_by_target(
 
 
 @njit(cache=True)
-def hops_to_action_nodes(
-    crow: np.ndarray, col: np.ndarray, is_action: np.ndarray, max_hops: int
-) -> np.ndarray:
-    """Hops from each node to the nearest action node along in-edges (BFS, capped)."""
-    n = crow.shape[0] - 1
-    dist = np.full(n, max_hops + 1, np.int64)
-    queue = np.empty(n, np.int64)
-    head = tail = 0
-    for i in range(n):
-        if is_action[i]:
-            dist[i] = 0
-            queue[tail] = i
-            tail += 1
-    while head < tail:
-        i = queue[head]
-        head += 1
-        if dist[i] >= max_hops:
-            continue
-        for k in range(crow[i], crow[i + 1]):
-            j = col[k]
-            if dist[j] > dist[i] + 1:
-                dist[j] = dist[i] + 1
-                queue[tail] = j
-                tail += 1
-    return dist
-
-
-@njit(cache=True)
 def layer_csr(
     crow: np.ndarray,
     col: np.ndarray,
@@ -223,10 +197,11 @@ def _csr(
 
 
 def receptive_field_plan(
-    crow: np.ndarray, col: np.ndarray, val: np.ndarray, is_action: np.ndarray, num_layers: int
+    crow: np.ndarray, col: np.ndarray, val: np.ndarray, action_rows: np.ndarray, num_layers: int
 ) -> tuple[LayerAdjacency, ...]:
-    """Per-layer adjacencies of a `num_layers` GCN read out at the action nodes."""
-    dist = hops_to_action_nodes(crow, col, is_action, num_layers)
+    """Per-layer adjacencies of a `num_layers` GCN read out at the action nodes (hops walk
+    the in-edges: row i's columns are the nodes that layer reads to compute node i)."""
+    dist = hop_distances(crow, col, action_rows, num_layers)
     plan = []
     for layer in range(1, num_layers + 1):
         col_hops = num_layers + 1 if layer == 1 else num_layers - layer + 1
@@ -297,9 +272,7 @@ def batch_graphs(
         action_rows = np.zeros(0, np.int64)
     layers = None
     if num_action and readout_layers:
-        is_action = np.zeros(total, np.bool_)
-        is_action[action_rows] = True
-        layers = receptive_field_plan(crow, col, val, is_action, readout_layers)
+        layers = receptive_field_plan(crow, col, val, action_rows, readout_layers)
     return GraphBatch(
         x=torch.from_numpy(np.ascontiguousarray(x)),
         full=LayerAdjacency(crow, col, val, (total, total)),

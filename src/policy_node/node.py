@@ -16,6 +16,7 @@ Parameters: `policy` (checkpoint path | random | bump | explorer), `greedy`, `se
 receive; a checkpoint trained on another one is refused with one line and exit 2),
 `cmd_vel` (also publish each command as a timed geometry_msgs/Twist motion primitive for
 a real base: 0.5 m forward or 8 degree turns at `cmd_vel_linear` / `cmd_vel_angular`).
+Like every dsgnav node it reads them once and refuses later changes with a reason.
 """
 
 from __future__ import annotations
@@ -25,8 +26,15 @@ import sys
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+from rclpy.node import Node
+
 from dsg_node.observation import ObservationConfig
+from dsgnav import topics
 from dsgnav.config import to_dict
+from dsgnav.rosnode import ParameterError, refuse_parameter_changes, run_node
+
+PROG = "dsgnav-policy"
 
 # Observation fields that change what the network sees (a checkpoint must match them);
 # the reveal range / field of view and the noise of the studies may differ at evaluation.
@@ -78,161 +86,162 @@ def observation_mismatch(trained: ObservationConfig, configured: ObservationConf
     ]
 
 
-def _make_node(cfg_override: PolicyNodeConfig | None = None):
-    import numpy as np
-    from dsgnav_msgs.msg import DiscreteCommand, EpisodeInfo, EpisodeStatus, GraphObservation
-    from geometry_msgs.msg import Twist
-    from rclpy.node import Node
+class PolicyNode(Node):
+    """Answers every graph observation with one discrete command."""
 
-    from dsg_node.ros_convert import observation_from_msg
-    from dsgnav import topics
-    from dsgnav.config import declare_ros_parameters
-    from policy_node.policies import make_policy, policy_rng, required_observation
+    def __init__(self, **node_kwargs) -> None:
+        """`node_kwargs` go to `rclpy.node.Node` (e.g. `parameter_overrides` in-process)."""
+        super().__init__("policy_node", **node_kwargs)
+        from dsgnav_msgs.msg import DiscreteCommand, EpisodeInfo, EpisodeStatus, GraphObservation
+        from geometry_msgs.msg import Twist
 
-    class PolicyNode(Node):
-        """Answers every graph observation with one discrete command."""
+        from dsg_node import ros_convert
+        from dsgnav.config import declare_ros_parameters
+        from policy_node.policies import make_policy, policy_rng, required_observation
 
-        def __init__(self) -> None:
-            super().__init__("policy_node")
-            self.cfg = declare_ros_parameters(self, cfg_override or PolicyNodeConfig())
-            self.policy = make_policy(self.cfg.policy, greedy=self.cfg.greedy)
-            trained = required_observation(self.policy)
-            if trained is not None and self.cfg.strict_observation:
-                bad = observation_mismatch(trained, self.cfg.observation)
-                if bad:
-                    raise ValueError(
-                        f"policy {self.cfg.policy} was trained on another "
-                        f"observation ({'; '.join(bad)})"
-                    )
-            self.needs_status = self.cfg.wait_for_status
-            self.seeds: dict[int, int] = {}
-            self.collided: dict[tuple[int, int], bool] = {}
-            self.pending: list[Any] = []
-            self.episode = -1
-            self.rng = policy_rng(self.cfg.seed)
-            self.answered: set[tuple[int, int]] = set()
-            q = topics.qos
-            self.pub = self.create_publisher(
-                DiscreteCommand, topics.COMMAND.name, q(topics.COMMAND.qos)
-            )
-            self.twist_pub = (
-                self.create_publisher(Twist, topics.CMD_VEL.name, q(topics.CMD_VEL.qos))
-                if self.cfg.cmd_vel
-                else None
-            )
-            self._twist_timer = None
-            self.create_subscription(
-                GraphObservation,
-                topics.GRAPH_OBSERVATION.name,
-                self.on_observation,
-                q(topics.GRAPH_OBSERVATION.qos),
-            )
-            self.create_subscription(
-                EpisodeInfo, topics.EPISODE_INFO.name, self.on_info, q(topics.EPISODE_INFO.qos)
-            )
-            self.create_subscription(
-                EpisodeStatus,
-                topics.EPISODE_STATUS.name,
-                self.on_status,
-                q(topics.EPISODE_STATUS.qos),
-            )
-            self.get_logger().info(f"policy {self.cfg.policy} ready")
+        self.conv = ros_convert
+        self.cfg = declare_ros_parameters(self, PolicyNodeConfig())
+        self.policy = make_policy(self.cfg.policy, greedy=self.cfg.greedy)
+        trained = required_observation(self.policy)
+        if trained is not None and self.cfg.strict_observation:
+            bad = observation_mismatch(trained, self.cfg.observation)
+            if bad:
+                raise ParameterError(
+                    f"policy {self.cfg.policy} was trained on another "
+                    f"observation ({'; '.join(bad)})"
+                )
+        refuse_parameter_changes(self, PROG)
+        self.needs_status = self.cfg.wait_for_status
+        self.seeds: dict[int, int] = {}
+        self.collided: dict[tuple[int, int], bool] = {}
+        self.pending: list[Any] = []
+        self.episode = -1
+        self.rng = policy_rng(self.cfg.seed)
+        self.answered: set[tuple[int, int]] = set()
+        q = topics.qos
+        self.pub = self.create_publisher(
+            DiscreteCommand, topics.COMMAND.name, q(topics.COMMAND.qos)
+        )
+        self.twist_pub = (
+            self.create_publisher(Twist, topics.CMD_VEL.name, q(topics.CMD_VEL.qos))
+            if self.cfg.cmd_vel
+            else None
+        )
+        self._twist_timer = None
+        self.create_subscription(
+            GraphObservation,
+            topics.GRAPH_OBSERVATION.name,
+            self.on_observation,
+            q(topics.GRAPH_OBSERVATION.qos),
+        )
+        self.create_subscription(
+            EpisodeInfo, topics.EPISODE_INFO.name, self.on_info, q(topics.EPISODE_INFO.qos)
+        )
+        self.create_subscription(
+            EpisodeStatus,
+            topics.EPISODE_STATUS.name,
+            self.on_status,
+            q(topics.EPISODE_STATUS.qos),
+        )
+        self.get_logger().info(f"policy {self.cfg.policy} ready")
 
-        # ---- inputs -----------------------------------------------------------------------
+    # ---- inputs -------------------------------------------------------------------------
 
-        def on_info(self, msg: Any) -> None:
-            self.seeds[int(msg.episode_id)] = int(msg.seed)
-            self.drain()
+    def on_info(self, msg: Any) -> None:
+        self.seeds[int(msg.episode_id)] = int(msg.seed)
+        self.drain()
 
-        def on_status(self, msg: Any) -> None:
-            self.collided[(int(msg.episode_id), int(msg.step))] = bool(msg.collision)
-            self.drain()
+    def on_status(self, msg: Any) -> None:
+        self.collided[(int(msg.episode_id), int(msg.step))] = bool(msg.collision)
+        self.drain()
 
-        def on_observation(self, msg: Any) -> None:
-            self.pending.append(msg)
-            self.drain()
+    def on_observation(self, msg: Any) -> None:
+        self.pending.append(msg)
+        self.drain()
 
-        # ---- decisions ----------------------------------------------------------------------
+    # ---- decisions ----------------------------------------------------------------------
 
-        def ready(self, msg: Any) -> bool:
-            ep, step = int(msg.episode_id), int(msg.step)
-            if ep not in self.seeds and not (ep == 0 and not self.seeds):
-                return False  # wait for this episode's seed
-            return not self.needs_status or step == 0 or (ep, step) in self.collided
+    def ready(self, msg: Any) -> bool:
+        ep, step = int(msg.episode_id), int(msg.step)
+        if ep not in self.seeds and not (ep == 0 and not self.seeds):
+            return False  # wait for this episode's seed
+        return not self.needs_status or step == 0 or (ep, step) in self.collided
 
-        def drain(self) -> None:
-            keep = []
-            for msg in self.pending:
-                if self.ready(msg):
-                    self.decide(msg)
-                else:
-                    keep.append(msg)
-            self.pending = keep
-
-        def decide(self, msg: Any) -> None:
-            ep, step = int(msg.episode_id), int(msg.step)
-            if (ep, step) in self.answered:
-                return
-            if ep != self.episode:
-                seed = self.seeds.get(ep, self.cfg.seed)
-                self.policy.reset(seed)
-                self.rng = policy_rng(seed)
-                self.episode = ep
-                self.answered = {k for k in self.answered if k[0] == ep}
-                self.collided = {k: v for k, v in self.collided.items() if k[0] >= ep}
-            obs = observation_from_msg(msg)
-            collided = bool(self.collided.get((ep, step), False)) if step > 0 else False
-            action = int(self.policy.act(obs, self.rng, collided))
-            self.answered.add((ep, step))
-            out = DiscreteCommand()
-            out.header.stamp = msg.header.stamp
-            out.header.frame_id = topics.BASE_FRAME
-            out.episode_id, out.step, out.action = ep, step, action
-            probs = getattr(self.policy, "last_probs", None)
-            out.action_probs = (
-                np.asarray(probs, np.float32) if probs is not None else np.zeros(0, np.float32)
-            )
-            out.value = float(getattr(self.policy, "last_value", math.nan))
-            self.pub.publish(out)
-            if self.twist_pub is not None:
-                self.start_primitive(action)
-
-        # ---- optional cmd_vel motion primitive --------------------------------------------
-
-        def start_primitive(self, action: int) -> None:
-            """Publish a Twist for as long as the primitive takes, then a zero Twist."""
-            from dsgnav.actions import FORWARD_M, TURN_RAD, Action
-
-            tw = Twist()
-            if action == Action.FORWARD:
-                tw.linear.x = self.cfg.cmd_vel_linear
-                duration = FORWARD_M / self.cfg.cmd_vel_linear
+    def drain(self) -> None:
+        keep = []
+        for msg in self.pending:
+            if self.ready(msg):
+                self.decide(msg)
             else:
-                sign = 1.0 if action == Action.TURN_LEFT else -1.0
-                tw.angular.z = sign * self.cfg.cmd_vel_angular
-                duration = TURN_RAD / self.cfg.cmd_vel_angular
-            if self._twist_timer is not None:
+                keep.append(msg)
+        self.pending = keep
+
+    def decide(self, msg: Any) -> None:
+        from dsgnav_msgs.msg import DiscreteCommand
+
+        ep, step = int(msg.episode_id), int(msg.step)
+        if (ep, step) in self.answered:
+            return
+        if ep != self.episode:
+            from policy_node.policies import policy_rng
+
+            seed = self.seeds.get(ep, self.cfg.seed)
+            self.policy.reset(seed)
+            self.rng = policy_rng(seed)
+            self.episode = ep
+            self.answered = {k for k in self.answered if k[0] == ep}
+            self.collided = {k: v for k, v in self.collided.items() if k[0] >= ep}
+        obs = self.conv.observation_from_msg(msg)
+        collided = bool(self.collided.get((ep, step), False)) if step > 0 else False
+        action = int(self.policy.act(obs, self.rng, collided))
+        self.answered.add((ep, step))
+        out = DiscreteCommand()
+        out.header.stamp = msg.header.stamp
+        out.header.frame_id = topics.BASE_FRAME
+        out.episode_id, out.step, out.action = ep, step, action
+        probs = getattr(self.policy, "last_probs", None)
+        out.action_probs = (
+            np.asarray(probs, np.float32) if probs is not None else np.zeros(0, np.float32)
+        )
+        out.value = float(getattr(self.policy, "last_value", math.nan))
+        self.pub.publish(out)
+        if self.twist_pub is not None:
+            self.start_primitive(action)
+
+    # ---- optional cmd_vel motion primitive ----------------------------------------------
+
+    def start_primitive(self, action: int) -> None:
+        """Publish a Twist for as long as the primitive takes, then a zero Twist."""
+        from geometry_msgs.msg import Twist
+
+        from dsgnav.actions import FORWARD_M, TURN_RAD, Action
+
+        tw = Twist()
+        if action == Action.FORWARD:
+            tw.linear.x = self.cfg.cmd_vel_linear
+            duration = FORWARD_M / self.cfg.cmd_vel_linear
+        else:
+            sign = 1.0 if action == Action.TURN_LEFT else -1.0
+            tw.angular.z = sign * self.cfg.cmd_vel_angular
+            duration = TURN_RAD / self.cfg.cmd_vel_angular
+        if self._twist_timer is not None:
+            self._twist_timer.cancel()
+        end = self.get_clock().now().nanoseconds + int(duration * 1e9)
+
+        def tick() -> None:
+            if self.get_clock().now().nanoseconds >= end:
+                self.twist_pub.publish(Twist())
                 self._twist_timer.cancel()
-            end = self.get_clock().now().nanoseconds + int(duration * 1e9)
+            else:
+                self.twist_pub.publish(tw)
 
-            def tick() -> None:
-                if self.get_clock().now().nanoseconds >= end:
-                    self.twist_pub.publish(Twist())
-                    self._twist_timer.cancel()
-                else:
-                    self.twist_pub.publish(tw)
-
-            self.twist_pub.publish(tw)
-            self._twist_timer = self.create_timer(0.05, tick)
-
-    return PolicyNode
+        self.twist_pub.publish(tw)
+        self._twist_timer = self.create_timer(0.05, tick)
 
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of `dsgnav-policy` (`--ros-args -p policy:=PATH|random|bump|explorer`)."""
-    from dsgnav.rosnode import run_node
-
-    return run_node("dsgnav-policy", __doc__, lambda: _make_node()(), args)
+    return run_node(PROG, __doc__, PolicyNode, args)
 
 
 if __name__ == "__main__":

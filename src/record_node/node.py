@@ -28,7 +28,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from dsgnav import topics as T
-from record_node.bag import DEFAULT_CHUNK_SIZE, BagError, BagWriter, default_bag_name, qos_profiles
+from record_node.bag import BagError, default_bag_name
+from record_node.definitions import qos_profiles
+from record_node.writer import DEFAULT_CHUNK_SIZE, BagWriter
 
 # History depth of the recorder's own subscriptions: reliability and durability are those
 # of dsgnav.topics (so latched topics arrive late and reliable ones are repaired), but the

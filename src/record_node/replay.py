@@ -17,14 +17,9 @@ from collections.abc import Iterable
 from pathlib import Path
 
 from dsgnav import topics as T
-from record_node.bag import (
-    BagError,
-    bag_topics,
-    find_topic,
-    match_topics,
-    read_raw,
-    spec_from_profiles,
-)
+from record_node.bag import BagError
+from record_node.definitions import find_topic, spec_from_profiles
+from record_node.reader import bag_topics, match_topics, read_raw
 
 
 def replay_qos(name: str, recorded_qos: list | None) -> T.QosSpec:

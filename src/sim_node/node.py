@@ -22,15 +22,13 @@ from __future__ import annotations
 
 import sys
 
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+
+from dsgnav.ros_convert import dsg_update_msg, esdf_slice_msg
+from dsgnav.rosnode import ParameterError, refuse_parameter_changes, run_node
 
 PROG = "dsgnav-sim"
 MODES = ("lockstep", "realtime")
-
-
-class ParameterError(ValueError):
-    """A node parameter that cannot be used (the message names it)."""
 
 
 class SimNode(Node):
@@ -74,7 +72,7 @@ class SimNode(Node):
             parse_scene_name(self.scene_name)
         except ValueError as e:
             raise ParameterError(f"scene: {e}") from e
-        self.add_on_set_parameters_callback(self.on_set_parameters)
+        refuse_parameter_changes(self, PROG)
 
         self.sim = OfficeSim(self.config)
         self.dt_ns = round(self.config.step_dt_s * 1e9)
@@ -115,15 +113,6 @@ class SimNode(Node):
             f"{','.join(self.config.sensors) or 'none'}"
         )
 
-    # ---- parameters ---------------------------------------------------------------------
-
-    def on_set_parameters(self, params) -> SetParametersResult:
-        """Parameters are read once at start-up; refuse later changes with a reason."""
-        names = ", ".join(p.name for p in params)
-        return SetParametersResult(
-            successful=False, reason=f"{names}: read at start-up; restart {PROG}"
-        )
-
     # ---- episode ------------------------------------------------------------------------
 
     def stamp_ns(self, step: int) -> int:
@@ -152,10 +141,10 @@ class SimNode(Node):
             from sim_node.scene import PROFILE_Z
 
             self.esdf_pub.publish(
-                conv.esdf_slice_msg(scene.esdf, scene.resolution, scene.origin, PROFILE_Z, start_ns)
+                esdf_slice_msg(scene.esdf, scene.resolution, scene.origin, PROFILE_Z, start_ns)
             )
             self.loaded_scene = scene_name
-        self.gt_pub.publish(conv.dsg_update_msg(scene.gt_dsg_binary(), start_ns))
+        self.gt_pub.publish(dsg_update_msg(scene.gt_dsg_binary(), start_ns))
         info = conv.episode_info_msg(
             start, self.episode_id, self.config, scene.floor_area_m2, start_ns
         )
@@ -237,8 +226,6 @@ class SimNode(Node):
 
 def main(args=None) -> int:
     """Entry point of `dsgnav-sim` (ROS arguments: `--ros-args -p scene:=office-5 ...`)."""
-    from dsgnav.rosnode import run_node
-
     return run_node(PROG, __doc__, SimNode, args)
 
 

@@ -17,7 +17,11 @@ import math
 import numpy as np
 from numba import njit
 
+from dsgnav.actions import Action
+
 SKIN = 1e-3  # contact tolerance, metres
+# plain ints: numba folds globals into the compiled step as constants
+FORWARD, TURN_LEFT = int(Action.FORWARD), int(Action.TURN_LEFT)
 SLIDE_STEP = 0.025  # sliding sub-step, metres
 
 
@@ -169,7 +173,7 @@ def sim_step(
     yaw = state[S_YAW]
     collided = False
     path = 0.0
-    if action == 0:
+    if action == FORWARD:
         nx, ny, path, collided = capsule_move(
             esdf, ox, oy, res, x, y, math.cos(yaw), math.sin(yaw), forward, radius
         )
@@ -179,7 +183,7 @@ def sim_step(
         x = nx
         y = ny
     else:
-        dyaw = turn if action == 1 else -turn
+        dyaw = turn if action == TURN_LEFT else -turn
         yaw = math.atan2(math.sin(yaw + dyaw), math.cos(yaw + dyaw))
         state[S_VX] = 0.0
         state[S_VY] = 0.0

@@ -6,7 +6,7 @@ z range; the rows it covers are the union of its front face and, seen from above
 below, its top or bottom face. Blocks are visited front to back, so the first writer
 of a pixel is the nearest surface. Rows left empty see the floor or the ceiling,
 whose distance is known in closed form. Depth is z-depth along the optical axis, in
-metres; semantic ids and colours come from `sim_node.semantics`.
+metres; semantic ids are those of `dsgnav.labels`, colours from `sim_node.semantics`.
 """
 
 from __future__ import annotations

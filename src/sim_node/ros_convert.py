@@ -1,10 +1,11 @@
-"""Simulator core types -> ROS messages (the sim_node adapter's only message code).
+"""Simulator core types -> ROS messages (the sim_node adapter's own message code).
 
 Every converter takes numpy / core values and a stamp in nanoseconds and fills the message
-from whole arrays (struct-of-arrays, never element by element). The yaw of a pose travels
-as a quaternion; `yaw_quaternion` picks the (z, w) pair, within one ulp of
-(sin(yaw/2), cos(yaw/2)), that `dsg_node.ros_convert.quaternion_yaw` decodes back to the
-very same float, so the node graph sees exactly the poses the in-process driver sees.
+from whole arrays (struct-of-arrays, never element by element); the writers of the
+ground-truth DSG and the ESDF slice are `dsgnav.ros_convert`'s, shared with dsg_node. The
+yaw of a pose travels as a quaternion; `yaw_quaternion` picks the (z, w) pair, within one
+ulp of (sin(yaw/2), cos(yaw/2)), that `dsg_node.ros_convert.quaternion_yaw` decodes back
+to the very same float, so the node graph sees exactly the poses the in-process driver sees.
 """
 
 from __future__ import annotations
@@ -12,14 +13,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from builtin_interfaces.msg import Time
-from dsgnav_msgs.msg import EpisodeInfo, EpisodeStatus, EsdfSlice
+from dsgnav_msgs.msg import EpisodeInfo, EpisodeStatus
 from geometry_msgs.msg import Quaternion
-from hydra_msgs.msg import DsgUpdate
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Image, Imu
 
 from dsgnav import topics
+from dsgnav.ros_convert import time_msg
 from sim_node.metrics import EpisodeMetrics
 from sim_node.sim import EpisodeStart, ImuSample, SimConfig
 from sim_node.sim import Odometry as SimOdometry
@@ -33,12 +33,6 @@ IMAGE_TOPICS = {
     "semantic": (topics.SEMANTIC, "mono8", 1, topics.CAMERA_FRAME),
     "esdf_crop": (topics.ESDF_CROP, "32FC1", 4, topics.BASE_FRAME),
 }
-
-
-def time_msg(stamp_ns: int) -> Time:
-    """builtin_interfaces/Time of a stamp in nanoseconds."""
-    sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
-    return Time(sec=sec, nanosec=nsec)
 
 
 def yaw_quaternion(yaw: float) -> tuple[float, float]:
@@ -97,26 +91,6 @@ def image_msg(sensor: str, image: np.ndarray, stamp_ns: int) -> Image:
     msg.is_bigendian = 0
     msg.step = msg.width * bpp
     msg.data = image.tobytes()
-    return msg
-
-
-def esdf_slice_msg(
-    esdf: np.ndarray,
-    resolution: float,
-    origin: tuple[float, float],
-    z_range: tuple[float, float],
-    stamp_ns: int,
-) -> EsdfSlice:
-    """dsgnav_msgs/EsdfSlice of the scene's global ESDF grid (float32[H, W], map frame)."""
-    esdf = np.ascontiguousarray(esdf, dtype=np.float32)
-    msg = EsdfSlice()
-    msg.header.stamp = time_msg(stamp_ns)
-    msg.header.frame_id = topics.MAP_FRAME
-    msg.resolution = float(resolution)
-    msg.origin_x, msg.origin_y = float(origin[0]), float(origin[1])
-    msg.z_min, msg.z_max = float(z_range[0]), float(z_range[1])
-    msg.height, msg.width = int(esdf.shape[0]), int(esdf.shape[1])
-    msg.data = esdf.ravel()
     return msg
 
 
@@ -180,13 +154,3 @@ def metrics_from_status(msg) -> EpisodeMetrics:
         float(msg.area_explored),
         float(msg.path_length),
     )
-
-
-def dsg_update_msg(payload: bytes, stamp_ns: int) -> DsgUpdate:
-    """hydra_msgs/DsgUpdate carrying a spark_dsg binary as a full snapshot, map frame."""
-    msg = DsgUpdate()
-    msg.header.stamp = time_msg(stamp_ns)
-    msg.header.frame_id = topics.MAP_FRAME
-    msg.layer_contents = bytes(payload)
-    msg.full_update = True
-    return msg

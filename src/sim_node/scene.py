@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
+from dsgnav.labels import CLASS_IDS, TARGET_ROOM_CLASSES
 from sim_node import layout as lay_mod
 from sim_node.layout import CEILING_M, CELL_M, WALL
-from sim_node.semantics import CLASS_ID, TARGET_ROOM_CLASSES
 
 # The paper's environments: floor areas in m^2 (train 1-4, test 5-7).
 OFFICE_AREAS_M2 = {1: 818.0, 2: 844.0, 3: 1167.0, 4: 1059.0, 5: 1407.0, 6: 1882.0, 7: 1567.0}
@@ -292,7 +292,7 @@ def load_scene(name: str) -> Scene:
         SceneRoom(
             r.index,
             r.kind,
-            CLASS_ID[r.kind],
+            CLASS_IDS[r.kind],
             r.x0 * res,
             r.y0 * res,
             r.x1 * res,
@@ -302,7 +302,7 @@ def load_scene(name: str) -> Scene:
         for r in lay.rooms
     ]
     objects = [
-        SceneObject(k, b.kind, CLASS_ID[b.kind], b.room, (b.x0, b.y0, b.z0), (b.x1, b.y1, b.z1))
+        SceneObject(k, b.kind, CLASS_IDS[b.kind], b.room, (b.x0, b.y0, b.z0), (b.x1, b.y1, b.z1))
         for k, b in enumerate(lay.boxes)
     ]
     doors = [(d.x0 * res, d.y0 * res, d.x1 * res, d.y1 * res, d.a, d.b) for d in lay.doors]

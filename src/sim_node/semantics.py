@@ -1,91 +1,46 @@
-"""Semantic classes of the office world: one id space for image pixels and DSG labels.
+"""What the simulator adds to the one label table (`dsgnav.labels`): pixel ids and colours.
 
-Ids are indices into `CLASS_NAMES`. Pixel classes `floor`, `ceiling` and `wall` only
-appear in the semantic image; object classes label DSG layer-2 nodes, room classes
-label DSG layer-4 nodes. The graph's labelspace metadata carries the same id -> name
-map, so consumers map labels by name (`unknown` for anything else).
-
-Colour map (RGB, 0-255) used by the RGB render and the plots: `CLASS_COLORS[id]`.
+The semantic image, the scene's objects and rooms and the ground-truth DSG all use the
+table's class ids; `floor`, `ceiling` and `wall` are pixel classes only. `CLASS_COLORS[id]`
+is the colour (RGB, 0-255) of each class in the RGB render and the plots, indexed like the
+table; every class needs one (a class appended to the table without a colour fails here).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-CLASS_NAMES: tuple[str, ...] = (
-    "unknown",
-    "floor",
-    "ceiling",
-    "wall",
-    # objects (DSG layer 2)
-    "desk",
-    "chair",
-    "table",
-    "conference_table",
-    "cabinet",
-    "shelf",
-    "sofa",
-    "plant",
-    "whiteboard",
-    "printer",
-    "trash_can",
-    "refrigerator",
-    "counter",
-    "sink",
-    "toilet",
-    "coffee_table",
-    "box",
-    # rooms (DSG layer 4)
-    "office",
-    "conference_room",
-    "hallway",
-    "bathroom",
-    "break_room",
-    "storage_room",
-)
-CLASS_ID: dict[str, int] = {n: i for i, n in enumerate(CLASS_NAMES)}
+from dsgnav.labels import CLASS_IDS, CLASS_NAMES
 
-OBJECT_CLASSES: tuple[str, ...] = CLASS_NAMES[4:21]
-ROOM_CLASSES: tuple[str, ...] = CLASS_NAMES[21:]
-TARGET_ROOM_CLASSES: tuple[str, ...] = ("office", "conference_room")
-DISTRACTOR_ROOM_CLASSES: tuple[str, ...] = ("hallway", "bathroom", "break_room", "storage_room")
+FLOOR, CEILING, WALL = CLASS_IDS["floor"], CLASS_IDS["ceiling"], CLASS_IDS["wall"]
 
-UNKNOWN, FLOOR, CEILING, WALL = 0, 1, 2, 3
-
-CLASS_COLORS = np.array(
-    [
-        (0, 0, 0),  # unknown
-        (150, 140, 125),  # floor
-        (235, 235, 230),  # ceiling
-        (205, 200, 190),  # wall
-        (140, 95, 55),  # desk
-        (40, 60, 150),  # chair
-        (170, 120, 70),  # table
-        (110, 70, 40),  # conference_table
-        (120, 120, 130),  # cabinet
-        (150, 110, 80),  # shelf
-        (160, 40, 50),  # sofa
-        (40, 150, 50),  # plant
-        (245, 245, 250),  # whiteboard
-        (60, 60, 60),  # printer
-        (90, 90, 90),  # trash_can
-        (210, 215, 220),  # refrigerator
-        (185, 175, 160),  # counter
-        (170, 200, 220),  # sink
-        (240, 240, 240),  # toilet
-        (130, 90, 60),  # coffee_table
-        (190, 150, 100),  # box
-        (255, 214, 165),  # office
-        (255, 160, 120),  # conference_room
-        (205, 220, 235),  # hallway
-        (170, 225, 225),  # bathroom
-        (200, 235, 180),  # break_room
-        (215, 200, 225),  # storage_room
-    ],
-    dtype=np.uint8,
-)
-
-
-def class_name(label: int) -> str:
-    """Name of a class id; `unknown` for ids outside the table."""
-    return CLASS_NAMES[label] if 0 <= label < len(CLASS_NAMES) else "unknown"
+_COLORS: dict[str, tuple[int, int, int]] = {
+    "unknown": (0, 0, 0),
+    "floor": (150, 140, 125),
+    "ceiling": (235, 235, 230),
+    "wall": (205, 200, 190),
+    "desk": (140, 95, 55),
+    "chair": (40, 60, 150),
+    "table": (170, 120, 70),
+    "conference_table": (110, 70, 40),
+    "cabinet": (120, 120, 130),
+    "shelf": (150, 110, 80),
+    "sofa": (160, 40, 50),
+    "plant": (40, 150, 50),
+    "whiteboard": (245, 245, 250),
+    "printer": (60, 60, 60),
+    "trash_can": (90, 90, 90),
+    "refrigerator": (210, 215, 220),
+    "counter": (185, 175, 160),
+    "sink": (170, 200, 220),
+    "toilet": (240, 240, 240),
+    "coffee_table": (130, 90, 60),
+    "box": (190, 150, 100),
+    "office": (255, 214, 165),
+    "conference_room": (255, 160, 120),
+    "hallway": (205, 220, 235),
+    "bathroom": (170, 225, 225),
+    "break_room": (200, 235, 180),
+    "storage_room": (215, 200, 225),
+}
+CLASS_COLORS = np.array([_COLORS[name] for name in CLASS_NAMES], dtype=np.uint8)

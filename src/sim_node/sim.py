@@ -360,7 +360,7 @@ class OfficeSim:
 
     def render(self, sensors: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
         """Images of the current pose: rgb uint8[H, W, 3], depth float32[H, W] (m),
-        semantic uint8[H, W] (ids of `sim_node.semantics`), esdf_crop float32[N, N]."""
+        semantic uint8[H, W] (class ids of `dsgnav.labels`), esdf_crop float32[N, N]."""
         from sim_node.render import esdf_crop, raycast_images
 
         want = self.config.sensors if sensors is None else tuple(sensors)

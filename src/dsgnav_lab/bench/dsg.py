@@ -20,9 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from dsg_node.dsg import BUILDINGS, ROOMS, SceneGraph
+from dsg_node.dsg import SceneGraph
 from dsg_node.free_space import EsdfFreeSpace
 from dsg_node.observation import ObservationBuilder, ObservationConfig
+from dsgnav.layers import BUILDINGS, ROOMS
 from dsgnav_lab.coverage_walk import coverage_walk
 
 

@@ -47,7 +47,7 @@ def header_stamp_ns(cdr: bytes) -> int:
 
 def count_bag(bag: Path, steps: list[int], step_dt_s: float) -> dict[str, Any]:
     """Dropped messages and the steady-state rate of a recorded lockstep run."""
-    from record_node.bag import read_raw
+    from record_node.reader import read_raw
 
     dt = round(step_dt_s * 1e9)
     expected = {k * dt for k in range(sum(s + 1 for s in steps))}

@@ -43,16 +43,12 @@ def office_observations(
     Two builders see the same poses, one with `prune=False`; observations are sampled
     over whole 400-step episodes so that early (small) and late (large) graphs both occur.
     """
-    from dsg_node.dsg import SceneGraph
-    from dsg_node.free_space import EsdfFreeSpace
     from dsg_node.observation import ObservationBuilder, ObservationConfig
+    from dsgnav_lab.scenes import observation_inputs
     from policy_node.baselines import BumpPolicy
-    from sim_node.scene import load_scene
     from sim_node.sim import OfficeSim, SimConfig
 
-    loaded = load_scene(scene)
-    graph = SceneGraph.from_binary(loaded.gt_dsg_binary())
-    free = EsdfFreeSpace(loaded.esdf, loaded.resolution, loaded.origin)
+    graph, free = observation_inputs(scene)
     sim = OfficeSim(SimConfig())
     builders = (
         ObservationBuilder(ObservationConfig(prune=False)),

@@ -266,7 +266,8 @@ def run_bench(
     steps: int = 400, rate: float = 100.0, episodes: int = 1, out: str | None = None
 ) -> dict:
     """Recorder + publisher processes; the numbers of one run."""
-    from record_node.bag import bag_topics, mcap_path
+    from record_node.bag import mcap_path
+    from record_node.reader import bag_topics
 
     tmp = tempfile.TemporaryDirectory(prefix="dsgnav_bench_")
     bag = Path(out) if out else Path(tmp.name) / "bag"

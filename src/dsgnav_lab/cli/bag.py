@@ -34,7 +34,7 @@ def _bag_error(path: str, e: Exception):
 
 
 def cmd_info(args: argparse.Namespace) -> int:
-    from record_node.bag import bag_info
+    from record_node.info import bag_info
 
     try:
         info = bag_info(args.bag)
@@ -75,7 +75,7 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_recover(args: argparse.Namespace) -> int:
-    from record_node.bag import recover
+    from record_node.recover import recover
 
     try:
         n = recover(args.bag)

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
-from dsgnav_lab.cli.options import scene_observation_inputs
+from dsgnav_lab.cli.options import parse_scene
 
 
 def register(root: Any) -> None:
@@ -91,10 +91,11 @@ def _register_dsg(bench: Any) -> None:
 
 def _bench_dsg(args: argparse.Namespace) -> int:
     from dsgnav_lab.bench.dsg import run_observation_bench
+    from dsgnav_lab.scenes import observation_inputs
 
     if min(args.episodes, args.steps, args.repeats) < 1:
         raise CliError("--episodes, --steps and --repeats must be positive")
-    graph, fs = scene_observation_inputs(args.scene)
+    graph, fs = observation_inputs(parse_scene(args.scene))
     result = {"scene": args.scene}
     result.update(
         run_observation_bench(

@@ -33,6 +33,7 @@ def _register_dataset(root: Any) -> None:
 def _dataset(args: argparse.Namespace) -> int:
     import numpy as np
 
+    from dsgnav.actions import NUM_ACTIONS
     from dsgnav_lab.offline import DatasetError, extract_dataset, save_dataset
     from record_node.bag import BagError
 
@@ -41,7 +42,7 @@ def _dataset(args: argparse.Namespace) -> int:
     except (DatasetError, BagError) as e:
         raise CliError(str(e)) from e
     out = save_dataset(ds, args.out)
-    acts = np.bincount(ds.arrays["action"], minlength=3)
+    acts = np.bincount(ds.arrays["action"], minlength=NUM_ACTIONS)
     print(
         json.dumps(
             {

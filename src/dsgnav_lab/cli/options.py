@@ -40,16 +40,26 @@ def observation_overrides(args: argparse.Namespace) -> dict[str, Any]:
     return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
 
 
-def parse_scenes(text: str) -> tuple[str, ...]:
+def parse_scene(name: str) -> str:
+    """A scene name checked by the simulator's one parser (a bad one is a CliError)."""
     from sim_node.scene import parse_scene_name
 
+    try:
+        parse_scene_name(name)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+    return name
+
+
+def parse_scenes(text: str) -> tuple[str, ...]:
+    """A comma-separated `--scenes` list, each name checked."""
     scenes = tuple(s.strip() for s in text.split(",") if s.strip())
     if not scenes:
         raise CliError("--scenes: give at least one scene name")
     for s in scenes:
         try:
-            parse_scene_name(s)
-        except ValueError as e:
+            parse_scene(s)
+        except CliError as e:
             raise CliError(f"--scenes: {e}") from e
     return scenes
 
@@ -77,18 +87,3 @@ def build_policy(spec: str, greedy: bool, overrides: dict[str, Any]):
         return make_policy(spec, greedy=greedy)
 
     return make, obs
-
-
-def scene_observation_inputs(name: str):
-    """(SceneGraph, EsdfFreeSpace) of a simulator scene: its ground-truth DSG and ESDF."""
-    from dsg_node.dsg import SceneGraph
-    from dsg_node.free_space import EsdfFreeSpace
-    from sim_node.scene import load_scene, parse_scene_name
-
-    try:
-        parse_scene_name(name)
-    except ValueError as e:
-        raise CliError(str(e)) from e
-    scene = load_scene(name)
-    graph = SceneGraph.from_binary(scene.gt_dsg_binary())
-    return graph, EsdfFreeSpace(scene.esdf, scene.resolution, scene.origin)

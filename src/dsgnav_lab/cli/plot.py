@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
-from dsgnav_lab.cli.options import scene_observation_inputs
+from dsgnav_lab.cli.options import parse_scene
 
 
 def register(root: Any) -> None:
@@ -32,10 +32,11 @@ def _register_reveal(plot: Any) -> None:
 def _plot_reveal(args: argparse.Namespace) -> int:
     from dsgnav_lab.coverage_walk import coverage_walk
     from dsgnav_lab.figures.reveal import plot_reveal
+    from dsgnav_lab.scenes import observation_inputs
 
     if not args.out.endswith(".png"):
         raise CliError(f"--out must be a .png file, got {args.out}")
-    graph, fs = scene_observation_inputs(args.scene)
+    graph, fs = observation_inputs(parse_scene(args.scene))
     poses = coverage_walk(graph, 400, seed=args.seed)
     out = plot_reveal(
         graph,

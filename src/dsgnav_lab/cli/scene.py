@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
+from dsgnav_lab.cli.options import parse_scene
 
 
 def register(root: Any) -> None:
@@ -31,13 +32,9 @@ def register(root: Any) -> None:
 
 
 def _scene(name: str):
-    from sim_node.scene import load_scene, parse_scene_name
+    from sim_node.scene import load_scene
 
-    try:
-        parse_scene_name(name)
-    except ValueError as e:
-        raise CliError(str(e)) from e
-    return load_scene(name)
+    return load_scene(parse_scene(name))
 
 
 def _scene_list(args: argparse.Namespace) -> int:

@@ -6,8 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
+from dsgnav.labels import CLASS_IDS, ROOM_CLASSES, TARGET_ROOM_CLASSES
 from sim_node.scene import Scene
-from sim_node.semantics import CLASS_COLORS, CLASS_ID, ROOM_CLASSES
+from sim_node.semantics import CLASS_COLORS
 
 
 def plot_scene(scene: Scene, out: str | Path, show_places: bool = True) -> Path:
@@ -99,9 +100,9 @@ def draw_scene(
             )
     handles = [
         Patch(
-            facecolor=CLASS_COLORS[CLASS_ID[k]] / 255.0,
-            hatch="//" if k in ("office", "conference_room") else None,
-            label=k.replace("_", " ") + (" (target)" if k in ("office", "conference_room") else ""),
+            facecolor=CLASS_COLORS[CLASS_IDS[k]] / 255.0,
+            hatch="//" if k in TARGET_ROOM_CLASSES else None,
+            label=k.replace("_", " ") + (" (target)" if k in TARGET_ROOM_CLASSES else ""),
         )
         for k in ROOM_CLASSES
     ]

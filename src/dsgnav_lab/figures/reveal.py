@@ -6,9 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from dsg_node.dsg import OBJECTS, PLACES, ROOMS, SceneGraph
+from dsg_node.dsg import SceneGraph
 from dsg_node.free_space import EsdfFreeSpace
 from dsg_node.observation import ObservationBuilder, ObservationConfig
+from dsgnav.layers import OBJECTS, PLACES, ROOMS
 
 LAYER_STYLE = {  # layer: (colour, marker size, label)
     PLACES: ("tab:blue", 6, "places"),

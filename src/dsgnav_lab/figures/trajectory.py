@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from dsgnav import topics as T
+from dsgnav.ros_convert import stamp_ns
 
 
 @dataclass
@@ -44,7 +45,9 @@ def found_targets(path_xy: np.ndarray, targets_xy: np.ndarray, radius: float) ->
 
 def read_trajectories(bag: str | Path, max_episodes: int | None = None) -> list[EpisodeTrajectory]:
     """The bag's episodes that took at least one step, in order (the first `max_episodes`)."""
-    from record_node.bag import BagError, bag_topics, read_episodes, read_messages
+    from record_node.bag import BagError
+    from record_node.episodes import read_episodes
+    from record_node.reader import bag_topics, read_messages
 
     recorded = {t.type: t.name for t in bag_topics(bag)}
     need = (T.ODOM, T.EPISODE_INFO, T.EPISODE_STATUS)
@@ -57,13 +60,13 @@ def read_trajectories(bag: str | Path, max_episodes: int | None = None) -> list[
     episodes = [ep for ep in read_episodes(bag, [status_topic]) if ep.info is not None]
     # odometry carries no episode id: an episode owns the stamps from its EpisodeInfo's to
     # the next one's (the simulated clock only moves forward), whatever the arrival order
-    starts = np.array([_ns(ep.info.header.stamp) for ep in episodes], np.int64)
+    starts = np.array([stamp_ns(ep.info.header.stamp) for ep in episodes], np.int64)
     paths: list[list[tuple[int, float, float]]] = [[] for _ in episodes]
     for _, _, m in read_messages(bag, [recorded[T.ODOM.type]]):
-        k = int(np.searchsorted(starts, _ns(m.header.stamp), side="right")) - 1
+        k = int(np.searchsorted(starts, stamp_ns(m.header.stamp), side="right")) - 1
         if k >= 0:
             p = m.pose.pose.position
-            paths[k].append((_ns(m.header.stamp), p.x, p.y))
+            paths[k].append((stamp_ns(m.header.stamp), p.x, p.y))
     out: list[EpisodeTrajectory] = []
     for ep, path in zip(episodes, paths, strict=True):
         statuses = ep.topic(status_topic)
@@ -92,10 +95,6 @@ def read_trajectories(bag: str | Path, max_episodes: int | None = None) -> list[
         if max_episodes is not None and len(out) >= max_episodes:
             break
     return out
-
-
-def _ns(stamp) -> int:
-    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
 
 
 def plot_trajectories(

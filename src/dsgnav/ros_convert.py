@@ -1,0 +1,69 @@
+"""Message conversion every node shares: stamps, the DSG snapshot, the ESDF slice.
+
+The simulator writes the ground-truth DSG and the global ESDF slice, the scene-graph node
+writes its accumulated DSG and reads both: one writer per message type, from plain values
+(bytes, numpy arrays, floats), so the base needs no type of the packages above it.
+Message classes are imported where a message is built, so that `stamp_ns` also works
+without the interface packages (offline bag tools).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from dsgnav import topics
+
+if TYPE_CHECKING:
+    from builtin_interfaces.msg import Time
+    from dsgnav_msgs.msg import EsdfSlice
+    from hydra_msgs.msg import DsgUpdate
+
+
+def stamp_ns(stamp: Any) -> int:
+    """Nanoseconds of a builtin_interfaces/Time (any object with sec and nanosec)."""
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def time_msg(ns: int) -> Time:
+    """builtin_interfaces/Time of a stamp in nanoseconds."""
+    from builtin_interfaces.msg import Time
+
+    sec, nsec = divmod(int(ns), 1_000_000_000)
+    return Time(sec=sec, nanosec=nsec)
+
+
+def dsg_update_msg(payload: bytes, stamp: int) -> DsgUpdate:
+    """hydra_msgs/DsgUpdate carrying a spark_dsg binary as a full snapshot, map frame."""
+    from hydra_msgs.msg import DsgUpdate
+
+    msg = DsgUpdate()
+    msg.header.stamp = time_msg(stamp)
+    msg.header.frame_id = topics.MAP_FRAME
+    msg.layer_contents = bytes(payload)
+    msg.full_update = True
+    return msg
+
+
+def esdf_slice_msg(
+    esdf: np.ndarray,
+    resolution: float,
+    origin: tuple[float, float],
+    z_range: tuple[float, float],
+    stamp: int,
+) -> EsdfSlice:
+    """dsgnav_msgs/EsdfSlice of a global ESDF grid (float32[H, W], map frame; `origin` is
+    the map position of cell (0, 0), `z_range` the heights the slice was taken over)."""
+    from dsgnav_msgs.msg import EsdfSlice
+
+    esdf = np.ascontiguousarray(esdf, dtype=np.float32)
+    msg = EsdfSlice()
+    msg.header.stamp = time_msg(stamp)
+    msg.header.frame_id = topics.MAP_FRAME
+    msg.resolution = float(resolution)
+    msg.origin_x, msg.origin_y = float(origin[0]), float(origin[1])
+    msg.z_min, msg.z_max = float(z_range[0]), float(z_range[1])
+    msg.height, msg.width = int(esdf.shape[0]), int(esdf.shape[1])
+    msg.data = esdf.ravel()
+    return msg

@@ -1,0 +1,25 @@
+"""A simulator scene as dsg_node receives it: its ground-truth DSG and its free space.
+
+On the node graph sim_node publishes a scene's ground-truth DSG as a spark_dsg binary
+(`dsg/ground_truth`) and its float32 ESDF slice (`esdf/slice`), and dsg_node reads them
+back into a `SceneGraph` and an `EsdfFreeSpace`. The in-process drivers (environment,
+benchmarks, figures) take them from here, built the same way, so that they see exactly
+what the nodes see. Built once per scene and process: callers only read them.
+"""
+
+from __future__ import annotations
+
+import functools
+
+from dsg_node.dsg import SceneGraph
+from dsg_node.free_space import EsdfFreeSpace
+from sim_node.scene import load_scene
+
+
+@functools.lru_cache(maxsize=64)
+def observation_inputs(scene_name: str) -> tuple[SceneGraph, EsdfFreeSpace]:
+    """(ground-truth SceneGraph, EsdfFreeSpace) of a scene, as the observation builder
+    takes them; ValueError for an unknown scene name (`sim_node.scene.parse_scene_name`)."""
+    scene = load_scene(scene_name)
+    graph = SceneGraph.from_binary(scene.gt_dsg_binary())
+    return graph, EsdfFreeSpace(scene.esdf, scene.resolution, scene.origin)

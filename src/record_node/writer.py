@@ -1,0 +1,173 @@
+"""Writing a rosbag2 (MCAP, Jazzy layout) bag: `BagWriter`.
+
+As `ros2 bag record -s mcap` writes it: profile `ros2`, one `ros2msg` schema per type,
+`cdr` channels carrying `offered_qos_profiles` and the type hash, zstd-compressed chunks,
+the `rosbag2` metadata record at the end, then metadata.yaml.
+
+Writing is incremental: each chunk is written to the file as soon as it is full (or when
+`flush()` forces it), so a recorder that is killed outright (SIGKILL) leaves every
+completed chunk on disk; `record_node.recover` turns such a truncated file back into a
+complete bag.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from record_node.bag import BagError, write_metadata_yaml
+from record_node.definitions import (
+    TopicRecord,
+    channel_metadata,
+    message_definition,
+    normalize_type,
+    type_hash,
+)
+
+ROSBAG2_VERSION = 9  # Jazzy
+ROS_DISTRO = "jazzy"
+DEFAULT_CHUNK_SIZE = 1 << 20  # bytes of uncompressed messages per chunk (as rosbag2's mcap)
+
+
+class BagWriter:
+    """Writes one rosbag2 directory incrementally; `close()` completes it.
+
+    Not thread-safe: one thread writes. Every full chunk goes to the OS at once.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        chunk_size: int = DEFAULT_CHUNK_SIZE,
+        compression: str = "zstd",
+        mcap_name: str | None = None,
+    ):
+        from mcap.writer import CompressionType, Writer
+
+        self.path = Path(path)
+        if self.path.exists():
+            raise BagError(f"{self.path}: already exists (one bag per run)")
+        self.path.mkdir(parents=True)
+        self.mcap_name = mcap_name or f"{self.path.name}_0.mcap"
+        self._file = open(self.path / self.mcap_name, "wb")  # noqa: SIM115 (closed in close)
+        comp = {
+            "zstd": CompressionType.ZSTD,
+            "lz4": CompressionType.LZ4,
+            "none": CompressionType.NONE,
+        }[compression]
+        self._writer = Writer(self._file, chunk_size=chunk_size, compression=comp)
+        from dsgnav import __version__ as ver
+
+        self._writer.start(profile="ros2", library=f"dsgnav {ver} (rosbag2 mcap layout)")
+        self.topics: dict[str, TopicRecord] = {}
+        self._schemas: dict[str, int] = {}
+        self.start_ns: int | None = None
+        self.end_ns: int | None = None
+        self._closed = False
+        self._written = 0
+
+    def add_topic(self, name: str, type_name: str, qos: list[dict[str, Any]]) -> int:
+        """Register a topic (once); returns its channel id."""
+        if name in self.topics:
+            return self.topics[name].channel_id
+        t = normalize_type(type_name)
+        if t not in self._schemas:
+            self._schemas[t] = self._writer.register_schema(
+                name=t, encoding="ros2msg", data=message_definition(t).encode()
+            )
+        cid = self._writer.register_channel(
+            topic=name,
+            message_encoding="cdr",
+            schema_id=self._schemas[t],
+            metadata=channel_metadata(t, qos),
+        )
+        self.topics[name] = TopicRecord(name, t, qos, channel_id=cid)
+        return cid
+
+    def write(self, name: str, data: bytes, log_time: int, publish_time: int = 0) -> None:
+        """Append one serialized (CDR) message of a registered topic."""
+        rec = self.topics[name]
+        self._writer.add_message(
+            rec.channel_id,
+            log_time=log_time,
+            data=data,
+            publish_time=publish_time or log_time,
+            sequence=rec.count,
+        )
+        rec.count += 1
+        self.start_ns = log_time if self.start_ns is None else min(self.start_ns, log_time)
+        self.end_ns = log_time if self.end_ns is None else max(self.end_ns, log_time)
+        self._written += 1
+
+    def flush(self) -> None:
+        """Close the open chunk (if any) and hand everything to the OS (survives SIGKILL)."""
+        if self._written:
+            finalize = getattr(self._writer, "_Writer__finalize_chunk", None)
+            if finalize is not None:  # mcap has no public "close this chunk" call
+                finalize()
+            self._written = 0
+        self._file.flush()
+
+    @property
+    def message_count(self) -> int:
+        return sum(t.count for t in self.topics.values())
+
+    def metadata(self) -> dict[str, Any]:
+        """The `rosbag2_bagfile_information` mapping of metadata.yaml."""
+        start = self.start_ns or 0
+        duration = (self.end_ns - start) if self.end_ns is not None else 0
+        return {
+            "version": ROSBAG2_VERSION,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": self.message_count,
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": t.name,
+                        "type": t.type,
+                        "serialization_format": "cdr",
+                        "offered_qos_profiles": t.qos,
+                        "type_description_hash": type_hash(t.type),
+                    },
+                    "message_count": t.count,
+                }
+                for t in self.topics.values()
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [self.mcap_name],
+            "files": [
+                {
+                    "path": self.mcap_name,
+                    "starting_time": {"nanoseconds_since_epoch": start},
+                    "duration": {"nanoseconds": duration},
+                    "message_count": self.message_count,
+                }
+            ],
+            "custom_data": None,
+            "ros_distro": ROS_DISTRO,
+        }
+
+    def close(self) -> None:
+        """Write the rosbag2 metadata record, the MCAP summary and metadata.yaml."""
+        if self._closed:
+            return
+        self._closed = True
+        info = self.metadata()
+        self._writer.add_metadata(
+            "rosbag2",
+            {
+                "serialized_metadata": yaml.safe_dump(info, sort_keys=False),
+                "ROS_DISTRO": ROS_DISTRO,
+            },
+        )
+        self._writer.finish()
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+        write_metadata_yaml(self.path, info)
