@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
-from pathlib import Path
 from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
@@ -14,6 +12,7 @@ from dsgnav_lab.cli.options import (
     build_policy,
     observation_overrides,
     parse_scenes,
+    print_report,
 )
 
 
@@ -60,13 +59,7 @@ def _eval(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from dsgnav_lab.env import EnvConfig
-    from dsgnav_lab.evaluate import (
-        actions_digest,
-        episode_seed,
-        evaluation_report,
-        report_markdown,
-        run_episodes,
-    )
+    from dsgnav_lab.evaluate import episode_seed, run_episodes
 
     if args.episodes < 1 or args.num_envs < 1:
         raise CliError("--episodes and --num-envs must be >= 1")
@@ -91,11 +84,6 @@ def _eval(args: argparse.Namespace) -> int:
         "num_envs": args.num_envs,
         "greedy": args.greedy,
         "observation_overrides": overrides,
-        "actions_digest": actions_digest(records),
     }
-    report = evaluation_report(args.policy, records, settings)
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(report, indent=1))
-    print(report_markdown(report))
+    print_report(args.policy, records, settings, args.json)
     return 0

@@ -40,14 +40,15 @@ def observation_overrides(args: argparse.Namespace) -> dict[str, Any]:
     return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
 
 
-def parse_scene(name: str) -> str:
-    """A scene name checked by the simulator's one parser (a bad one is a CliError)."""
+def parse_scene(name: str, flag: str = "") -> str:
+    """A scene name checked by the simulator's one parser (a bad one is a CliError,
+    prefixed with the flag that gave it)."""
     from sim_node.scene import parse_scene_name
 
     try:
         parse_scene_name(name)
     except ValueError as e:
-        raise CliError(str(e)) from e
+        raise CliError(f"{flag}: {e}" if flag else str(e)) from e
     return name
 
 
@@ -87,3 +88,22 @@ def build_policy(spec: str, greedy: bool, overrides: dict[str, Any]):
         return make_policy(spec, greedy=greedy)
 
     return make, obs
+
+
+def print_report(
+    policy: str, records: list, settings: dict[str, Any], json_out: str | None
+) -> None:
+    """The evaluation report of `dsgnav eval` and `dsgnav run` (one format for both
+    drivers): the markdown table on stdout and, with --json, every episode in a file."""
+    import json
+    from pathlib import Path
+
+    from dsgnav_lab.evaluate import actions_digest, evaluation_report, report_markdown
+
+    report = evaluation_report(
+        policy, records, {**settings, "actions_digest": actions_digest(records)}
+    )
+    if json_out:
+        Path(json_out).parent.mkdir(parents=True, exist_ok=True)
+        Path(json_out).write_text(json.dumps(report, indent=1))
+    print(report_markdown(report))

@@ -75,20 +75,19 @@ def register(root: Any) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from dsgnav_lab.cli.options import build_policy, observation_overrides
-    from dsgnav_lab.evaluate import actions_digest, evaluation_report, report_markdown
+    from dsgnav_lab.cli.options import (
+        build_policy,
+        observation_overrides,
+        parse_scene,
+        print_report,
+    )
     from dsgnav_lab.node_graph import NodeDied, NodeGraphError, RunSpec, run_node_graph
 
     if args.episodes < 1:
         raise CliError("--episodes must be >= 1")
     if args.dsg_source != "reveal":
         return _run_external_source(args)
-    from sim_node.scene import parse_scene_name
-
-    try:
-        parse_scene_name(args.scene)
-    except ValueError as e:
-        raise CliError(f"--scene: {e}") from e
+    parse_scene(args.scene, "--scene")
     overrides = observation_overrides(args)
     _, obs = build_policy(args.policy, args.greedy, overrides)
     if args.record and Path(args.record).exists():
@@ -133,13 +132,8 @@ def _run(args: argparse.Namespace) -> int:
         "seed": args.seed,
         "greedy": args.greedy,
         "observation_overrides": overrides,
-        "actions_digest": actions_digest(records),
     }
-    report = evaluation_report(args.policy, records, settings)
-    if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(json.dumps(report, indent=1))
-    print(report_markdown(report))
+    print_report(args.policy, records, settings, args.json)
     if args.record:
         print(f"bag: {args.record}")
     return 0
