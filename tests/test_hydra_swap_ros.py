@@ -1,4 +1,4 @@
-"""Issue 6: `dsgnav run --dsg-source hydra|file:PATH` drives a robot from a real Hydra graph."""
+"""`dsgnav run --dsg-source hydra|file:PATH` drives a robot from a real Hydra graph."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Issue 6: `dsgnav replay` publishes a bag's messages, byte for byte, in order, on time."""
+"""`dsgnav replay` publishes a bag's messages, byte for byte, in order, on time."""
 
 from __future__ import annotations
 

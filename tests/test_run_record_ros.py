@@ -1,4 +1,4 @@
-"""Issue 6 items 4-5: `dsgnav run --record` records every message; replaying the sim_node
+"""`dsgnav run --record` records every message; replaying the sim_node
 topics of that bag into a fresh dsg_node + policy_node reproduces what was recorded."""
 
 from __future__ import annotations
