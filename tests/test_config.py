@@ -95,3 +95,19 @@ def test_ros_parameters_declared_on_a_real_node():
         node.destroy_node()
     finally:
         rclpy.shutdown(context=ctx)
+
+
+def test_train_config_chooses_the_office_generator(tmp_path):
+    """`env: {sim: {generator: N}}` in a train config picks the office generator version
+    (default: the current one); an unknown version is one ConfigError naming the key."""
+    from dsgnav_lab.train_config import TrainConfig
+    from sim_node.layout import GENERATOR_VERSION
+
+    p = tmp_path / "c.yaml"
+    p.write_text("env: {scenes: [office-5], sim: {generator: 1}}\n")
+    assert load_yaml(TrainConfig, p).env.sim.generator == 1
+    assert TrainConfig().env.sim.generator == GENERATOR_VERSION
+    p.write_text("env: {sim: {generator: 9}}\n")
+    with pytest.raises(ConfigError, match=r"env\.sim: generator version 9 is unknown") as e:
+        load_yaml(TrainConfig, p)
+    assert "\n" not in str(e.value)

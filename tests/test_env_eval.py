@@ -13,7 +13,8 @@ import pytest
 
 from dsg_node.observation import ObservationConfig
 from dsgnav_lab.env import ENV_ID, EnvConfig, ObjectSearchEnv, ObjectSearchVectorEnv
-from dsgnav_lab.evaluate import episode_seed, evaluation_report, run_episodes
+from dsgnav_lab.evaluate import episode_seed, evaluation_report, report_markdown, run_episodes
+from dsgnav_lab.stats import DIAGNOSTICS, METRICS
 from policy_node.model import GraphPolicy, ModelConfig
 from policy_node.policies import (
     CheckpointError,
@@ -94,6 +95,12 @@ def test_run_episodes_batched_equals_single_for_scripted():
     assert report["overall"]["episodes"] == 3
     lo, hi = report["overall"]["targets_found_pct"]["ci95"]
     assert lo <= report["overall"]["targets_found_pct"]["mean"] <= hi
+    # the diagnostics are summarized beside the paper's measures, in their own table
+    assert set(report["overall"]) == {*METRICS, *DIAGNOSTICS, "episodes"}
+    paper, diag = report_markdown(report), report_markdown(report, DIAGNOSTICS)
+    assert "Collisions slid" not in paper and diag.startswith("| Method | Target floor covered %")
+    blocked = np.mean([r.metrics["collisions_blocked"] for r in one])
+    assert report["overall"]["collisions_blocked"]["mean"] == pytest.approx(blocked)
 
 
 def test_checkpoint_round_trip_and_refusals(tmp_path):
@@ -104,6 +111,9 @@ def test_checkpoint_round_trip_and_refusals(tmp_path):
     save_checkpoint(path, model, obs_cfg, {"global_step": 5})
     ck = load_checkpoint(path)
     assert ck.observation == obs_cfg and ck.raw["global_step"] == 5
+    assert ck.generator == 1  # no generator_version: made before the versions, on version 1
+    save_checkpoint(path, model, obs_cfg, {"generator_version": 2})
+    assert load_checkpoint(path).generator == 2
     for k, v in model.state_dict().items():
         assert (ck.model.state_dict()[k] == v).all()
     bad = tmp_path / "bad.pt"
@@ -140,13 +150,41 @@ def test_eval_cli_writes_report_and_rejects_bad_input(tmp_path):
     rep = json.loads(out.read_text())
     assert set(rep["overall"]["targets_found_pct"]) == {"mean", "ci95"}
     assert [e["seed"] for e in rep["episodes"]] == [0, 1]
+    assert rep["settings"]["generator"] == 2 and "trained_on_generator" not in rep["settings"]
     assert "| random office-1 |" in r.stdout
-    for argv, needle in ((["--scenes", "office-99"], "office-99"), (["--policy", "nope"], "nope")):
+    for argv, needle in (
+        (["--scenes", "office-99"], "office-99"),
+        (["--policy", "nope"], "nope"),
+        (["--generator", "9"], "--generator: generator version 9 is unknown"),
+    ):
         args = ["eval", "--policy", "random", "--episodes", "1", *argv]
         r = subprocess.run(
             [str(BIN / "dsgnav"), *args], capture_output=True, text=True, timeout=120
         )
         assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr
+        assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_eval_of_a_checkpoint_names_its_training_generator(tmp_path, capsys):
+    """`dsgnav eval` of a checkpoint writes the version it was trained on beside the one it
+    ran under, with one stderr note when they differ (none when they agree)."""
+    from dsgnav_lab.cli import build_parser
+    from dsgnav_lab.cli.options import note_generator
+
+    ck, out = tmp_path / "old.pt", tmp_path / "r.json"
+    save_checkpoint(ck, GraphPolicy(ModelConfig()), ObservationConfig())  # old: version 1
+    args = build_parser().parse_args(
+        ["eval", "--policy", str(ck), "--scenes", "office-1", "--episodes", "1"]
+        + ["--num-envs", "1", "--quiet", "--json", str(out), "--generator", "2"]
+    )
+    assert args.func(args) == 0
+    err = capsys.readouterr().err
+    assert err.count("trained on generator version 1, evaluated on version 2") == 1
+    settings = json.loads(out.read_text())["settings"]
+    assert (settings["generator"], settings["trained_on_generator"]) == (2, 1)
+    note_generator(1, 1)
+    note_generator(None, 2)  # a named policy was trained on nothing
+    assert capsys.readouterr().err == ""
 
 
 def test_train_smoke_and_resume(tmp_path):
@@ -154,7 +192,7 @@ def test_train_smoke_and_resume(tmp_path):
     cfg = tmp_path / "c.yaml"
     cfg.write_text(
         "torch_threads: 1\nppo: {num_envs: 2, batch_size: 64, minibatch_size: 32,"
-        " update_epochs: 1, total_steps: 128}\nenv: {scenes: [office-1]}\n"
+        " update_epochs: 1, total_steps: 128}\nenv: {scenes: [office-1], sim: {generator: 1}}\n"
     )
     run = tmp_path / "run"
     dsgnav = str(BIN / "dsgnav")
@@ -168,6 +206,8 @@ def test_train_smoke_and_resume(tmp_path):
     assert json.loads(r.stdout.strip().splitlines()[-1])["global_step"] == 128
     ck = load_checkpoint(run / "checkpoint.pt")
     assert ck.raw["global_step"] == 128 and ck.raw["update"] == 1
+    for name in ("checkpoint.pt", "policy.pt"):  # the version the config asked for
+        assert load_checkpoint(run / name).raw["generator_version"] == 1
     r = subprocess.run(
         [dsgnav, "train", str(cfg), "--out", str(run), "--resume", "--steps", "256", "--quiet"],
         capture_output=True,

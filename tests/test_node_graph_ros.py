@@ -16,6 +16,7 @@ from dsg_node.observation import ObservationConfig
 from dsgnav_lab.env import EnvConfig
 from dsgnav_lab.evaluate import episode_seed, run_episodes
 from dsgnav_lab.node_graph import RunSpec, run_node_graph
+from dsgnav_lab.stats import DIAGNOSTICS, METRICS
 from policy_node.model import GraphPolicy, ModelConfig
 from policy_node.policies import make_policy, save_checkpoint
 from sim_node.sim import SimConfig
@@ -47,7 +48,8 @@ def _alive(pid: int) -> bool:
 
 
 def test_run_equals_eval_cli(tmp_path):
-    """`dsgnav run` and `dsgnav eval --num-envs 1`: identical actions and metrics per episode."""
+    """`dsgnav run` and `dsgnav eval --num-envs 1`: identical actions and metrics per episode
+    (the paper's measures and the difficulty diagnostics), and the same two tables."""
     args = ["--policy", "explorer", "--episodes", "2", "--seed", "3"]
     run = subprocess.run(
         [
@@ -88,9 +90,12 @@ def test_run_equals_eval_cli(tmp_path):
     for ea, eb in zip(a, b, strict=True):
         assert len(ea["actions"]) == 400
         assert ea["actions"] == eb["actions"]
+        assert set(METRICS) | set(DIAGNOSTICS) <= set(ea["metrics"])
         assert ea["metrics"] == eb["metrics"]
+        assert ea["metrics"]["target_floor_covered"] > 0
     # the same table, from the same code
     assert run.stdout.split("\n", 2)[2] == ev.stdout.split("\n", 2)[2]
+    assert "\ndiagnostics\n" in run.stdout and "| Target floor covered % |" in run.stdout
 
 
 def test_run_equals_in_process_for_a_gnn_checkpoint(tmp_path):

@@ -43,6 +43,7 @@ def _spec(bag: Path | None = None) -> RunSpec:
     return RunSpec(
         policy="explorer",
         scene="office-5",
+        generator=1,  # not the default: the launcher must pass it on to sim_node
         episodes=1,
         seed=4,
         record=bag,
@@ -92,6 +93,7 @@ def test_run_record_bag_holds_every_step_and_decodes_with_both_readers(recorded)
     steps = len(records[0].actions)
     assert 0 < steps <= MAX_STEPS
     [info] = by_rosbags["/episode/info"]  # no start-up episode: exactly the one that ran
+    assert (info["scene_name"], info["generator_version"]) == ("office-5", 1)
     statuses = by_rosbags["/episode/status"]
     assert [s["step"] for s in statuses] == list(range(steps + 1))
     assert statuses[-1]["done"] and not any(s["done"] for s in statuses[:-1])
@@ -108,7 +110,8 @@ def test_run_record_bag_holds_every_step_and_decodes_with_both_readers(recorded)
 
 
 def test_bag_info_lists_the_recorded_episode(recorded):
-    """`dsgnav bag info --json` names the episode: scene, seed, steps, done."""
+    """`dsgnav bag info --json` names the episode: scene, generator version, seed, steps,
+    done."""
     bag, records = recorded
     out = subprocess.run(
         [str(DSGNAV), "bag", "info", str(bag), "--json"], capture_output=True, text=True, timeout=60
@@ -116,8 +119,9 @@ def test_bag_info_lists_the_recorded_episode(recorded):
     assert out.returncode == 0, out.stderr
     info = json.loads(out.stdout.strip().splitlines()[-1])
     [ep] = info["episodes"]
-    assert (ep["scene"], ep["seed"], ep["steps"], ep["done"]) == (
+    assert (ep["scene"], ep["generator"], ep["seed"], ep["steps"], ep["done"]) == (
         "office-5",
+        1,
         records[0].seed,
         len(records[0].actions),
         True,

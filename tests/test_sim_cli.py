@@ -10,6 +10,7 @@ import spark_dsg as sd
 
 from dsgnav_lab.cli import build_parser
 from dsgnav_lab.cli.errors import CliError
+from sim_node.layout import GENERATOR_VERSION
 
 
 def _run(argv):
@@ -24,19 +25,34 @@ def test_scene_export_writes_dsg_grids_and_metadata(tmp_path):
     esdf = np.load(tmp_path / "esdf.npy")
     occ = np.load(tmp_path / "occupancy.npy")
     assert meta["resolution"] == 0.1 and len(meta["origin"]) == 2
+    assert meta["generator"] == GENERATOR_VERSION
     assert esdf.dtype == np.float32 and occ.dtype == bool and list(esdf.shape) == meta["shape"]
     G = sd.DynamicSceneGraph.load(str(tmp_path / meta["dsg"]))
     assert G.get_layer(4).num_nodes() > 10
 
 
 def test_scene_plot_and_list(tmp_path, capsys):
-    """plot writes a PNG; list prints the seven offices with their areas."""
+    """plot writes a PNG; list prints the seven offices with their areas and free
+    target-room floor (the cells targets are drawn from), under a generator version."""
+    from sim_node.sim import OfficeSim, SimConfig
+
     out = tmp_path / "o1.png"
-    assert _run(["scene", "plot", "office-1", "--out", str(out)]) == 0
+    assert _run(["scene", "plot", "office-1", "--out", str(out), "--generator", "1"]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert _run(["scene", "list", "--json"]) == 0
     rows = [json.loads(x) for x in capsys.readouterr().out.splitlines() if x.startswith("{")]
     assert [r["name"] for r in rows] == [f"office-{k}" for k in range(1, 8)]
+    assert {r["generator"] for r in rows} == {GENERATOR_VERSION}
+    sim = OfficeSim(SimConfig(sensors=()))
+    sim.reset("office-1", 0)
+    want = len(sim._scene.target_cells) * 0.01  # the floor the simulator draws targets from
+    assert rows[0]["target_floor_m2"] == pytest.approx(want, abs=0.05)
+    assert rows[0]["target_floor_share"] == pytest.approx(want / rows[0]["floor_area_m2"], 1e-3)
+    assert all(0 < r["target_floor_share"] < 1 for r in rows)
+    assert _run(["scene", "list"]) == 0  # the scenes are cached by now
+    text = capsys.readouterr().out.splitlines()
+    assert text[0].startswith(f"office generator version {GENERATOR_VERSION}")
+    assert text[1].startswith("office-1") and f"{want:6.1f} m2" in text[1]
 
 
 def test_bad_scene_name_is_a_cli_error(tmp_path):
@@ -45,6 +61,10 @@ def test_bad_scene_name_is_a_cli_error(tmp_path):
         _run(["scene", "plot", "office-9", "--out", str(tmp_path / "x.png")])
     with pytest.raises(CliError, match="png"):
         _run(["scene", "plot", "office-1", "--out", str(tmp_path / "x.jpg")])
+    with pytest.raises(CliError, match="--generator: generator version 9 is unknown"):
+        _run(["scene", "export", "office-1", "--out", str(tmp_path), "--generator", "9"])
+    with pytest.raises(CliError, match="--generator"):
+        _run(["scene", "list", "--generator", "0"])
 
 
 def test_bench_sim_prints_json_last(capsys):

@@ -109,17 +109,22 @@ def test_reset_command_status_and_odometry_equal_office_sim(ros):
 
 
 def test_bad_parameter_is_one_line_and_exit_code_2():
-    """An unknown mode or sensor stops dsgnav-sim with one clear line and exit code 2."""
+    """An unknown mode or generator version stops dsgnav-sim with one clear line and exit
+    code 2."""
     r = run_node("sim_node.node", "mode:=fast")
     assert r.returncode == 2, r.stderr
     assert r.stderr.strip().splitlines() == [
         "dsgnav-sim: error: mode: 'fast' is not one of ['lockstep', 'realtime']"
     ]
+    r = run_node("sim_node.node", "generator:=9")
+    assert r.returncode == 2, r.stderr
+    [line] = r.stderr.strip().splitlines()
+    assert "generator version 9 is unknown" in line
 
 
 def test_realtime_mode_steps_with_latest_command_and_auto_resets(ros):
     """Realtime: steps at `rate` with the latest command on the step clock; at the end the
-    next seed starts (auto_reset)."""
+    next seed starts (auto_reset); EpisodeInfo names the `generator` parameter's version."""
     from dsgnav_msgs.msg import DiscreteCommand, EpisodeInfo, EpisodeStatus
 
     from dsgnav import topics
@@ -144,6 +149,7 @@ def test_realtime_mode_steps_with_latest_command_and_auto_resets(ros):
         "max_steps:=4",
         "auto_reset:=true",
         "sensors:=[]",
+        "generator:=1",
     ) as proc:
         assert spin_until(ros, lambda: bool(infos), timeout=15), proc.log()
         pub.publish(DiscreteCommand(episode_id=99, step=99, action=1))  # realtime: any command
@@ -161,5 +167,6 @@ def test_realtime_mode_steps_with_latest_command_and_auto_resets(ros):
     assert all(s.action == 1 for s in first)
     t0 = stamp_ns(infos[0].header.stamp)
     assert [stamp_ns(s.header.stamp) - t0 for s in first] == [k * 500_000_000 for k in (1, 2, 3, 4)]
+    assert {i.generator_version for i in infos} == {1}  # the parameter, not the default
     second = next(i for i in infos if i.episode_id == 2)
     assert second.seed == 4 and stamp_ns(second.header.stamp) > stamp_ns(first[-1].header.stamp)

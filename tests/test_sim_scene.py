@@ -7,7 +7,7 @@ import pytest
 from scipy import ndimage
 
 from dsgnav.labels import ROOM_CLASSES, TARGET_ROOM_CLASSES
-from sim_node.layout import generate_layout
+from sim_node.layout import GENERATORS, generate_layout
 from sim_node.physics import segments_clearance
 from sim_node.scene import (
     OFFICE_AREAS_M2,
@@ -130,3 +130,50 @@ def test_office_scenes_invariants():
     """The paper's seven offices satisfy the same invariants as generated ones."""
     for name in TRAIN_SCENES + TEST_SCENES:
         _check_scene(name)
+
+
+def _room_row(name: str, generator: int) -> tuple[tuple[str, int], ...]:
+    """The (type, width in cells) of every room off the corridors, in generation order."""
+    spec = parse_scene_name(name, generator)
+    lay = generate_layout(spec.key, spec.area_m2, GENERATORS[generator])
+    return tuple((r.kind, r.x1 - r.x0) for r in lay.rooms if r.kind != "hallway")
+
+
+def _longest_common_run(a: tuple, b: tuple) -> int:
+    """Length of the longest run of consecutive rooms that two offices share."""
+    best = 0
+    prev = [0] * (len(b) + 1)
+    for x in a:
+        cur = [0] * (len(b) + 1)
+        for j, y in enumerate(b):
+            if x == y:
+                cur[j + 1] = prev[j] + 1
+                best = max(best, cur[j + 1])
+        prev = cur
+    return best
+
+
+SHARED_RUN = 6  # rooms in a row of the same type and width: the same random stream
+
+
+def test_no_gen_scene_is_a_twin_of_an_office_under_version_2():
+    """Version 2 draws the offices from their own stream: no gen-<seed> repeats a run of
+    rooms of office-1..7 (version 1 drew office-N from gen-<1000+N>'s stream, and
+    gen-1005 repeats office-5's first rooms: what this test tells apart)."""
+    assert _longest_common_run(_room_row("office-5", 1), _room_row("gen-1005", 1)) >= SHARED_RUN
+    offices = {k: _room_row(f"office-{k}", 2) for k in range(1, 8)}
+    for seed in [*range(100), *range(1000, 1011)]:
+        row = _room_row(f"gen-{seed}", 2)
+        for k, office in offices.items():
+            run = _longest_common_run(office, row)
+            assert run < SHARED_RUN, f"gen-{seed} repeats {run} rooms of office-{k}"
+
+
+def test_scene_names_under_a_generator_version():
+    """A bad version is one ValueError; the scene says which version made it."""
+    with pytest.raises(ValueError, match="generator version 9 is unknown"):
+        parse_scene_name("office-1", 9)
+    with pytest.raises(ValueError, match="generator version 9 is unknown"):
+        load_scene("office-1", 9)
+    assert load_scene("office-1", 1).generator == 1
+    assert parse_scene_name("gen-3", 1).key == parse_scene_name("gen-3", 2).key == (3,)

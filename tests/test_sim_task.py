@@ -157,3 +157,27 @@ def test_bad_action_and_config():
         sim.step(3)
     with pytest.raises(ValueError, match="sensors"):
         SimConfig(sensors=("lidar",))
+
+
+def test_generator_version_is_validated_and_used():
+    """SimConfig refuses an unknown generator version in one line; a sim reads every scene
+    name under its own version and says which in the episode; its targets are drawn from
+    `target_floor_cells`."""
+    from dsgnav.config import ConfigError, from_dict
+    from sim_node.layout import GENERATOR_VERSION
+    from sim_node.sim import target_floor_cells
+
+    with pytest.raises(ValueError, match="generator version 9 is unknown") as e:
+        SimConfig(generator=9)
+    assert "\n" not in str(e.value)
+    with pytest.raises(ConfigError, match="generator version 0"):
+        from_dict(SimConfig, {"generator": 0})
+    assert SimConfig().generator == GENERATOR_VERSION == 2
+    v1, v2 = OfficeSim(SimConfig(generator=1)), OfficeSim()
+    e1, e2 = v1.reset("office-5", 0), v2.reset("office-5", 0)
+    assert (e1.generator, v1.scene.generator, e2.generator, v2.scene.generator) == (1, 1, 2, 2)
+    assert [r.x1 for r in v1.scene.rooms] != [r.x1 for r in v2.scene.rooms]
+    cells = target_floor_cells(v1.scene, v1.config.robot_radius_m)
+    w = v1.scene.room_map.shape[1]
+    rc = v1.scene.world_to_cell(e1.target_positions[:, :2])
+    assert np.isin(rc[:, 0] * w + rc[:, 1], cells).all()

@@ -52,7 +52,7 @@ class EnvConfig:
         if not self.scenes:
             raise ValueError("scenes: need at least one scene")
         for name in self.scenes:
-            parse_scene_name(name)
+            parse_scene_name(name, self.sim.generator)
 
 
 class ObjectSearchEnv(gym.Env):
@@ -92,7 +92,7 @@ class ObjectSearchEnv(gym.Env):
         )
         self.episode_seed = int(seed) if seed is not None else int(rng.integers(2**31))
         self.sim.reset(self.scene_name, self.episode_seed)
-        graph, free = observation_inputs(self.scene_name)
+        graph, free = observation_inputs(self.scene_name, self.config.sim.generator)
         self.builder.reset(graph, free, self.episode_seed)
         obs = self._observe()
         return obs, {"scene": self.scene_name, "seed": self.episode_seed, "collision": False}

@@ -21,7 +21,7 @@ import numpy as np
 from dsgnav_lab import stats
 from dsgnav_lab.env import EnvConfig, ObjectSearchEnv
 from policy_node.baselines import Policy
-from policy_node.policies import policy_rng
+from policy_node.policies import PRIVILEGED, policy_rng
 from sim_node.metrics import EpisodeMetrics
 
 SEEDS_PER_BASE = 100_000
@@ -34,7 +34,8 @@ def episode_seed(base_seed: int, index: int) -> int:
 
 @dataclass
 class EpisodeRecord:
-    """One finished episode: where, which seed, what the policy did, the paper's measures."""
+    """One finished episode: where, which seed, what the policy did, its measures (the
+    paper's and the difficulty diagnostics)."""
 
     scene: str
     seed: int
@@ -43,7 +44,8 @@ class EpisodeRecord:
 
     @staticmethod
     def measures(m: EpisodeMetrics) -> dict[str, float]:
-        """The statistics' names (dsgnav_lab.stats.METRICS) of an episode's metrics."""
+        """An episode's metrics under the statistics' names (dsgnav_lab.stats.METRICS,
+        then DIAGNOSTICS), plus raw counts and the target floor's area for the JSON."""
         return {
             "targets_found_pct": m.targets_found_pct,
             "collisions": float(m.collisions),
@@ -51,6 +53,14 @@ class EpisodeRecord:
             "path_length": float(m.path_length_m),
             "targets_found": float(m.targets_found),
             "steps": float(m.steps),
+            "target_floor_covered_pct": m.target_floor_covered_pct,
+            "target_room_steps_pct": m.target_room_steps_pct,
+            "turn_steps_pct": m.turn_steps_pct,
+            "targets_per_cell": m.targets_per_cell,
+            "collisions_slide": float(m.collisions_slide),
+            "collisions_blocked": float(m.collisions_blocked),
+            "target_floor": float(m.target_floor_m2),
+            "target_floor_covered": float(m.target_floor_covered_m2),
         }
 
 
@@ -83,6 +93,8 @@ def run_episodes(
         k, seed = queue.pop(0)
         obs, _ = envs[i].reset(seed=int(seed), options={"scene": scene})
         policies[i].reset(int(seed))
+        if getattr(policies[i], "privileged", False):  # reference agents read the ground truth
+            policies[i].attach(envs[i].sim)
         slots[i] = {
             "k": k,
             "obs": obs,
@@ -123,24 +135,31 @@ def run_episodes(
 def evaluation_report(
     policy: str, records: Sequence[EpisodeRecord], settings: dict[str, Any] | None = None
 ) -> dict[str, Any]:
-    """The JSON report: per scene and overall mean + 95% CI, settings, every episode."""
+    """The JSON report: per scene and overall mean + 95% CI of the paper's measures and
+    the diagnostics, settings, every episode."""
+    keys = (*stats.METRICS, *stats.DIAGNOSTICS)
     by_scene: dict[str, list[dict[str, float]]] = {}
     for r in records:
         by_scene.setdefault(r.scene, []).append(r.metrics)
     return {
         "policy": policy,
+        "privileged": policy in PRIVILEGED,
         "settings": settings or {},
-        "overall": stats.summarize([r.metrics for r in records]),
-        "scenes": {s: stats.summarize(ms) for s, ms in by_scene.items()},
+        "overall": stats.summarize([r.metrics for r in records], keys),
+        "scenes": {s: stats.summarize(ms, keys) for s, ms in by_scene.items()},
         "episodes": [asdict(r) for r in records],
     }
 
 
-def report_markdown(report: dict[str, Any]) -> str:
-    """The metrics table of a report: one row per scene and one for all of them."""
-    rows = {f"{report['policy']} {s}": v for s, v in report["scenes"].items()}
-    rows[f"{report['policy']} (all, n={report['overall']['episodes']})"] = report["overall"]
-    return stats.markdown_table(rows)
+def report_markdown(report: dict[str, Any], metrics: Sequence[str] = tuple(stats.METRICS)) -> str:
+    """A table of a report, one row per scene and one for all of them: the paper's
+    measures, or `metrics` (e.g. `stats.DIAGNOSTICS`)."""
+    name = report["policy"]
+    if report.get("privileged"):  # reads the simulator's ground truth: never a robot's result
+        name = f"{name} (privileged)"
+    rows = {f"{name} {s}": v for s, v in report["scenes"].items()}
+    rows[f"{name} (all, n={report['overall']['episodes']})"] = report["overall"]
+    return stats.markdown_table(rows, tuple(metrics))
 
 
 def actions_digest(records: Sequence[EpisodeRecord]) -> str:

@@ -21,6 +21,7 @@ from dsgnav import topics
 from dsgnav.config import ros_parameters
 from dsgnav_lab.evaluate import EpisodeRecord, episode_seed
 from dsgnav_lab.launch import Launch, NodeDied, NodeSpec
+from sim_node.layout import GENERATOR_VERSION
 
 READY_TIMEOUT_S = 90.0
 STALL_TIMEOUT_S = 60.0
@@ -40,6 +41,8 @@ class RunSpec:
 
     policy: str
     scene: str = "office-5"
+    generator: int = GENERATOR_VERSION
+    """office generator version sim_node reads the scene name under"""
     episodes: int = 1
     seed: int = 0
     greedy: bool = False
@@ -77,6 +80,7 @@ class RunSpec:
                     "sim_node.node",
                     {
                         "scene": self.scene,
+                        "generator": int(self.generator),
                         "seed": episode_seed(self.seed, 0),
                         "mode": "lockstep",
                         "reset_on_start": False,

@@ -416,6 +416,7 @@ def run_behaviour_cloning(
         cfg.env.observation,
         {
             "train_config": to_dict(cfg),
+            "generator_version": cfg.env.sim.generator,
             "bc": {
                 "dataset": str(dataset),
                 "samples": len(ds),

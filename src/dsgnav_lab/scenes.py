@@ -13,13 +13,17 @@ import functools
 
 from dsg_node.dsg import SceneGraph
 from dsg_node.free_space import EsdfFreeSpace
+from sim_node.layout import GENERATOR_VERSION
 from sim_node.scene import load_scene
 
 
 @functools.lru_cache(maxsize=64)
-def observation_inputs(scene_name: str) -> tuple[SceneGraph, EsdfFreeSpace]:
-    """(ground-truth SceneGraph, EsdfFreeSpace) of a scene, as the observation builder
-    takes them; ValueError for an unknown scene name (`sim_node.scene.parse_scene_name`)."""
-    scene = load_scene(scene_name)
+def observation_inputs(
+    scene_name: str, generator: int = GENERATOR_VERSION
+) -> tuple[SceneGraph, EsdfFreeSpace]:
+    """(ground-truth SceneGraph, EsdfFreeSpace) of a scene under an office generator
+    version, as the observation builder takes them; ValueError for an unknown scene name
+    or version (`sim_node.scene.parse_scene_name`)."""
+    scene = load_scene(scene_name, generator)
     graph = SceneGraph.from_binary(scene.gt_dsg_binary())
     return graph, EsdfFreeSpace(scene.esdf, scene.resolution, scene.origin)

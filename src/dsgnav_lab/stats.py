@@ -3,7 +3,9 @@
 The paper reports each measure as mean (95% CI by bootstrap). One implementation here,
 used by in-process evaluation and by the ROS node graph alike: percentile bootstrap of
 the mean, 10,000 resamples drawn at once from a fixed-seed generator (so the same
-episodes always give the same interval), plus a markdown table renderer.
+episodes always give the same interval), plus a markdown table renderer. Reports
+summarize the paper's measures (METRICS) and the task-difficulty diagnostics of
+`sim_node.metrics` (DIAGNOSTICS), each in its own table.
 """
 
 from __future__ import annotations
@@ -20,6 +22,18 @@ METRICS: dict[str, str] = {
     "area_explored": "Area explored m^2",
     "path_length": "Path length m",
 }
+# Diagnostics of the task's difficulty (sim_node.metrics.EpisodeMetrics), in table order:
+# why an episode found what it found, not measures the paper reports.
+DIAGNOSTICS: dict[str, str] = {
+    "target_floor_covered_pct": "Target floor covered %",
+    "target_room_steps_pct": "Steps in target rooms %",
+    "turn_steps_pct": "Turn steps %",
+    "targets_per_cell": "Targets per m^2 explored",
+    "collisions_slide": "Collisions slid",
+    "collisions_blocked": "Collisions blocked",
+}
+HEADERS: dict[str, str] = {**METRICS, **DIAGNOSTICS}
+DIGITS: dict[str, int] = {"targets_per_cell": 3}  # a few tenths: one digit says nothing
 BOOTSTRAP_RESAMPLES = 10_000
 BOOTSTRAP_SEED = 0
 
@@ -70,8 +84,9 @@ def markdown_table(
     metrics: Sequence[str] = tuple(METRICS),
     digits: int = 1,
 ) -> str:
-    """A markdown table, one row per method: `mean (lo, hi)` per metric, like the paper's."""
-    header = "| Method | " + " | ".join(METRICS.get(m, m) for m in metrics) + " |"
+    """A markdown table, one row per method: `mean (lo, hi)` per metric, like the paper's
+    (headers from HEADERS; `digits` decimals, or those of DIGITS for its metrics)."""
+    header = "| Method | " + " | ".join(HEADERS.get(m, m) for m in metrics) + " |"
     rule = "|---|" + "---|" * len(metrics)
     rows = [header, rule]
     for name, summary in summaries.items():
@@ -79,6 +94,7 @@ def markdown_table(
         for m in metrics:
             s = summary[m]
             lo, hi = s["ci95"]
-            cells.append(f"{s['mean']:.{digits}f} ({lo:.{digits}f}, {hi:.{digits}f})")
+            d = DIGITS.get(m, digits)
+            cells.append(f"{s['mean']:.{d}f} ({lo:.{d}f}, {hi:.{d}f})")
         rows.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(rows) + "\n"

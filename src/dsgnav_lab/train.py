@@ -155,6 +155,7 @@ def run_training(
                 "update": update,
                 "global_step": global_step,
                 "train_config": to_dict(cfg),
+                "generator_version": cfg.env.sim.generator,
             },
         )
 
@@ -188,7 +189,11 @@ def run_training(
                 out / "policy.pt",
                 model,
                 cfg.env.observation,
-                {"global_step": state["global_step"], "train_config": to_dict(cfg)},
+                {
+                    "global_step": state["global_step"],
+                    "train_config": to_dict(cfg),
+                    "generator_version": cfg.env.sim.generator,
+                },
             )
         log.close()
     return {

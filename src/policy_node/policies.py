@@ -7,9 +7,10 @@ actions in both drivers.
 
 Checkpoints are plain dicts of tensors and built-in types, loaded with
 `torch.load(weights_only=True)` (no pickled code runs): the weights, the model config
-and the observation config the policy was trained with, and the training state for
-`--resume`. `load_checkpoint` raises `CheckpointError` with one line for a corrupt file
-or a wrong format.
+and the observation config the policy was trained with, the office generator version it
+was trained on (`generator_version`), and the training state for `--resume`.
+`load_checkpoint` raises `CheckpointError` with one line for a corrupt file or a wrong
+format.
 """
 
 from __future__ import annotations
@@ -83,6 +84,9 @@ class Checkpoint:
     model: GraphPolicy
     observation: ObservationConfig
     raw: dict[str, Any]
+    generator: int = 1
+    """office generator version the policy was trained on (`generator_version`; a
+    checkpoint without it predates the versions: version 1)"""
 
 
 def load_checkpoint(path: str | Path) -> Checkpoint:
@@ -102,10 +106,11 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
         model = GraphPolicy(from_dict(ModelConfig, raw["model_config"]))
         model.load_state_dict(raw["model_state"])
         obs = from_dict(ObservationConfig, raw["observation_config"])
-    except (ConfigError, KeyError, RuntimeError) as e:
+        generator = int(raw.get("generator_version", 1))
+    except (ConfigError, KeyError, RuntimeError, TypeError, ValueError) as e:
         raise CheckpointError(f"{path}: checkpoint content does not fit this dsgnav ({e})") from e
     model.eval()
-    return Checkpoint(model, obs, raw)
+    return Checkpoint(model, obs, raw, generator)
 
 
 # ---- the learned policy ----------------------------------------------------------------------
@@ -162,12 +167,20 @@ class GnnPolicy:
 
 
 POLICY_NAMES = (*BASELINES, "explorer")
+PRIVILEGED = ("oracle", "sweeper")
+"""Reference agents that read the simulator's ground truth (`dsgnav_lab.reference`): in-process
+evaluation only, never on a robot, so `make_policy` refuses them."""
 
 
 def make_policy(spec: str, greedy: bool = False) -> Policy:
     """`random`, `bump`, `explorer` or the path of a checkpoint."""
     if spec in BASELINES:
         return make_baseline(spec)
+    if spec in PRIVILEGED:
+        raise ValueError(
+            f"{spec}: a privileged reference agent (reads the simulator's ground truth); "
+            "in-process evaluation only (dsgnav eval)"
+        )
     if spec == "explorer":
         from policy_node.explorer import ExplorerPolicy
 

@@ -25,6 +25,7 @@ class EpisodeSummary:
 
     episode_id: int
     scene: str = ""
+    generator: int = 0  # office generator version of the scene name (0: no EpisodeInfo)
     seed: int = 0
     steps: int = 0
     targets_found: int = 0
@@ -44,6 +45,8 @@ def episode_summaries(path: str | Path, recorded: list[TopicRecord]) -> list[Epi
             e = eps.setdefault(int(m.episode_id), EpisodeSummary(int(m.episode_id)))
             if hasattr(m, "scene_name"):  # EpisodeInfo
                 e.scene, e.seed = m.scene_name, int(m.seed)
+                # a bag from before the field has none (or 0): those were all version 1
+                e.generator = int(getattr(m, "generator_version", 0)) or 1
             else:  # EpisodeStatus
                 e.steps = max(e.steps, int(m.step))
                 e.targets_found, e.targets_total = int(m.targets_found), int(m.targets_total)

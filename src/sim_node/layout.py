@@ -82,7 +82,7 @@ class Layout:
         )
 
 
-# Room widths along the corridor (cells) and how often each type is drawn.
+# Room widths along the corridor (cells) and how often each type is drawn (version 1).
 ROOM_WIDTHS = {
     "office": (30, 50),
     "open_office": (70, 120),
@@ -100,6 +100,25 @@ ROOM_MIX = (
     ("storage_room", 0.11),
 )
 MIN_ROOM = 25
+
+
+@dataclass(frozen=True)
+class GeneratorParams:
+    """What one version of the office generator draws (docs/task-calibration.md)."""
+
+    room_mix: tuple[tuple[str, float], ...] = ROOM_MIX
+    """room types of a room row and how often each is drawn"""
+    room_widths: tuple[tuple[str, tuple[int, int]], ...] = tuple(ROOM_WIDTHS.items())
+    """width range along the corridor (cells) per room type"""
+
+    def widths(self, kind: str) -> tuple[int, int]:
+        return dict(self.room_widths)[kind]
+
+
+GENERATORS: dict[int, GeneratorParams] = {1: GeneratorParams(), 2: GeneratorParams()}
+"""Every office generator version; a version, once results were published with it, stays."""
+GENERATOR_VERSION = 2
+"""The version a scene name means unless a config asks for another."""
 
 
 @dataclass
@@ -141,15 +160,17 @@ def _plan(rng: np.random.Generator, area_m2: float) -> _Plan:
     return plans[int(rng.choice(3, p=w / w.sum()))]
 
 
-def _split_row(rng: np.random.Generator, length: int) -> list[tuple[str, int]]:
+def _split_row(
+    rng: np.random.Generator, length: int, params: GeneratorParams
+) -> list[tuple[str, int]]:
     """Cut a room row of `length` cells into (type, width) rooms with walls between them."""
-    kinds = [k for k, _ in ROOM_MIX]
-    probs = np.array([p for _, p in ROOM_MIX])
+    kinds = [k for k, _ in params.room_mix]
+    probs = np.array([p for _, p in params.room_mix])
     out: list[tuple[str, int]] = []
     left = length
     while left > 0:
         k = kinds[int(rng.choice(len(kinds), p=probs))]
-        lo, hi = ROOM_WIDTHS[k]
+        lo, hi = params.widths(k)
         w = int(rng.integers(lo, hi + 1))
         if left - w < MIN_ROOM + WALL:
             w = left
@@ -160,9 +181,9 @@ def _split_row(rng: np.random.Generator, length: int) -> list[tuple[str, int]]:
     return out
 
 
-def _build(seed: int, plan: _Plan, width: int) -> Layout:
+def _build(key: tuple[int, ...], plan: _Plan, width: int, params: GeneratorParams) -> Layout:
     """Lay out rooms and doors for an interior of `width` cells (furniture comes later)."""
-    rng = np.random.default_rng([seed, 1])
+    rng = np.random.default_rng([*key, 1])
     lay = Layout(width=width, height=plan.height())
     rooms = lay.rooms
 
@@ -210,7 +231,7 @@ def _build(seed: int, plan: _Plan, width: int) -> Layout:
             ]
         for a, b in segs:
             x = a
-            for kind, w in _split_row(rng, b - a):
+            for kind, w in _split_row(rng, b - a, params):
                 r = add(kind, x, y0, x + w, y1, side)
                 x += w + WALL
                 n_doors = 2 if w >= 70 else 1
@@ -231,7 +252,7 @@ def _build(seed: int, plan: _Plan, width: int) -> Layout:
     for kind in need:
         have = sum(r.kind == kind for r in rooms)
         if have < (2 if kind == "conference_room" else 1) and len(offices) > 4:
-            lo, hi = ROOM_WIDTHS[kind]
+            lo, hi = params.widths(kind)
             mid = 0.5 * (lo + hi)  # the office closest in width to this type (ties: random)
             gap = np.array([abs(r.x1 - r.x0 - mid) + rng.random() for r in offices])
             pick = offices[int(np.argmin(gap))]
@@ -252,19 +273,27 @@ def _hall_at(halls: list[Room], spines: list[tuple[int, int]], cx: int, rooms: l
     )
 
 
-def generate_layout(seed: int, area_m2: float) -> Layout:
-    """The floor plan for `seed` whose interior floor area is close to `area_m2`."""
-    plan = _plan(np.random.default_rng([seed, 0]), area_m2)
+def generate_layout(
+    key: int | tuple[int, ...], area_m2: float, params: GeneratorParams | None = None
+) -> Layout:
+    """The floor plan of seed `key` whose interior floor area is close to `area_m2`.
+
+    `key` is the entropy of every random draw (an int or a tuple of ints, see
+    `sim_node.scene.SceneSpec.key`); `params` the generator version's (default: version 1).
+    """
+    key = (key,) if isinstance(key, int) else tuple(key)
+    params = params or GENERATORS[1]
+    plan = _plan(np.random.default_rng([*key, 0]), area_m2)
     target = area_m2 / CELL_M**2
     w = int(target / plan.height())
-    lay = _build(seed, plan, w)
+    lay = _build(key, plan, w, params)
     for _ in range(4):
         a = lay.floor_area_cells()
         if abs(a - target) / target < 0.01:
             break
         w = max(200, int(round(w * target / a)))
-        lay = _build(seed, plan, w)
-    place_furniture(lay, np.random.default_rng([seed, 2]))
+        lay = _build(key, plan, w, params)
+    place_furniture(lay, np.random.default_rng([*key, 2]))
     return lay
 
 

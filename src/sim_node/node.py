@@ -15,7 +15,8 @@ docs/interfaces.md: every message of one step carries the same simulated stamp
 
 Parameters: scene, seed, mode (lockstep | realtime), rate, auto_reset, reset_on_start
 (false: no start-up episode; the first `reset_episode` starts episode 1), and every field of
-`SimConfig` under its own name (`sensors`, `max_steps`, `step_dt_s`, ...).
+`SimConfig` under its own name (`sensors`, `max_steps`, `step_dt_s`, `generator` = the
+office generator version scene names are read under, ...).
 """
 
 from __future__ import annotations
@@ -69,7 +70,7 @@ class SimNode(Node):
         if not self.config.step_dt_s > 0:
             raise ParameterError(f"step_dt_s: must be positive, got {self.config.step_dt_s}")
         try:
-            parse_scene_name(self.scene_name)
+            parse_scene_name(self.scene_name, self.config.generator)
         except ValueError as e:
             raise ParameterError(f"scene: {e}") from e
         refuse_parameter_changes(self, PROG)
@@ -109,8 +110,8 @@ class SimNode(Node):
             except ValueError as e:
                 raise ParameterError(f"scene: {e}") from e
         self.get_logger().info(
-            f"{self.mode} on {self.scene_name} seed {self.seed}, sensors "
-            f"{','.join(self.config.sensors) or 'none'}"
+            f"{self.mode} on {self.scene_name} (generator {self.config.generator}) seed "
+            f"{self.seed}, sensors {','.join(self.config.sensors) or 'none'}"
         )
 
     # ---- episode ------------------------------------------------------------------------

@@ -136,9 +136,75 @@ def segments_clearance(esdf, ox, oy, res, a, b, step):
     return out
 
 
-# Layout of the float64 episode state vector shared by `sim_step` and `OfficeSim`.
+# Layout of the float64 episode state vector shared by `sim_step` and `OfficeSim`: the
+# paper's measures and the step's twist, then the task-difficulty diagnostics
+# (`sim_node.metrics.EpisodeMetrics`; S_COVERED counts target-floor cells, not m^2).
 S_X, S_Y, S_YAW, S_STEP, S_COLL, S_PATH, S_FOUND, S_CELLS, S_DONE, S_VX, S_VY, S_WZ = range(12)
-STATE_SIZE = 12
+S_TURNS, S_ROOM_STEPS, S_COLL_SLIDE, S_COLL_BLOCKED, S_COVERED = range(12, 17)
+STATE_SIZE = 17
+BLOCKED_FRACTION = 0.5  # a colliding move that travelled less than this share is "blocked"
+
+# Flags of the uint8 task-cell grid (the ESDF's shape, origin and resolution) the step
+# reads and marks. One grid, not three bool grids: every array argument costs the
+# step's dispatch about 0.3 us, and one byte load answers both questions of a cell.
+CELL_TARGET_FLOOR = 1  # targets are drawn from this cell (per scene)
+CELL_TARGET_ROOM = 2  # the cell lies in a target room (per scene)
+CELL_COVERED = 4  # target floor that came within the collection radius (per episode)
+
+
+@njit(cache=True)
+def cover_disc(cells, ox, oy, res, x, y, radius, px, py):
+    """Flag CELL_COVERED on the CELL_TARGET_FLOOR cells whose centre lies within `radius`
+    of (x, y); return how many were newly flagged. (px, py): the centre of a disc flagged
+    already (where a step started), or NaN for none.
+
+    The test is the one `sim_step` uses for targets: `dx * dx + dy * dy <= radius**2`,
+    from the cell centre `origin + (c + 0.5, r + 0.5) * res`. Only the disc's rows are
+    visited, each over its analytic column span widened by a cell (the test decides);
+    cells a cell or more inside the previous disc are skipped, being flagged already,
+    so a forward step visits the crescent it uncovers (a few cells per row), not the
+    whole disc: the cost is the same in any scene and at any coverage.
+    """
+    h, w = cells.shape
+    inv = 1.0 / res
+    r2 = radius * radius
+    r0 = max(0, int(math.floor((y - radius - oy) * inv - 0.5)) - 1)
+    r1 = min(h - 1, int(math.floor((y + radius - oy) * inv - 0.5)) + 1)
+    has_prev = not (math.isnan(px) or math.isnan(py))
+    mask = CELL_TARGET_FLOOR | CELL_COVERED
+    n = 0
+    for r in range(r0, r1 + 1):
+        cy = oy + (r + 0.5) * res
+        dy = cy - y
+        dy2 = dy * dy
+        if dy2 > r2:
+            continue  # no cell of this row can pass: dx * dx + dy2 >= dy2
+        s = math.sqrt(r2 - dy2)
+        lo = max(0, int(math.floor((x - s - ox) * inv - 0.5)) - 1)
+        hi = min(w - 1, int(math.floor((x + s - ox) * inv - 0.5)) + 2)
+        skip_lo, skip_hi = hi + 1, hi  # none
+        if has_prev:
+            pdy = cy - py
+            q = r2 - pdy * pdy
+            if q > 0.0:
+                ps = math.sqrt(q)
+                a = int(math.floor((px - ps - ox) * inv - 0.5)) + 2
+                b = int(math.floor((px + ps - ox) * inv - 0.5)) - 1
+                if a <= b:  # then ps > res, and skipped cells lie >= 0.01 m^2 inside: no rounding
+                    skip_lo, skip_hi = a, b
+        for c in range(lo, min(hi, skip_lo - 1) + 1):
+            if cells[r, c] & mask == CELL_TARGET_FLOOR:
+                dx = ox + (c + 0.5) * res - x
+                if dx * dx + dy2 <= r2:
+                    cells[r, c] |= CELL_COVERED
+                    n += 1
+        for c in range(max(lo, skip_hi + 1), hi + 1):
+            if cells[r, c] & mask == CELL_TARGET_FLOOR:
+                dx = ox + (c + 0.5) * res - x
+                if dx * dx + dy2 <= r2:
+                    cells[r, c] |= CELL_COVERED
+                    n += 1
+    return n
 
 
 @njit(cache=True)
@@ -161,15 +227,19 @@ def sim_step(
     step_reward,
     max_steps,
     found_now,
+    cells,
 ):
-    """One whole task step: motion, collision, target collection, area, termination.
+    """One whole task step: motion, collision, target collection, area, termination, and
+    the difficulty diagnostics (turns, steps in target rooms, slide/blocked collisions,
+    target floor covered).
 
     `visited` is a bool grid of 1 m cells with origin (vox, voy); `found` marks collected
-    targets; `found_now[k]` receives the indices collected this step. Returns
+    targets; `found_now[k]` receives the indices collected this step; `cells` is the
+    episode's task-cell grid (CELL_* flags; CELL_COVERED is marked here). Returns
     (reward, collided, n_found_now).
     """
-    x = state[S_X]
-    y = state[S_Y]
+    x = x0 = state[S_X]
+    y = y0 = state[S_Y]
     yaw = state[S_YAW]
     collided = False
     path = 0.0
@@ -188,6 +258,7 @@ def sim_step(
         state[S_VX] = 0.0
         state[S_VY] = 0.0
         state[S_WZ] = dyaw
+        state[S_TURNS] += 1.0
     state[S_X] = x
     state[S_Y] = y
     state[S_YAW] = yaw
@@ -195,6 +266,10 @@ def sim_step(
     state[S_PATH] += path
     if collided:
         state[S_COLL] += 1.0
+        if path < BLOCKED_FRACTION * forward:
+            state[S_COLL_BLOCKED] += 1.0
+        else:
+            state[S_COLL_SLIDE] += 1.0
     reward = step_reward
     n_now = 0
     r2 = collect_r * collect_r
@@ -213,6 +288,14 @@ def sim_step(
     if 0 <= ri < visited.shape[0] and 0 <= ci < visited.shape[1] and not visited[ri, ci]:
         visited[ri, ci] = True
         state[S_CELLS] += 1.0
+    # the pose's cell as Scene.world_to_cell / room_of find it
+    fc = int(math.floor((x - ox) / res))
+    fr = int(math.floor((y - oy) / res))
+    if 0 <= fr < cells.shape[0] and 0 <= fc < cells.shape[1] and cells[fr, fc] & CELL_TARGET_ROOM:
+        state[S_ROOM_STEPS] += 1.0
+    if x != x0 or y != y0:  # a turn or a move stopped at once stays on the covered disc
+        # the disc of where the step started is flagged already: only the crescent is new
+        state[S_COVERED] += cover_disc(cells, ox, oy, res, x, y, collect_r, x0, y0)
     if state[S_STEP] >= max_steps or state[S_FOUND] >= targets.shape[0]:
         state[S_DONE] = 1.0
     return reward, collided, n_now

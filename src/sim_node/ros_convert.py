@@ -103,6 +103,7 @@ def episode_info_msg(
     msg.header.frame_id = topics.MAP_FRAME
     msg.episode_id = int(episode_id)
     msg.scene_name = start.scene
+    msg.generator_version = int(start.generator)
     msg.seed = int(start.seed)
     msg.start_pose.position.x, msg.start_pose.position.y = float(start.x), float(start.y)
     msg.start_pose.orientation = quaternion_msg(start.yaw)
@@ -140,12 +141,18 @@ def episode_status_msg(
     msg.collisions = int(metrics.collisions)
     msg.area_explored = float(metrics.area_explored_m2)
     msg.path_length = float(metrics.path_length_m)
+    msg.turns = int(metrics.turns)
+    msg.target_room_steps = int(metrics.target_room_steps)
+    msg.collisions_slide = int(metrics.collisions_slide)
+    msg.collisions_blocked = int(metrics.collisions_blocked)
+    msg.target_floor = float(metrics.target_floor_m2)
+    msg.target_floor_covered = float(metrics.target_floor_covered_m2)
     return msg
 
 
 def metrics_from_status(msg) -> EpisodeMetrics:
     """The EpisodeMetrics an EpisodeStatus carries (any object with the message's fields);
-    exactly those of `OfficeSim.metrics` (area and path length travel as float64)."""
+    exactly those of `OfficeSim.metrics` (areas and path length travel as float64)."""
     return EpisodeMetrics(
         int(msg.step),
         int(msg.targets_found),
@@ -153,4 +160,10 @@ def metrics_from_status(msg) -> EpisodeMetrics:
         int(msg.collisions),
         float(msg.area_explored),
         float(msg.path_length),
+        int(msg.turns),
+        int(msg.target_room_steps),
+        int(msg.collisions_slide),
+        int(msg.collisions_blocked),
+        float(msg.target_floor),
+        float(msg.target_floor_covered),
     )

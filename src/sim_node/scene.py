@@ -18,7 +18,7 @@ from scipy import ndimage
 
 from dsgnav.labels import CLASS_IDS, TARGET_ROOM_CLASSES
 from sim_node import layout as lay_mod
-from sim_node.layout import CEILING_M, CELL_M, WALL
+from sim_node.layout import CEILING_M, CELL_M, GENERATOR_VERSION, GENERATORS, WALL
 
 # The paper's environments: floor areas in m^2 (train 1-4, test 5-7).
 OFFICE_AREAS_M2 = {1: 818.0, 2: 844.0, 3: 1167.0, 4: 1059.0, 5: 1407.0, 6: 1882.0, 7: 1567.0}
@@ -35,32 +35,54 @@ PLACE_EDGE_RADIUS = 1.75
 DOOR_PLACE_DEPTH = 0.55
 
 
+OFFICE_STREAM = 0x0FF1CE
+"""Version 2+ draws office-N from the key (N, OFFICE_STREAM): a stream no gen-<seed> shares."""
+
+
 @dataclass(frozen=True)
 class SceneSpec:
-    """What a scene name means: its generator seed and target floor area."""
+    """What a scene name means under one generator version: its seed key and floor area."""
 
     name: str
     seed: int
     area_m2: float
     split: str  # "train", "test" or "gen"
+    generator: int = GENERATOR_VERSION
+    key: tuple[int, ...] = ()
+    """entropy of every draw of the generator (`sim_node.layout.generate_layout`)"""
 
 
 _NAME = re.compile(r"^(office-([1-7])|gen-(-?\d+))$")
 
 
-def parse_scene_name(name: str) -> SceneSpec:
-    """The one scene-name parser: `office-1`..`office-7` or `gen-<int>`."""
+def check_generator(generator: int) -> int:
+    """A known generator version, or ValueError naming the known ones."""
+    if generator not in GENERATORS:
+        known = ", ".join(str(v) for v in GENERATORS)
+        raise ValueError(f"generator version {generator!r} is unknown (known: {known})")
+    return int(generator)
+
+
+def parse_scene_name(name: str, generator: int = GENERATOR_VERSION) -> SceneSpec:
+    """The one scene-name parser: `office-1`..`office-7` or `gen-<int>`, under a version.
+
+    Version 1 drew office-N from generator seed 1000 + N, the same stream as gen-<1000+N>
+    (so gen-1005 was a near-copy of office-5); version 2 draws the offices from their own.
+    """
+    check_generator(generator)
     m = _NAME.match(str(name))
     if m is None:
         raise ValueError(f"unknown scene {name!r}: expected office-1..office-7 or gen-<int>")
     if m.group(2):
         k = int(m.group(2))
-        return SceneSpec(name, 1000 + k, OFFICE_AREAS_M2[k], "train" if k <= 4 else "test")
+        split = "train" if k <= 4 else "test"
+        key = (1000 + k,) if generator == 1 else (k, OFFICE_STREAM)
+        return SceneSpec(name, key[0], OFFICE_AREAS_M2[k], split, generator, key)
     seed = int(m.group(3))
     lo, hi = GEN_AREA_RANGE_M2
     rng = np.random.default_rng([abs(seed), 7, int(seed < 0)])
     area = float(rng.uniform(lo + 0.03 * lo, hi - 0.03 * hi))
-    return SceneSpec(name, seed % (2**31), area, "gen")
+    return SceneSpec(name, seed % (2**31), area, "gen", generator, (seed % (2**31),))
 
 
 @dataclass(frozen=True)
@@ -112,6 +134,7 @@ class Scene:
     """One office world: rooms, objects, profile occupancy, ESDF, reachable space, places."""
 
     name: str
+    generator: int  # office generator version (sim_node.layout.GENERATORS)
     rooms: list[SceneRoom]
     objects: list[SceneObject]
     doors: list[tuple[float, float, float, float]]
@@ -272,10 +295,11 @@ def _places(scene_rooms, doors_px, esdf, reachable, room_map, origin, res):
 
 
 @functools.lru_cache(maxsize=64)
-def load_scene(name: str) -> Scene:
-    """The scene called `name` (see `parse_scene_name`); deterministic and cached."""
-    spec = parse_scene_name(name)
-    lay = lay_mod.generate_layout(spec.seed, spec.area_m2)
+def load_scene(name: str, generator: int = GENERATOR_VERSION) -> Scene:
+    """The scene called `name` under a generator version (see `parse_scene_name`);
+    deterministic and cached."""
+    spec = parse_scene_name(name, generator)
+    lay = lay_mod.generate_layout(spec.key, spec.area_m2, GENERATORS[spec.generator])
     room_map, occupancy, blocks, block_z, origin = _rasterise(lay)
     res = CELL_M
     esdf = signed_esdf(occupancy, res)
@@ -332,6 +356,7 @@ def load_scene(name: str) -> Scene:
         arr.flags.writeable = False
     return Scene(
         name=name,
+        generator=spec.generator,
         rooms=rooms,
         objects=objects,
         doors=[d[:4] for d in doors],

@@ -5,7 +5,8 @@ invisible targets sampled uniformly over the reachable free space of target room
 (offices, conference rooms). A step applies one discrete action with the capsule
 collider, collects targets within 2 m (+1 each, -0.01 per step) and ends after 400 steps
 or when every target is found. The whole step runs in one numba function
-(`sim_node.physics.sim_step`); everything is deterministic from (scene, seed).
+(`sim_node.physics.sim_step`), the task-difficulty diagnostics of `sim_node.metrics`
+included; everything is deterministic from (scene, seed).
 """
 
 from __future__ import annotations
@@ -18,23 +19,30 @@ import numpy as np
 
 from dsgnav.actions import FORWARD_M, NUM_ACTIONS, TURN_RAD
 from sim_node import physics
+from sim_node.layout import GENERATOR_VERSION
 from sim_node.metrics import EpisodeMetrics
 from sim_node.physics import (
     S_CELLS,
     S_COLL,
+    S_COLL_BLOCKED,
+    S_COLL_SLIDE,
+    S_COVERED,
     S_DONE,
     S_FOUND,
     S_PATH,
+    S_ROOM_STEPS,
     S_STEP,
+    S_TURNS,
     S_VX,
     S_VY,
     S_WZ,
     S_X,
     S_Y,
     S_YAW,
+    cover_disc,
     esdf_at,
 )
-from sim_node.scene import CEILING_M, Scene, load_scene
+from sim_node.scene import CEILING_M, Scene, check_generator, load_scene
 
 SENSORS = ("rgb", "depth", "semantic", "esdf_crop")
 GRAVITY = 9.81
@@ -74,6 +82,8 @@ class SimConfig:
     esdf_crop_resolution_m: float = 0.1
     step_dt_s: float = 0.5
     """time one step takes, for IMU and odometry rates"""
+    generator: int = GENERATOR_VERSION
+    """office generator version: 1 = the offices of results before the task calibration"""
 
     def __post_init__(self) -> None:
         bad = [s for s in self.sensors if s not in SENSORS]
@@ -97,6 +107,7 @@ class SimConfig:
             raise ValueError(f"hfov_deg: must be in (0, 180), got {self.hfov_deg}")
         if self.target_reward != 1.0:
             raise ValueError("target_reward: only 1.0 is supported (the step adds +1 per target)")
+        check_generator(self.generator)  # one line: "generator version 9 is unknown (...)"
 
 
 @dataclass(frozen=True)
@@ -110,6 +121,7 @@ class EpisodeStart:
     yaw: float
     target_positions: np.ndarray  # float[T, 3]
     target_ids: np.ndarray  # int64[T]
+    generator: int  # office generator version the scene name was read under
 
 
 @dataclass(frozen=True)
@@ -144,12 +156,38 @@ class ImuSample:
     angular_velocity: tuple[float, float, float]
 
 
+def _free_cells(scene: Scene, robot_radius_m: float) -> np.ndarray:
+    """bool[H * W]: reachable cells with the reset's margin over the robot radius (the
+    jitter of a drawn point moves it <= 0.036 m: 0.04 m keeps it free)."""
+    return scene.reachable.ravel() & (scene.esdf.ravel() > robot_radius_m + 0.04)
+
+
+def target_floor_cells(scene: Scene, robot_radius_m: float) -> np.ndarray:
+    """Flat cell indices (row * W + col) of the free target-room floor: the cells a
+    reset draws targets from (reachable free space with the margin, in target rooms)."""
+    in_target = np.isin(scene.room_map.ravel(), scene.target_room_ids)
+    return np.flatnonzero(_free_cells(scene, robot_radius_m) & in_target)
+
+
 @dataclass
 class _SceneCache:
     scene: Scene
     start_cells: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     target_cells: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     block_class: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint8))
+    # for the step's diagnostics (filled in __post_init__): uint8 grid of the scene's
+    # shape flagging the floor targets are drawn from and the cells of target rooms
+    # (physics.CELL_*; each episode marks CELL_COVERED on a copy), and that floor's area
+    task_cells: np.ndarray = field(init=False)
+    target_floor_m2: float = field(init=False)
+
+    def __post_init__(self) -> None:
+        s = self.scene
+        cells = np.where(np.isin(s.room_map, s.target_room_ids), physics.CELL_TARGET_ROOM, 0)
+        cells = cells.astype(np.uint8).ravel()
+        cells[self.target_cells] |= physics.CELL_TARGET_FLOOR
+        self.task_cells = cells.reshape(s.room_map.shape)
+        self.target_floor_m2 = len(self.target_cells) * (s.resolution * s.resolution)
 
 
 class OfficeSim:
@@ -161,6 +199,7 @@ class OfficeSim:
         self._state = np.zeros(physics.STATE_SIZE, dtype=np.float64)
         self._prev_v = np.zeros(3, dtype=np.float64)
         self._found_now = np.zeros(self.config.num_targets, dtype=np.int64)
+        self._cells = np.zeros((0, 0), dtype=np.uint8)  # the episode's task-cell grid
         self._scene: _SceneCache | None = None
         self.episode: EpisodeStart | None = None
         c = self.config
@@ -177,14 +216,12 @@ class OfficeSim:
         if name not in self._scenes:
             from sim_node.render import block_classes
 
-            s = load_scene(name)
-            # jitter below moves a point <= 0.036 m: keep that margin over the radius
-            free = s.reachable.ravel() & (s.esdf.ravel() > self.config.robot_radius_m + 0.04)
-            in_target = np.isin(s.room_map.ravel(), s.target_room_ids)
+            s = load_scene(name, self.config.generator)  # one sim, one generator version
+            free = _free_cells(s, self.config.robot_radius_m)
             self._scenes[name] = _SceneCache(
                 s,
                 np.flatnonzero(free & (s.room_map.ravel() >= 0)),
-                np.flatnonzero(free & in_target),
+                target_floor_cells(s, self.config.robot_radius_m),
                 block_classes(s),
             )
         return self._scenes[name]
@@ -220,6 +257,7 @@ class OfficeSim:
         self._prev_v[:] = 0.0
         self._scene = sc
         self._esdf = s.esdf
+        self._cover_start()
         tz = np.full((c.num_targets, 1), 0.5)
         self.episode = EpisodeStart(
             scene_name,
@@ -229,6 +267,7 @@ class OfficeSim:
             yaw,
             np.concatenate([txy, tz], axis=1),
             np.arange(c.num_targets, dtype=np.int64),
+            generator=s.generator,
         )
         return self.episode
 
@@ -254,6 +293,26 @@ class OfficeSim:
         self._visited[:] = False
         self._visited[int(math.floor(y - s.origin[1])), int(math.floor(x - s.origin[0]))] = True
         self._state[S_CELLS] = 1.0
+        self._cover_start()
+
+    def _cover_start(self) -> None:
+        """Coverage of the target floor from the start pose alone (reset, set_pose)."""
+        s, st, template = self.scene, self._state, self._scene.task_cells
+        if self._cells.shape == template.shape:
+            np.copyto(self._cells, template)
+        else:
+            self._cells = template.copy()
+        st[S_COVERED] = cover_disc(
+            self._cells,
+            s.origin[0],
+            s.origin[1],
+            s.resolution,
+            st[S_X],
+            st[S_Y],
+            self.config.collect_radius_m,
+            math.nan,  # no disc marked before
+            math.nan,
+        )
 
     def step(self, action: int) -> StepResult:
         """Apply one action (`dsgnav.actions.Action`) and return its outcome."""
@@ -287,6 +346,7 @@ class OfficeSim:
             c.step_reward,
             c.max_steps,
             self._found_now,
+            self._cells,
         )
         x, y, yaw = st[:3].tolist()
         return StepResult(
@@ -321,15 +381,34 @@ class OfficeSim:
         return self._found.copy()
 
     @property
+    def target_xy(self) -> np.ndarray:
+        """float64[T, 2]: where this episode's targets are (ground truth: privileged
+        agents and tests only, never an observation)."""
+        return self._targets.copy()
+
+    @property
+    def covered(self) -> np.ndarray:
+        """bool[H, W] (scene grid): target-floor cells that came within the collection
+        radius of the robot so far (`EpisodeMetrics.target_floor_covered_m2`)."""
+        return (self._cells & physics.CELL_COVERED) != 0
+
+    @property
     def metrics(self) -> EpisodeMetrics:
-        st = self._state
+        st, sc = self._state.tolist(), self._scene  # one conversion, not one per field
+        cell_m2 = sc.scene.resolution * sc.scene.resolution if sc else 0.0
         return EpisodeMetrics(
             int(st[S_STEP]),
             int(st[S_FOUND]),
             self.config.num_targets,
             int(st[S_COLL]),
-            float(st[S_CELLS]),
-            float(st[S_PATH]),
+            st[S_CELLS],
+            st[S_PATH],
+            int(st[S_TURNS]),
+            int(st[S_ROOM_STEPS]),
+            int(st[S_COLL_SLIDE]),
+            int(st[S_COLL_BLOCKED]),
+            sc.target_floor_m2 if sc else 0.0,
+            st[S_COVERED] * cell_m2,
         )
 
     def odometry(self) -> Odometry:

@@ -4,6 +4,7 @@
 std_msgs/Header header        # frame_id = map
 uint64 episode_id             # increases by one at every reset of a simulator
 string scene_name             # office-1 .. office-7 or gen-<seed>
+uint8 generator_version       # office generator version the scene name is read under
 int64 seed                    # episode seed: start pose, targets, observation noise and the
                               # policy's action sampling are all drawn from it
 geometry_msgs/Pose start_pose # robot start pose (z = 0, yaw in the orientation quaternion)

@@ -16,3 +16,11 @@ bool done                     # episode over (step limit reached or all targets 
 uint32 collisions             # steps in collision so far
 float64 area_explored         # m^2: distinct 1 m x 1 m cells visited (float64: drivers agree exactly)
 float64 path_length           # m travelled so far (float64, as the simulator computes it)
+
+# diagnostics of the task's difficulty (sim_node.metrics; docs/task-calibration.md)
+uint32 turns                  # turning steps so far
+uint32 target_room_steps      # steps that ended in a target room (office, conference room)
+uint32 collisions_slide       # collisions in which the move slid along the obstacle
+uint32 collisions_blocked     # collisions that stopped the move (under half its length done)
+float64 target_floor          # m^2 of floor that targets are drawn from
+float64 target_floor_covered  # m^2 of that floor that came within the collection radius

@@ -48,8 +48,8 @@ def office_observations(
     from policy_node.baselines import BumpPolicy
     from sim_node.sim import OfficeSim, SimConfig
 
-    graph, free = observation_inputs(scene)
     sim = OfficeSim(SimConfig())
+    graph, free = observation_inputs(scene, sim.config.generator)
     builders = (
         ObservationBuilder(ObservationConfig(prune=False)),
         ObservationBuilder(ObservationConfig(prune=True)),

@@ -38,10 +38,10 @@ def run_sim_bench(
     from sim_node.sim import OfficeSim, SimConfig
 
     say = progress or (lambda m: None)
-    t0 = time.perf_counter()
-    load_scene(scene)
-    load_s = time.perf_counter() - t0
     sim = OfficeSim(SimConfig(sensors=("rgb", "depth", "semantic")))
+    t0 = time.perf_counter()
+    load_scene(scene, sim.config.generator)
+    load_s = time.perf_counter() - t0
     rng = np.random.default_rng(seed)
     actions = rng.choice(3, size=max(steps, render_steps), p=[0.6, 0.2, 0.2]).tolist()
     _time_steps(sim, scene, actions[:500], render=True)  # JIT warm-up / cache load

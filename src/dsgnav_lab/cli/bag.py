@@ -60,12 +60,12 @@ def cmd_info(args: argparse.Namespace) -> int:
         print(f"{t.name:<{w}}  {t.type:<{wt}}  {t.count:>7}")
     if info.episodes:
         print(
-            f"\n{'episode':>8}  {'scene':<12} {'seed':>20}  {'steps':>5}  {'found':>9}  "
+            f"\n{'episode':>8}  {'scene':<12} {'gen':>3} {'seed':>20}  {'steps':>5}  {'found':>9}  "
             f"{'return':>8}  done"
         )
         for e in info.episodes:
             print(
-                f"{e.episode_id:>8}  {e.scene:<12} {e.seed:>20}  {e.steps:>5}  "
+                f"{e.episode_id:>8}  {e.scene:<12} {e.generator:>3} {e.seed:>20}  {e.steps:>5}  "
                 f"{e.targets_found:>4}/{e.targets_total:<4}  {e.episode_return:>8.2f}  "
                 f"{'yes' if e.done else 'no'}"
             )

@@ -226,6 +226,9 @@ def _cmd_bench_loop(args: argparse.Namespace) -> int:
         raise CliError(f"--episodes must be >= 1 and --steps >= {WARMUP_STEPS + 2}")
     if args.out and Path(args.out).exists():
         raise CliError(f"--out: {args.out} exists (choose a new bag path)")
+    from dsgnav_lab.cli.options import refuse_privileged
+
+    refuse_privileged(args.policy)
     result = run_bench_loop(
         args.policy, args.scene, args.episodes, args.steps, args.seed, args.out, args.logs
     )

@@ -8,9 +8,13 @@ from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
 from dsgnav_lab.cli.options import (
+    add_generator_arg,
     add_observation_args,
     build_policy,
+    checkpoint_generator,
+    note_generator,
     observation_overrides,
+    parse_generator,
     parse_scenes,
     print_report,
 )
@@ -30,7 +34,12 @@ def _register_eval(root: Any) -> None:
         "`dsgnav run` replays the same episodes) and report the paper's measures as mean "
         "and 95%% bootstrap CI.",
     )
-    p.add_argument("--policy", required=True, help="checkpoint path, or random | bump | explorer")
+    p.add_argument(
+        "--policy",
+        required=True,
+        help="checkpoint path, or random | bump | explorer, or the privileged reference "
+        "agents oracle | sweeper (they read the simulator's ground truth)",
+    )
     p.add_argument(
         "--scenes",
         default="office-5,office-6,office-7",
@@ -38,6 +47,7 @@ def _register_eval(root: Any) -> None:
     )
     p.add_argument("--episodes", type=int, default=50, help="episodes per scene (50)")
     p.add_argument("--seed", type=int, default=0, help="base seed of the episode seeds (0)")
+    add_generator_arg(p)
     p.add_argument(
         "--num-envs",
         type=int,
@@ -56,17 +66,22 @@ def _register_eval(root: Any) -> None:
 
 
 def _eval(args: argparse.Namespace) -> int:
+    if args.episodes < 1 or args.num_envs < 1:
+        raise CliError("--episodes and --num-envs must be >= 1")
+    generator = parse_generator(args.generator)  # before the heavy imports: a quick error
     from tqdm import tqdm
 
+    from dsgnav.config import replace
     from dsgnav_lab.env import EnvConfig
     from dsgnav_lab.evaluate import episode_seed, run_episodes
 
-    if args.episodes < 1 or args.num_envs < 1:
-        raise CliError("--episodes and --num-envs must be >= 1")
     scenes = parse_scenes(args.scenes)
     overrides = observation_overrides(args)
     make, obs = build_policy(args.policy, args.greedy, overrides)
-    env_cfg = EnvConfig(scenes=scenes, observation=obs)
+    trained_on = checkpoint_generator(args.policy)
+    note_generator(trained_on, generator)
+    base = EnvConfig()
+    env_cfg = EnvConfig(scenes=scenes, sim=replace(base.sim, generator=generator), observation=obs)
     seeds = [episode_seed(args.seed, i) for i in range(args.episodes)]
     records = []
     bar = tqdm(
@@ -81,9 +96,12 @@ def _eval(args: argparse.Namespace) -> int:
         "scenes": list(scenes),
         "episodes": args.episodes,
         "seed": args.seed,
+        "generator": generator,
         "num_envs": args.num_envs,
         "greedy": args.greedy,
         "observation_overrides": overrides,
     }
+    if trained_on is not None:
+        settings["trained_on_generator"] = trained_on
     print_report(args.policy, records, settings, args.json)
     return 0

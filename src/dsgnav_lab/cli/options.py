@@ -40,6 +40,53 @@ def observation_overrides(args: argparse.Namespace) -> dict[str, Any]:
     return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
 
 
+def add_generator_arg(p: argparse.ArgumentParser) -> None:
+    """`--generator N`: the office generator version scene names are read under."""
+    from sim_node.layout import GENERATOR_VERSION
+
+    p.add_argument(
+        "--generator",
+        type=int,
+        default=GENERATOR_VERSION,
+        metavar="N",
+        help=f"office generator version ({GENERATOR_VERSION}; 1 = before the task calibration)",
+    )
+
+
+def parse_generator(version: int) -> int:
+    """A known `--generator` version (an unknown one is a CliError)."""
+    from sim_node.scene import check_generator
+
+    try:
+        return check_generator(version)
+    except ValueError as e:
+        raise CliError(f"--generator: {e}") from e
+
+
+def checkpoint_generator(spec: str) -> int | None:
+    """The generator version a checkpoint policy was trained on (None for a named one)."""
+    from policy_node.policies import POLICY_NAMES, PRIVILEGED, CheckpointError, load_checkpoint
+
+    if spec in POLICY_NAMES or spec in PRIVILEGED:
+        return None
+    try:
+        return load_checkpoint(spec).generator
+    except CheckpointError as e:
+        raise CliError(str(e)) from e
+
+
+def note_generator(trained_on: int | None, generator: int) -> None:
+    """One stderr note when a checkpoint meets offices of another generator version."""
+    import sys
+
+    if trained_on is not None and trained_on != generator:
+        print(
+            f"note: the policy was trained on generator version {trained_on}, "
+            f"evaluated on version {generator}",
+            file=sys.stderr,
+        )
+
+
 def parse_scene(name: str, flag: str = "") -> str:
     """A scene name checked by the simulator's one parser (a bad one is a CliError,
     prefixed with the flag that gave it)."""
@@ -66,13 +113,20 @@ def parse_scenes(text: str) -> tuple[str, ...]:
 
 
 def build_policy(spec: str, greedy: bool, overrides: dict[str, Any]):
-    """A policy factory and the observation config the environment must use for it."""
+    """A policy factory and the observation config the environment must use for it.
+
+    Besides `policy_node.policies.make_policy`'s names and checkpoints: the privileged
+    reference agents of `dsgnav_lab.reference` (in-process drivers only)."""
     from dsg_node.observation import ObservationConfig
     from dsgnav.config import replace
-    from policy_node.policies import CheckpointError, make_policy, required_observation
+    from dsgnav_lab.reference import make_reference
+    from policy_node.policies import PRIVILEGED, CheckpointError, make_policy, required_observation
+
+    def make_one():
+        return make_reference(spec) if spec in PRIVILEGED else make_policy(spec, greedy=greedy)
 
     try:
-        policy = make_policy(spec, greedy=greedy)
+        policy = make_one()
     except (CheckpointError, ValueError) as e:
         raise CliError(str(e)) from e
     base = required_observation(policy) or ObservationConfig()
@@ -85,20 +139,33 @@ def build_policy(spec: str, greedy: bool, overrides: dict[str, Any]):
     def make():
         if state.pop("first", None) is not None:
             return policy
-        return make_policy(spec, greedy=greedy)
+        return make_one()
 
     return make, obs
+
+
+def refuse_privileged(spec: str) -> None:
+    """The node graph runs what a robot could: a privileged agent is refused in one line."""
+    from policy_node.policies import PRIVILEGED
+
+    if spec in PRIVILEGED:
+        raise CliError(
+            f"--policy {spec}: a privileged reference agent (it reads the simulator's ground "
+            f"truth) runs in-process only: dsgnav eval --policy {spec}"
+        )
 
 
 def print_report(
     policy: str, records: list, settings: dict[str, Any], json_out: str | None
 ) -> None:
     """The evaluation report of `dsgnav eval` and `dsgnav run` (one format for both
-    drivers): the markdown table on stdout and, with --json, every episode in a file."""
+    drivers): the paper's table, then the "diagnostics" table (the task's difficulty,
+    `sim_node.metrics`) on stdout and, with --json, every episode in a file."""
     import json
     from pathlib import Path
 
     from dsgnav_lab.evaluate import actions_digest, evaluation_report, report_markdown
+    from dsgnav_lab.stats import DIAGNOSTICS
 
     report = evaluation_report(
         policy, records, {**settings, "actions_digest": actions_digest(records)}
@@ -107,3 +174,5 @@ def print_report(
         Path(json_out).parent.mkdir(parents=True, exist_ok=True)
         Path(json_out).write_text(json.dumps(report, indent=1))
     print(report_markdown(report))
+    print("diagnostics\n")
+    print(report_markdown(report, DIAGNOSTICS))

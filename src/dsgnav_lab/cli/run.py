@@ -15,7 +15,7 @@ EXIT_NODE_DIED = 1
 
 def register(root: Any) -> None:
     """`dsgnav run`."""
-    from dsgnav_lab.cli.options import add_observation_args
+    from dsgnav_lab.cli.options import add_generator_arg, add_observation_args
 
     p = root.add_parser(
         "run",
@@ -30,6 +30,7 @@ def register(root: Any) -> None:
     p.add_argument("--scene", default="office-5", help="scene name (office-5)")
     p.add_argument("--episodes", type=int, default=1, help="episodes (1)")
     p.add_argument("--seed", type=int, default=0, help="base seed of the episode seeds (0)")
+    add_generator_arg(p)
     p.add_argument("--greedy", action="store_true", help="argmax instead of sampled actions")
     p.add_argument("--record", metavar="DIR", help="record a rosbag2 (MCAP) bag into DIR")
     p.add_argument("--record-profile", default="default", help="record profile (default)")
@@ -77,25 +78,34 @@ def register(root: Any) -> None:
 def _run(args: argparse.Namespace) -> int:
     from dsgnav_lab.cli.options import (
         build_policy,
+        checkpoint_generator,
+        note_generator,
         observation_overrides,
+        parse_generator,
         parse_scene,
         print_report,
+        refuse_privileged,
     )
     from dsgnav_lab.node_graph import NodeDied, NodeGraphError, RunSpec, run_node_graph
 
     if args.episodes < 1:
         raise CliError("--episodes must be >= 1")
+    refuse_privileged(args.policy)
     if args.dsg_source != "reveal":
         return _run_external_source(args)
+    generator = parse_generator(args.generator)
     parse_scene(args.scene, "--scene")
     overrides = observation_overrides(args)
     _, obs = build_policy(args.policy, args.greedy, overrides)
+    trained_on = checkpoint_generator(args.policy)
+    note_generator(trained_on, generator)
     if args.record and Path(args.record).exists():
         raise CliError(f"--record: {args.record} exists (one bag per run; choose a new path)")
     sensors = tuple(s for s in args.sensors.split(",") if s) if args.sensors else None
     spec = RunSpec(
         policy=args.policy,
         scene=args.scene,
+        generator=generator,
         episodes=args.episodes,
         seed=args.seed,
         greedy=args.greedy,
@@ -130,9 +140,12 @@ def _run(args: argparse.Namespace) -> int:
         "scenes": [args.scene],
         "episodes": args.episodes,
         "seed": args.seed,
+        "generator": generator,
         "greedy": args.greedy,
         "observation_overrides": overrides,
     }
+    if trained_on is not None:
+        settings["trained_on_generator"] = trained_on
     print_report(args.policy, records, settings, args.json)
     if args.record:
         print(f"bag: {args.record}")

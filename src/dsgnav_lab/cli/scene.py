@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
-from dsgnav_lab.cli.options import parse_scene
+from dsgnav_lab.cli.options import add_generator_arg, parse_generator, parse_scene
 
 
 def register(root: Any) -> None:
@@ -17,24 +17,31 @@ def register(root: Any) -> None:
     scene = root.add_parser("scene", help="office scenes: list, export, plot")
     scene.set_defaults(func=lambda a: scene.print_help() or 2)
     sub = scene.add_subparsers(title="scene commands", metavar="CMD")
-    p = sub.add_parser("list", help="the named scenes with floor area, rooms, objects, places")
+    p = sub.add_parser(
+        "list",
+        help="the named scenes with floor area, free target-room floor, rooms, objects, places",
+    )
     p.add_argument("--json", action="store_true", help="one JSON line per scene")
+    add_generator_arg(p)
     p.set_defaults(func=_scene_list)
     p = sub.add_parser("export", help="ground-truth DSG .json, occupancy/esdf .npy, metadata")
     p.add_argument("name", help="office-1..office-7 or gen-<seed>")
     p.add_argument("--out", required=True, help="output folder")
+    add_generator_arg(p)
     p.set_defaults(func=_scene_export)
     p = sub.add_parser("plot", help="top-down floor plan PNG")
     p.add_argument("name", help="office-1..office-7 or gen-<seed>")
     p.add_argument("--out", required=True, help="output .png")
     p.add_argument("--no-places", action="store_true", help="leave out the place graph")
+    add_generator_arg(p)
     p.set_defaults(func=_scene_plot)
 
 
-def _scene(name: str):
+def _scene(name: str, generator: int):
     from sim_node.scene import load_scene
 
-    return load_scene(parse_scene(name))
+    generator = parse_generator(generator)
+    return load_scene(parse_scene(name), generator)
 
 
 def _scene_list(args: argparse.Namespace) -> int:
@@ -43,7 +50,10 @@ def _scene_list(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from sim_node.scene import TRAIN_SCENES, load_scene, parse_scene_name
+    from sim_node.sim import SimConfig, target_floor_cells
 
+    generator = parse_generator(args.generator)
+    radius = SimConfig(generator=generator).robot_radius_m
     rows = []
     for name in tqdm(
         TRAIN_SCENES + ("office-5", "office-6", "office-7"),
@@ -52,20 +62,30 @@ def _scene_list(args: argparse.Namespace) -> int:
         file=sys.stderr,
         leave=False,
     ):
-        s, spec = load_scene(name), parse_scene_name(name)
+        s, spec = load_scene(name, generator), parse_scene_name(name, generator)
         kinds = Counter(r.kind for r in s.rooms)
+        # the free target-room floor: the cells the simulator draws targets from
+        target_m2 = len(target_floor_cells(s, radius)) * s.resolution**2
         rows.append(
             {
                 "name": name,
+                "generator": generator,
                 "split": spec.split,
                 "paper_area_m2": spec.area_m2,
                 "floor_area_m2": round(s.floor_area_m2, 1),
+                "target_floor_m2": round(target_m2, 1),
+                "target_floor_share": round(target_m2 / s.floor_area_m2, 4),
                 "rooms": len(s.rooms),
                 "target_rooms": len(s.target_room_ids),
                 "objects": len(s.objects),
                 "places": len(s.place_xy),
                 "room_types": dict(kinds),
             }
+        )
+    if not args.json:
+        print(
+            f"office generator version {generator}; target floor = free target-room floor "
+            "that targets are drawn from (m2, share of the floor)"
         )
     for r in rows:
         if args.json:
@@ -74,7 +94,9 @@ def _scene_list(args: argparse.Namespace) -> int:
             err = 100 * (r["floor_area_m2"] / r["paper_area_m2"] - 1)
             print(
                 f"{r['name']:9s} {r['split']:5s} {r['floor_area_m2']:7.1f} m2 "
-                f"(paper {r['paper_area_m2']:.0f}, {err:+.1f}%)  {r['rooms']:3d} rooms "
+                f"(paper {r['paper_area_m2']:.0f}, {err:+.1f}%)  target floor "
+                f"{r['target_floor_m2']:6.1f} m2 ({100 * r['target_floor_share']:4.1f}%)  "
+                f"{r['rooms']:3d} rooms "
                 f"({r['target_rooms']} target)  {r['objects']:3d} objects  "
                 f"{r['places']:4d} places"
             )
@@ -86,7 +108,7 @@ def _scene_list(args: argparse.Namespace) -> int:
 def _scene_export(args: argparse.Namespace) -> int:
     import numpy as np
 
-    s = _scene(args.name)
+    s = _scene(args.name, args.generator)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     s.gt_dsg().save(str(out / f"{s.name}_dsg.json"))
@@ -94,6 +116,7 @@ def _scene_export(args: argparse.Namespace) -> int:
     np.save(out / "esdf.npy", s.esdf)
     meta = {
         "scene": s.name,
+        "generator": s.generator,
         "resolution": s.resolution,
         "origin": list(s.origin),
         "shape": list(s.esdf.shape),
@@ -113,6 +136,6 @@ def _scene_plot(args: argparse.Namespace) -> int:
 
     if not str(args.out).endswith(".png"):
         raise CliError(f"--out {args.out}: expected a .png file name")
-    path = plot_scene(_scene(args.name), args.out, show_places=not args.no_places)
+    path = plot_scene(_scene(args.name, args.generator), args.out, show_places=not args.no_places)
     print(f"wrote {path}")
     return 0

@@ -1,8 +1,9 @@
 """Trajectory figures of recorded episodes, as the paper's: the robot's top-down path over the
 office, with the targets, those it found filled.
 
-Everything comes from the bag: the scene from `EpisodeInfo.scene_name` (rebuilt with
-`sim_node.scene.load_scene`, which is deterministic), the targets and collection radius
+Everything comes from the bag: the scene from `EpisodeInfo.scene_name` and
+`generator_version` (rebuilt with `sim_node.scene.load_scene`, which is deterministic; 0,
+in a bag from before the field, means version 1), the targets and collection radius
 from `EpisodeInfo`, the path from the odometry of the episode, and the found count from
 the last `EpisodeStatus`. Which targets were found is the simulator's rule (a target within
 the collection radius of a post-step position) applied to the recorded path.
@@ -33,6 +34,7 @@ class EpisodeTrajectory:
     targets_found: int  # from the last EpisodeStatus (-1 if none)
     steps: int
     done: bool
+    generator: int = 1  # office generator version the scene name was read under
 
 
 def found_targets(path_xy: np.ndarray, targets_xy: np.ndarray, radius: float) -> np.ndarray:
@@ -90,6 +92,7 @@ def read_trajectories(bag: str | Path, max_episodes: int | None = None) -> list[
                 int(last.targets_found),
                 int(last.step),
                 bool(last.done),
+                int(getattr(info, "generator_version", 0)) or 1,
             )
         )
         if max_episodes is not None and len(out) >= max_episodes:
@@ -113,7 +116,7 @@ def plot_trajectories(
     n = len(trajectories)
     cols = 1 if n == 1 else 2
     rows = (n + cols - 1) // cols
-    scenes = {t.scene: load_scene(t.scene) for t in trajectories}
+    scenes = {(t.scene, t.generator): load_scene(t.scene, t.generator) for t in trajectories}
     h, w = next(iter(scenes.values())).occupancy.shape
     panel_w = 12.0 if cols == 1 else 8.0
     fig, axes = plt.subplots(
@@ -126,7 +129,7 @@ def plot_trajectories(
     for ax in axes.ravel()[n:]:
         ax.set_axis_off()
     for ax, tr in zip(axes.ravel(), trajectories, strict=False):
-        draw_scene(ax, scenes[tr.scene], show_places=False, legend=False)
+        draw_scene(ax, scenes[tr.scene, tr.generator], show_places=False, legend=False)
         p = tr.path_xy
         if len(p) >= 2:
             segs = np.stack([p[:-1], p[1:]], axis=1)
