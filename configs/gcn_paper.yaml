@@ -55,6 +55,7 @@ env:
     esdf_crop_cells: 64
     esdf_crop_resolution_m: 0.1
     step_dt_s: 0.5
+    generator: 1  # office generator version trained on (1 = before the task calibration)
   observation:
     reveal_fov_deg: 90.0
     occlusion_threshold: 0.05

@@ -241,7 +241,10 @@ def test_committed_model_matches_its_config_and_eval():
     repo = Path(__file__).resolve().parents[1]
     ck = load_checkpoint(repo / "models/dsgnav_gcn/policy.pt")
     cfg = load_yaml(TrainConfig, repo / "configs/gcn_default.yaml")
-    assert from_dict(TrainConfig, ck.raw["train_config"]) == cfg  # typed: new fields default
+    stored = ck.raw["train_config"]  # typed: new fields default; the run predates versions
+    stored["env"]["sim"].setdefault("generator", ck.generator)
+    assert ck.generator == 1 == cfg.env.sim.generator
+    assert from_dict(TrainConfig, stored) == cfg
     assert ck.raw["global_step"] >= cfg.ppo.total_steps
     assert ck.observation == cfg.env.observation
     rep = json.loads((repo / "models/dsgnav_gcn/eval_office5-7.json").read_text())

@@ -22,7 +22,7 @@ from sim_node.physics import (
     sim_step,
 )
 from sim_node.scene import signed_esdf
-from sim_node.sim import OfficeSim, target_floor_cells
+from sim_node.sim import OfficeSim, SimConfig, target_floor_cells
 
 R = 0.125
 
@@ -81,7 +81,9 @@ def test_free_move_is_neither():
 
 
 def _random_episode(scene: str, seed: int, steps: int, p_forward: float = 0.7):
-    sim = OfficeSim()
+    # version-1 offices: most starts lie in or beside a target room, so a short random
+    # walk meets target floor (on version 2 the target rooms are one wing)
+    sim = OfficeSim(SimConfig(generator=1))
     sim.reset(scene, seed)
     rng = np.random.default_rng(seed)
     poses = [sim.pose]

@@ -7,6 +7,7 @@ import pytest
 from scipy import ndimage
 
 from dsgnav.labels import ROOM_CLASSES, TARGET_ROOM_CLASSES
+from dsgnav_lab.calibration import TARGET_FLOOR_BAND_M2
 from sim_node.layout import GENERATORS, generate_layout
 from sim_node.physics import segments_clearance
 from sim_node.scene import (
@@ -17,7 +18,7 @@ from sim_node.scene import (
     load_scene,
     parse_scene_name,
 )
-from sim_node.sim import OfficeSim
+from sim_node.sim import OfficeSim, target_floor_cells
 
 GEN_SEEDS = [f"gen-{s}" for s in range(50)]
 
@@ -64,13 +65,18 @@ def test_grid_conventions():
     assert np.allclose(s.cell_centers(rc[None]), [[r.x0 + 0.05, r.y0 + 0.05]])
 
 
-def test_room_mix_is_plausible():
-    """Every room type occurs; offices are the most common room; furniture fits the type."""
-    s = load_scene("office-6")
+@pytest.mark.parametrize("generator", [1, 2])
+def test_room_mix_is_plausible(generator):
+    """Every room type occurs (version 1: offices the most common room; version 2: the
+    target rooms one wing of suites); furniture fits the type."""
+    s = load_scene("office-6", generator)
     kinds = [r.kind for r in s.rooms]
     assert set(kinds) == set(ROOM_CLASSES)
-    assert max(set(kinds), key=kinds.count) == "office"
-    by_room = {}
+    if generator == 1:
+        assert max(set(kinds), key=kinds.count) == "office"
+    else:  # a wing: every target room touches another target room (a suite) or a hallway
+        assert 0.1 < len(s.target_room_ids) / len(s.rooms) < 0.4
+    by_room: dict[str, set[str]] = {}
     for o in s.objects:
         by_room.setdefault(s.rooms[o.room].kind, set()).add(o.kind)
     assert {"desk", "chair"} <= by_room["office"]
@@ -118,6 +124,9 @@ def _check_scene(name: str) -> None:
     assert all(s.rooms[i].kind in TARGET_ROOM_CLASSES for i in rooms)
     txy = ep.target_positions[:, :2]
     assert np.all(segments_clearance(s.esdf, ox, oy, s.resolution, txy, txy, 1.0) > ROBOT_RADIUS)
+    # the calibrated task (docs/task-calibration.md): free target-room floor in the band
+    floor = len(target_floor_cells(s, ROBOT_RADIUS)) * s.resolution**2
+    assert TARGET_FLOOR_BAND_M2[0] <= floor <= TARGET_FLOOR_BAND_M2[1], (name, floor)
 
 
 def test_generated_scenes_invariants():
@@ -177,3 +186,15 @@ def test_scene_names_under_a_generator_version():
         load_scene("office-1", 9)
     assert load_scene("office-1", 1).generator == 1
     assert parse_scene_name("gen-3", 1).key == parse_scene_name("gen-3", 2).key == (3,)
+
+
+def test_version_1_offices_are_unchanged():
+    """Committed version-1 results rerun only if version 1 draws exactly what it drew:
+    fingerprints of two offices and a generated one, taken before version 2 existed."""
+    import hashlib
+
+    want = {"office-1": "c09dae9334b5", "office-5": "534e7ba795bf", "gen-3": "e2832a7b3e12"}
+    for name, digest in want.items():
+        s = load_scene(name, 1)
+        raw = s.occupancy.tobytes() + s.place_xy.tobytes() + s.room_map.tobytes()
+        assert hashlib.sha256(raw).hexdigest()[:12] == digest, name

@@ -95,14 +95,14 @@ def bands(root: Path, version: int) -> list[tuple[str, bool, str]]:
         each = per_scene(root, version, "sweeper", scenes)
         lo, hi = SWEEPER_SCENE_BAND
         bad = {s: v for s, v in each.items() if not lo <= v <= hi}
+        named = ", ".join(f"{s} {v:.1f}" for s, v in list(bad.items())[:4])
+        more = f" and {len(bad) - 4} more" if len(bad) > 4 else ""
+        span = f"{min(each.values()):.1f} .. {max(each.values()):.1f}"
         out.append(
             (
                 f"sweeper per scene {scenes} in [{lo:.0f}, {hi:.0f}]",
                 not bad,
-                f"{min(each.values()):.1f} .. {max(each.values()):.1f}"
-                + (
-                    f"; outside: {', '.join(f'{s} {v:.1f}' for s, v in bad.items())}" if bad else ""
-                ),
+                span + (f"; {len(bad)} of {len(each)} outside: {named}{more}" if bad else ""),
             )
         )
         o = orc["overall"]["targets_found_pct"]["mean"]

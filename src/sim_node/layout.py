@@ -9,6 +9,12 @@ floor (rooms + corridors + door openings, walls excluded) hits the requested are
 
 Everything is integer cells of `CELL_M` (0.1 m), so rasterising is exact. Furniture is
 placed per room type against walls and clear of door zones, so doors stay passable.
+
+The generator is versioned (`GENERATORS`): version 1 draws every room of a row from one
+mix (72% target types), version 2 (docs/task-calibration.md) draws target rooms in
+suites of 3-5 rooms that open into each other (an enfilade at one depth) and keeps, as
+target rooms, only the suites nearest the building's core until their free floor reaches
+a drawn budget of 205-230 m^2 (an office wing); every other room is a distractor.
 """
 
 from __future__ import annotations
@@ -17,7 +23,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from dsgnav.labels import TARGET_ROOM_CLASSES
+
 CELL_M = 0.1
+ROBOT_PROFILE_Z = (0.475, 0.925)  # the robot's vertical profile: what the ESDF slice holds
+TARGET_MARGIN_M = 0.165  # targets keep this clearance (robot radius + the reset's margin)
 WALL = 2  # wall thickness, cells
 CEILING_M = 2.7
 DOOR = 10  # door width, cells
@@ -75,6 +85,8 @@ class Layout:
     rooms: list[Room] = field(default_factory=list)
     doors: list[Door] = field(default_factory=list)
     boxes: list[Box] = field(default_factory=list)
+    suites: list[list[int]] = field(default_factory=list)
+    """room indices of each suite (rooms that open into each other), in drawing order"""
 
     def floor_area_cells(self) -> int:
         return sum(r.area_cells for r in self.rooms) + sum(
@@ -110,12 +122,49 @@ class GeneratorParams:
     """room types of a room row and how often each is drawn"""
     room_widths: tuple[tuple[str, tuple[int, int]], ...] = tuple(ROOM_WIDTHS.items())
     """width range along the corridor (cells) per room type"""
+    row_depth: tuple[int, int] = (50, 75)
+    """depth of a room row from its corridor (cells), drawn per row"""
+    suite_share: float = 0.0
+    """how often a room row continues with a suite instead of a single room from
+    `room_mix`: 0 = no suites (version 1)"""
+    suite_mix: tuple[tuple[str, float], ...] = ()
+    """room types of a suite's rooms (target rooms only) and how often each is drawn"""
+    suite_rooms: tuple[int, int] = (2, 4)
+    """rooms per suite, inclusive; neighbours in a suite open into each other"""
+    target_floor_m2: tuple[float, float] = (0.0, 0.0)
+    """with suites: the free target-room floor (m^2) a building gets, drawn uniformly from
+    this range; suites are kept nearest-first around the one at the building's core (an
+    office wing), room by room until their free floor reaches it, the others become
+    distractor rooms"""
 
     def widths(self, kind: str) -> tuple[int, int]:
         return dict(self.room_widths)[kind]
 
 
-GENERATORS: dict[int, GeneratorParams] = {1: GeneratorParams(), 2: GeneratorParams()}
+# Version 2: the task calibrated to the paper's difficulty (docs/task-calibration.md;
+# chosen on gen-3000..3011, never on office-5..7). Frozen: results were published with it.
+V2 = GeneratorParams(
+    room_mix=(
+        ("bathroom", 0.25),
+        ("break_room", 0.35),
+        ("storage_room", 0.40),
+    ),
+    room_widths=(
+        ("office", (30, 50)),
+        ("open_office", (80, 140)),
+        ("conference_room", (55, 90)),
+        ("bathroom", (28, 40)),
+        ("break_room", (45, 80)),
+        ("storage_room", (25, 45)),
+    ),
+    row_depth=(40, 55),
+    suite_share=0.7,
+    suite_mix=(("office", 0.2), ("open_office", 0.6), ("conference_room", 0.2)),
+    suite_rooms=(3, 5),
+    target_floor_m2=(205.0, 230.0),
+)
+
+GENERATORS: dict[int, GeneratorParams] = {1: GeneratorParams(), 2: V2}
 """Every office generator version; a version, once results were published with it, stays."""
 GENERATOR_VERSION = 2
 """The version a scene name means unless a config asks for another."""
@@ -135,12 +184,13 @@ class _Plan:
         return rows + WALL * (self.n_bands - 1)
 
 
-def _plan(rng: np.random.Generator, area_m2: float) -> _Plan:
+def _plan(rng: np.random.Generator, area_m2: float, params: GeneratorParams) -> _Plan:
     """Draw corridor width, band count (1-3, by a plausible aspect ratio) and row depths."""
     corridor = int(rng.integers(20, 27))
     plans, weights = [], []
     for nb in (1, 2, 3):
-        depths = [(int(rng.integers(50, 76)), int(rng.integers(50, 76))) for _ in range(nb)]
+        lo, hi = params.row_depth
+        depths = [(int(rng.integers(lo, hi + 1)), int(rng.integers(lo, hi + 1))) for _ in range(nb)]
         p = _Plan(nb, corridor, depths, ())
         h = p.height() * CELL_M
         if nb > 1:
@@ -181,6 +231,34 @@ def _split_row(
     return out
 
 
+def _split_row_suites(
+    rng: np.random.Generator, length: int, params: GeneratorParams
+) -> list[tuple[str, int, bool]]:
+    """`_split_row` with suites: (type, width, opens into the previous room) per room."""
+
+    def draw(mix):
+        kinds = [k for k, _ in mix]
+        probs = np.array([p for _, p in mix])
+        return kinds[int(rng.choice(len(kinds), p=probs / probs.sum()))]
+
+    out: list[tuple[str, int, bool]] = []
+    left = length
+    while left > 0:
+        suite = rng.random() < params.suite_share
+        n = int(rng.integers(params.suite_rooms[0], params.suite_rooms[1] + 1)) if suite else 1
+        for j in range(n):
+            k = draw(params.suite_mix if suite else params.room_mix)
+            lo, hi = params.widths(k)
+            w = int(rng.integers(lo, hi + 1))
+            if left - w < MIN_ROOM + WALL:
+                w = left
+            out.append((k, w, suite and j > 0))
+            left -= w + WALL
+            if left <= 0:
+                break
+    return out
+
+
 def _build(key: tuple[int, ...], plan: _Plan, width: int, params: GeneratorParams) -> Layout:
     """Lay out rooms and doors for an interior of `width` cells (furniture comes later)."""
     rng = np.random.default_rng([*key, 1])
@@ -192,6 +270,7 @@ def _build(key: tuple[int, ...], plan: _Plan, width: int, params: GeneratorParam
         rooms.append(r)
         return r
 
+    suites: list[list[Room]] = []
     spines = [
         (sx, sx + plan.corridor) for sx in (int(f * width) // 2 * 2 for f in plan.spine_fracs)
     ]
@@ -231,9 +310,21 @@ def _build(key: tuple[int, ...], plan: _Plan, width: int, params: GeneratorParam
             ]
         for a, b in segs:
             x = a
-            for kind, w in _split_row(rng, b - a, params):
+            if params.suite_share > 0:
+                row = _split_row_suites(rng, b - a, params)
+            else:
+                row = [(k, w, False) for k, w in _split_row(rng, b - a, params)]
+            for kind, w, joined in row:
+                if params.suite_share > 0 and not joined:
+                    dy = int(rng.integers(y0 + 10, max(y0 + 10, y1 - 10 - DOOR) + 1))
                 r = add(kind, x, y0, x + w, y1, side)
+                if kind in dict(params.suite_mix):
+                    if not joined:
+                        suites.append([])
+                    suites[-1].append(r)
                 x += w + WALL
+                if joined:  # a suite's inner doors line up at one depth (an enfilade)
+                    lay.doors.append(Door(r.x0 - WALL, dy, r.x0, dy + DOOR, r.index - 1, r.index))
                 n_doors = 2 if w >= 70 else 1
                 for k in range(n_doors):
                     lo = r.x0 + 4 + k * (w // n_doors)
@@ -243,6 +334,7 @@ def _build(key: tuple[int, ...], plan: _Plan, width: int, params: GeneratorParam
                     cx = dx + DOOR // 2
                     hall = _hall_at(corridor_rooms[band], spines, cx, rooms)
                     lay.doors.append(Door(dx, dy0, dx + DOOR, dy1, r.index, hall))
+    lay.suites = [[r.index for r in suite] for suite in suites]
     # Normalise types: open offices are offices; ensure every type appears at least once.
     for r in rooms:
         if r.kind == "open_office":
@@ -259,6 +351,61 @@ def _build(key: tuple[int, ...], plan: _Plan, width: int, params: GeneratorParam
             pick.kind = kind
             offices.remove(pick)
     return lay
+
+
+def _free_floor_m2(lay: Layout, room: Room, margin_m: float) -> float:
+    """Floor of `room` farther than `margin_m` from its walls and from furniture at the
+    robot's height: what `sim_node.scene` will call free target floor, estimated here."""
+    from scipy import ndimage
+
+    occ = np.ones((room.y1 - room.y0 + 2, room.x1 - room.x0 + 2), dtype=bool)
+    occ[1:-1, 1:-1] = False
+    for b in lay.boxes:
+        if b.room != room.index or not (b.z0 < ROBOT_PROFILE_Z[1] and b.z1 > ROBOT_PROFILE_Z[0]):
+            continue
+        c0, c1 = int(round(b.x0 / CELL_M)) - room.x0 + 1, int(round(b.x1 / CELL_M)) - room.x0 + 1
+        r0, r1 = int(round(b.y0 / CELL_M)) - room.y0 + 1, int(round(b.y1 / CELL_M)) - room.y0 + 1
+        occ[max(r0, 0) : max(r1, 0), max(c0, 0) : max(c1, 0)] = True
+    free = ndimage.distance_transform_edt(~occ) * CELL_M - 0.5 * CELL_M > margin_m
+    return float(free.sum()) * CELL_M**2
+
+
+def _office_wing(lay: Layout, rng: np.random.Generator, params: GeneratorParams) -> None:
+    """Keep the suites nearest to the suite at the building's core, room by room, until
+    their free floor reaches a drawn budget; the other rooms become
+    distractor rooms (their inner doors stay) and are furnished again for their new type."""
+    if not lay.suites:
+        return
+    rooms = lay.rooms
+    budget = float(rng.uniform(*params.target_floor_m2))
+    centre = np.array(
+        [
+            np.mean([[rooms[i].x0 + rooms[i].x1, rooms[i].y0 + rooms[i].y1] for i in suite], 0)
+            for suite in lay.suites
+        ]
+    )
+    mid = np.array([lay.width, lay.height], dtype=np.float64)  # both doubled: same scale
+    core = int(np.argmin(np.linalg.norm(centre - mid, axis=1)))
+    order = np.argsort(np.linalg.norm(centre - centre[core], axis=1), kind="stable")
+    kinds = [k for k, _ in params.room_mix]
+    probs = np.array([p for _, p in params.room_mix])
+    used, dropped = 0.0, []
+    for k in order:
+        for i in lay.suites[k]:  # room by room, so the last suite may end early
+            if rooms[i].kind not in TARGET_ROOM_CLASSES:
+                continue  # made a distractor type by the every-type rule of `_build`
+            area = _free_floor_m2(lay, rooms[i], TARGET_MARGIN_M)
+            if used < budget:
+                used += area
+            else:
+                dropped.append(i)
+    for i in dropped:
+        rooms[i].kind = kinds[int(rng.choice(len(kinds), p=probs / probs.sum()))]
+    gone = set(dropped)
+    lay.boxes = [b for b in lay.boxes if b.room not in gone]
+    zones = _door_zones(lay)
+    for i in sorted(gone):
+        FURNISH[rooms[i].kind](_Placer(lay, rooms[i], zones), rng)
 
 
 def _hall_at(halls: list[Room], spines: list[tuple[int, int]], cx: int, rooms: list[Room]) -> int:
@@ -283,7 +430,7 @@ def generate_layout(
     """
     key = (key,) if isinstance(key, int) else tuple(key)
     params = params or GENERATORS[1]
-    plan = _plan(np.random.default_rng([*key, 0]), area_m2)
+    plan = _plan(np.random.default_rng([*key, 0]), area_m2, params)
     target = area_m2 / CELL_M**2
     w = int(target / plan.height())
     lay = _build(key, plan, w, params)
@@ -294,6 +441,8 @@ def generate_layout(
         w = max(200, int(round(w * target / a)))
         lay = _build(key, plan, w, params)
     place_furniture(lay, np.random.default_rng([*key, 2]))
+    if params.suite_share > 0:
+        _office_wing(lay, np.random.default_rng([*key, 3]), params)
     return lay
 
 

@@ -26,7 +26,7 @@ TRAIN_SCENES = ("office-1", "office-2", "office-3", "office-4")
 TEST_SCENES = ("office-5", "office-6", "office-7")
 GEN_AREA_RANGE_M2 = (800.0, 1900.0)
 
-PROFILE_Z = (0.475, 0.925)  # the robot's vertical profile: what the ESDF slice holds
+PROFILE_Z = lay_mod.ROBOT_PROFILE_Z  # the robot's vertical profile: what the ESDF slice holds
 ROBOT_RADIUS = 0.125
 MARGIN = 3  # occupied cells outside the outer walls
 PLACE_SPACING = 1.2

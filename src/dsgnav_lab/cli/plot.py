@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
-from dsgnav_lab.cli.options import parse_scene
+from dsgnav_lab.cli.options import add_generator_arg, parse_generator, parse_scene
 
 
 def register(root: Any) -> None:
@@ -26,6 +26,7 @@ def _register_reveal(plot: Any) -> None:
     p.add_argument("scene", help="office-1..office-7 or gen-<seed>")
     p.add_argument("--seed", type=int, default=0, help="episode seed (start place, walk)")
     p.add_argument("--out", required=True, help="output .png")
+    add_generator_arg(p)
     p.set_defaults(func=_plot_reveal)
 
 
@@ -36,7 +37,7 @@ def _plot_reveal(args: argparse.Namespace) -> int:
 
     if not args.out.endswith(".png"):
         raise CliError(f"--out must be a .png file, got {args.out}")
-    graph, fs = observation_inputs(parse_scene(args.scene))
+    graph, fs = observation_inputs(parse_scene(args.scene), parse_generator(args.generator))
     poses = coverage_walk(graph, 400, seed=args.seed)
     out = plot_reveal(
         graph,
@@ -44,7 +45,8 @@ def _plot_reveal(args: argparse.Namespace) -> int:
         poses,
         args.out,
         seed=args.seed,
-        title=f"{args.scene}: accumulated DSG along a coverage walk (seed {args.seed})",
+        title=f"{args.scene} (generator v{args.generator}): accumulated DSG along a coverage "
+        f"walk (seed {args.seed})",
     )
     print(f"wrote {out}")
     return 0
