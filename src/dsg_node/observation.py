@@ -50,6 +50,11 @@ F_CLASS = 7
 F_TRAVERSED = 8
 F_ESDF = 9
 NULL_VALUE = -1.0
+OBSERVATION_VERSION = 1
+"""The semantics of the graph observation built here (features, edges, reveal, noise).
+Bump it whenever a change makes the same config give a different observation: every
+cached run and evaluation of `dsgnav experiment` (whose cache keys include it) is then
+stale. A new config field whose default keeps today's observation needs no bump."""
 
 
 @dataclass

@@ -1,11 +1,11 @@
 """The `dsgnav` command: one dispatcher, one module per subcommand, named after it.
 
-Each module of this package (`scene`, `bench`, `train`, `eval`, `run`, `bag`, `replay`,
-`dataset`, `plot`) has `register(root)`, which adds its parser to the root sub-parser
-collection and sets `func=handler`. Handlers import their heavy dependencies lazily so
-that `dsgnav --help` stays fast. A handler signals bad input by raising `CliError` (or
-`ConfigError`, `FileNotFoundError`): the dispatcher prints one line naming the problem
-and exits 2, never a traceback.
+Each module of this package (`scene`, `bench`, `train`, `eval`, `experiment`, `run`,
+`bag`, `replay`, `dataset`, `plot`) has `register(root)`, which adds its parser to the
+root sub-parser collection and sets `func=handler`. Handlers import their heavy
+dependencies lazily so that `dsgnav --help` stays fast. A handler signals bad input by
+raising `CliError` (or `ConfigError`, `FileNotFoundError`): the dispatcher prints one
+line naming the problem and exits 2, never a traceback.
 """
 
 from __future__ import annotations
@@ -14,12 +14,12 @@ import argparse
 import sys
 
 from dsgnav.config import ConfigError
-from dsgnav_lab.cli import bag, bench, dataset, plot, replay, run, scene, train
+from dsgnav_lab.cli import bag, bench, dataset, experiment, plot, replay, run, scene, train
 from dsgnav_lab.cli import eval as eval_
 from dsgnav_lab.cli.errors import EXIT_USAGE, CliError
 
 # The subcommands, in the order they appear in --help.
-COMMANDS = (scene, train, eval_, run, bag, replay, dataset, plot, bench)
+COMMANDS = (scene, train, eval_, experiment, run, bag, replay, dataset, plot, bench)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
@@ -12,11 +13,12 @@ from dsgnav_lab.cli.options import (
     add_observation_args,
     build_policy,
     checkpoint_generator,
+    eval_report,
     note_generator,
     observation_overrides,
     parse_generator,
     parse_scenes,
-    print_report,
+    write_report,
 )
 
 
@@ -69,39 +71,88 @@ def _eval(args: argparse.Namespace) -> int:
     if args.episodes < 1 or args.num_envs < 1:
         raise CliError("--episodes and --num-envs must be >= 1")
     generator = parse_generator(args.generator)  # before the heavy imports: a quick error
+    report = evaluate(
+        args.policy,
+        parse_scenes(args.scenes),
+        episodes=args.episodes,
+        seed=args.seed,
+        generator=generator,
+        num_envs=args.num_envs,
+        greedy=args.greedy,
+        overrides=observation_overrides(args),
+        quiet=args.quiet,
+    )
+    write_report(report, args.json)
+    return 0
+
+
+def evaluate(
+    policy: str,
+    scenes: Sequence[str],
+    episodes: int = 50,
+    seed: int = 0,
+    generator: int | None = None,
+    num_envs: int = 8,
+    greedy: bool = False,
+    overrides: dict[str, Any] | None = None,
+    quiet: bool = False,
+    done: dict[str, list] | None = None,
+    on_scene: Callable[[str, list], None] | None = None,
+) -> dict[str, Any]:
+    """What `dsgnav eval` computes: the report its `--json` writes (`eval_report`).
+
+    `done` holds the episode records of scenes already evaluated (they are not run
+    again; every episode depends only on its scene and seed, so the report is the same);
+    `on_scene(scene, records)` is called as each scene finishes (`dsgnav experiment`
+    keeps them, so an interrupted evaluation resumes scene by scene). `generator` None
+    means the current version (`sim_node.layout.GENERATOR_VERSION`)."""
     from tqdm import tqdm
 
     from dsgnav.config import replace
     from dsgnav_lab.env import EnvConfig
     from dsgnav_lab.evaluate import episode_seed, run_episodes
+    from sim_node.layout import GENERATOR_VERSION
 
-    scenes = parse_scenes(args.scenes)
-    overrides = observation_overrides(args)
-    make, obs = build_policy(args.policy, args.greedy, overrides)
-    trained_on = checkpoint_generator(args.policy)
+    generator = parse_generator(GENERATOR_VERSION if generator is None else generator)
+    overrides = dict(overrides or {})
+    done = dict(done or {})
+    make, obs = build_policy(policy, greedy, overrides)
+    trained_on = checkpoint_generator(policy)
     note_generator(trained_on, generator)
     base = EnvConfig()
-    env_cfg = EnvConfig(scenes=scenes, sim=replace(base.sim, generator=generator), observation=obs)
-    seeds = [episode_seed(args.seed, i) for i in range(args.episodes)]
+    env_cfg = EnvConfig(
+        scenes=tuple(scenes), sim=replace(base.sim, generator=generator), observation=obs
+    )
+    seeds = [episode_seed(seed, i) for i in range(episodes)]
     records = []
     bar = tqdm(
-        total=len(scenes) * len(seeds), unit="ep", desc="eval", disable=args.quiet, file=sys.stderr
+        total=len(scenes) * len(seeds),
+        initial=sum(len(done[s]) for s in scenes if s in done),
+        unit="ep",
+        desc="eval",
+        disable=quiet,
+        file=sys.stderr,
     )
     for scene in scenes:
-        records += run_episodes(
-            make, scene, seeds, env_cfg, args.num_envs, on_episode=lambda r: bar.update(1)
+        if scene in done:
+            records += done[scene]
+            continue
+        part = run_episodes(
+            make, scene, seeds, env_cfg, num_envs, on_episode=lambda r: bar.update(1)
         )
+        if on_scene is not None:
+            on_scene(scene, part)
+        records += part
     bar.close()
     settings = {
         "scenes": list(scenes),
-        "episodes": args.episodes,
-        "seed": args.seed,
+        "episodes": episodes,
+        "seed": seed,
         "generator": generator,
-        "num_envs": args.num_envs,
-        "greedy": args.greedy,
+        "num_envs": num_envs,
+        "greedy": greedy,
         "observation_overrides": overrides,
     }
     if trained_on is not None:
         settings["trained_on_generator"] = trained_on
-    print_report(args.policy, records, settings, args.json)
-    return 0
+    return eval_report(policy, records, settings)

@@ -155,24 +155,37 @@ def refuse_privileged(spec: str) -> None:
         )
 
 
-def print_report(
-    policy: str, records: list, settings: dict[str, Any], json_out: str | None
-) -> None:
-    """The evaluation report of `dsgnav eval` and `dsgnav run` (one format for both
-    drivers): the paper's table, then the "diagnostics" table (the task's difficulty,
-    `sim_node.metrics`) on stdout and, with --json, every episode in a file."""
+def eval_report(policy: str, records: list, settings: dict[str, Any]) -> dict[str, Any]:
+    """The report of an evaluation (what `--json` writes): `evaluation_report` of the
+    records, with the digest of every episode's actions among the settings."""
+    from dsgnav_lab.evaluate import actions_digest, evaluation_report
+
+    return evaluation_report(
+        policy, records, {**settings, "actions_digest": actions_digest(records)}
+    )
+
+
+def write_report(report: dict[str, Any], json_out: str | None) -> None:
+    """Print a report's two tables (the paper's measures, then the "diagnostics" of the
+    task's difficulty, `sim_node.metrics`) on stdout and, with --json, write it to a file."""
     import json
     from pathlib import Path
 
-    from dsgnav_lab.evaluate import actions_digest, evaluation_report, report_markdown
+    from dsgnav_lab.evaluate import report_markdown
     from dsgnav_lab.stats import DIAGNOSTICS
 
-    report = evaluation_report(
-        policy, records, {**settings, "actions_digest": actions_digest(records)}
-    )
     if json_out:
         Path(json_out).parent.mkdir(parents=True, exist_ok=True)
         Path(json_out).write_text(json.dumps(report, indent=1))
     print(report_markdown(report))
     print("diagnostics\n")
     print(report_markdown(report, DIAGNOSTICS))
+
+
+def print_report(
+    policy: str, records: list, settings: dict[str, Any], json_out: str | None
+) -> None:
+    """The evaluation report of `dsgnav eval` and `dsgnav run` (one format for both
+    drivers): the paper's table, then the "diagnostics" table on stdout and, with --json,
+    every episode in a file."""
+    write_report(eval_report(policy, records, settings), json_out)

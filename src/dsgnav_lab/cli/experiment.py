@@ -1,0 +1,107 @@
+"""`dsgnav experiment NAME`: reproduce a results table, cached, resumable, with its cost."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from dsgnav_lab.cli.errors import CliError
+
+DESCRIPTION = """\
+Reproduce the table of configs/experiments/NAME.yaml: train the runs that are missing
+(or resume them from their last checkpoint), evaluate every row, and write
+docs/results/NAME.md, NAME.json and the figures. Every training run and every evaluation
+is a job cached under runs/ by a hash of its fully resolved config, the office generator
+version and the observation version: a second call does nothing but render the page, and
+a changed field reruns exactly what it changes. --dry-run lists every job with its state
+(done | done-at-older-commit | partial: resumes | stale: made from another config, the
+changed fields in brackets | missing) and its estimated CPU time from the throughput
+measured here (runs/.throughput.json; * = a default rate). Ctrl-C (or SIGTERM) leaves
+each job resumable: run the command again.
+
+--adopt DIR takes `dsgnav eval --json` reports already made (DIR: *.json, recursively)
+as the results of the evaluations that are not done, where a report is exactly the
+job's: the same policy (a checkpoint: the same file), scenes in order, episodes, seed,
+generator, greedy, observation overrides, num_envs for a learned policy, and every
+episode with its seed. One line per adopted job and per refused candidate, with why.
+With --dry-run it only says what it would adopt. A spec's `export:` copies each
+finished report to a file too (e.g. the committed docs/calibration/v2/office_gcn.json)."""
+
+EPILOG = """a spec (dsgnav_lab.experiment.ExperimentSpec; see configs/experiments/):
+  title: ...
+  runs:     # trained once per seed; a row of the run: mean over the seeds
+    gcn: {config: configs/gcn_default.yaml, overrides: {ppo: {total_steps: 200000}},
+          seeds: [0, 1]}
+  evals:    # the rows
+    - {name: gcn, policy: gcn, scenes: [office-5, office-6, office-7], episodes: 50,
+       seed: 0, generator: 2, observation: {position_noise_sd: 1.0}}
+    - {name: oracle, policy: oracle}   # or random | bump | explorer | sweeper | CKPT.pt
+  table: {columns: [targets_found_pct, collisions], diagnostics: true,
+          paper: {gcn: {targets_found_pct: [44.2, 42.7, 45.7]}}}
+  figures: [{kind: curves, runs: [gcn], out: gcn_curves.png}]
+  export: docs/out/{group}_{label}_v{generator}.json   # optional: a copy of each report"""
+
+
+def register(root: Any) -> None:
+    """`dsgnav experiment`."""
+    p = root.add_parser(
+        "experiment",
+        help="reproduce a results table: train what is missing, evaluate, write the page",
+        description=DESCRIPTION,
+        epilog=EPILOG,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("name", metavar="NAME", help="spec configs/experiments/NAME.yaml (or a path)")
+    p.add_argument(
+        "--dry-run", action="store_true", help="list the jobs, their states and cost; run nothing"
+    )
+    p.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run up to N independent jobs as parallel processes (1: one after another, "
+        "in this process)",
+    )
+    p.add_argument("--runs", default="runs", metavar="DIR", help="the job cache (runs)")
+    p.add_argument(
+        "--adopt",
+        metavar="DIR",
+        help="take matching `dsgnav eval --json` reports in DIR (recursively) as the "
+        "results of evaluations not done yet, instead of running them",
+    )
+    p.add_argument(
+        "--results",
+        default="docs/results",
+        metavar="DIR",
+        help="where NAME.md, NAME.json and the figures go (docs/results)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.set_defaults(func=_experiment)
+
+
+def _experiment(args: argparse.Namespace) -> int:
+    if args.jobs < 1:
+        raise CliError("--jobs must be >= 1")
+    from dsgnav_lab import experiment
+
+    plan = experiment.plan(args.name, args.runs)
+    adoptable = {}
+    if args.adopt:
+        adoptable, lines = experiment.adopt(plan, args.adopt, write=not args.dry_run)
+        for line in lines:
+            print(line, file=sys.stderr)
+    if args.dry_run:
+        print(experiment.dry_run(plan, args.jobs, adoptable))
+        return 0
+    for path in experiment.export(plan):  # done before, e.g. adopted just now
+        print(f"experiment: exported {path}", file=sys.stderr)
+    failed = experiment.run(plan, args.jobs, args.quiet)
+    if failed:
+        names = ", ".join(f"{j.kind} {j.name}" for j in failed)
+        print(f"dsgnav experiment: not done: {names}; no page written", file=sys.stderr)
+        return 1
+    md, js = experiment.render(plan, args.results)
+    print(f"wrote {md} and {js}")
+    return 0

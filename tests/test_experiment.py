@@ -1,0 +1,409 @@
+"""`dsgnav experiment`: a tiny spec trains, is cached, resumes after SIGKILL, and renders.
+
+One module fixture runs the tiny experiment (two runs of 2,048 steps, one of them with
+two training seeds, and three evaluation rows) the hard way: in a child process that is
+SIGKILLed once run `a` wrote its first checkpoint, then again in this process, which
+resumes `a` from that checkpoint and does the rest. The tests then read what it left.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from dsgnav_lab import experiment
+from dsgnav_lab.cli import main
+
+REPO = Path(__file__).resolve().parents[1]
+
+SPEC = """\
+title: tiny
+runs:
+  a:
+    overrides: &small
+      ppo: {total_steps: 2048, num_envs: 2, batch_size: 512, minibatch_size: 256,
+            update_epochs: 1, learning_rate: LR}
+      env: {scenes: [office-1]}
+      checkpoint_every_steps: 512
+      torch_threads: 1
+  b:
+    overrides: {<<: *small, model: {gcn_channels: 32}}
+    seeds: [0, 1]
+evals:
+  - {name: a, policy: a, scenes: [office-5], episodes: 2, num_envs: 2}
+  - {name: b, policy: b, scenes: [office-5], episodes: 2, num_envs: 2}
+  - {name: random, policy: random, scenes: [office-5, office-6], episodes: 1}
+table:
+  paper: {a: {targets_found_pct: 44.2}}
+figures:
+  - {runs: [a, b], out: tiny_curves.png}
+"""
+
+
+def write_spec(d: Path, text: str = SPEC, lr: str = "0.0005") -> Path:
+    d.mkdir(parents=True, exist_ok=True)
+    path = d / "tiny.yaml"  # the experiment's name is the file's stem
+    path.write_text(text.replace("LR", lr))
+    return path
+
+
+def cli(*args: str, env: dict[str, str] | None = None, **kw) -> subprocess.Popen:
+    return subprocess.Popen(
+        [str(Path(sys.executable).with_name("dsgnav")), *args],
+        cwd=REPO,
+        env={**os.environ, **(env or {})},
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kw,
+    )
+
+
+def wait_for(pattern: str, root: Path, proc: subprocess.Popen, timeout: float = 120.0) -> Path:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout:
+        hits = list(root.glob(pattern))
+        if hits:
+            return hits[0]
+        if proc.poll() is not None:
+            raise AssertionError(f"experiment exited early: {proc.communicate()[1][-2000:]}")
+        time.sleep(0.05)
+    raise AssertionError(f"no {pattern} after {timeout} s")
+
+
+@pytest.fixture(scope="module")
+def made(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    tmp = tmp_path_factory.mktemp("experiment")
+    spec = write_spec(tmp / "spec")
+    runs, results = tmp / "runs", tmp / "results"
+    args = ["experiment", str(spec), "--runs", str(runs), "--results", str(results)]
+    proc = cli(*args, "--quiet")
+    ckpt = wait_for("a-seed0-*/checkpoint.pt", runs, proc)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    killed = {
+        "done": (ckpt.parent / "done.json").is_file(),
+        "state": experiment.job_state(experiment.plan(str(spec), runs).trains[("a", 0)], "tiny"),
+    }
+    t0 = time.perf_counter()
+    assert main([*args, "--quiet"]) == 0
+    return {
+        "spec": spec,
+        "runs": runs,
+        "results": results,
+        "args": args,
+        "killed": killed,
+        "run_dir": ckpt.parent,
+        "resume_s": time.perf_counter() - t0,
+    }
+
+
+def test_killed_run_resumes_from_its_checkpoint(made: dict) -> None:
+    assert not made["killed"]["done"], "the kill came too late to test resuming"
+    state = made["killed"]["state"]
+    assert state.state == experiment.PARTIAL and 0 < state.left < 2048, state
+    progress = json.loads((made["run_dir"] / "progress.json").read_text())["segments"]
+    assert [s["end"] for s in progress] == ["killed", "finished"]
+    assert progress[0]["start_units"] == 0 and progress[1]["start_units"] >= 512
+    done = json.loads((made["run_dir"] / "done.json").read_text())
+    assert done["steps"] == 2048 and done["segments"] == 2
+    assert done["commit"] == experiment.git_commit()
+    log = (made["run_dir"] / "train_log.csv").read_text().splitlines()
+    assert log[-1].split(",")[1] == "2048"
+
+
+def test_writes_page_and_json_with_seeds_and_provenance(made: dict) -> None:
+    page = (made["results"] / "tiny.md").read_text()
+    data = json.loads((made["results"] / "tiny.json").read_text())
+    rows = {r["name"]: r for r in data["rows"]}
+    assert list(rows) == ["a", "b", "random"]
+    assert rows["b"]["training_seeds"] == [0, 1] and set(rows["b"]["per_seed"]) == {"0", "1"}
+    per = [s["overall"]["targets_found_pct"]["mean"] for s in rows["b"]["per_seed"].values()]
+    assert rows["b"]["mean"]["targets_found_pct"] == pytest.approx(sum(per) / 2)
+    assert rows["b"]["min"]["targets_found_pct"] == min(per)
+    assert rows["random"]["per_seed"]["-"]["overall"]["episodes"] == 2
+    assert rows["a"]["segments"]["train a-seed0"] == 2
+    for r in rows.values():
+        assert r["wall_s"] > 0 and r["commits"] == [experiment.git_commit()]
+        for c in r["commands"]:
+            assert f"`{c}`" in page
+    assert "| b, 2 seeds |" in page and "| a, paper | 44.2 |" in page
+    assert "| random | 2 x 1 (seed 0, generator v2) | - | - |" in page
+    assert "(resumed 1x)" in page and "![tiny_curves.png](tiny_curves.png)" in page
+    assert (made["results"] / "tiny_curves.png").stat().st_size > 1000
+    rates = json.loads((made["runs"] / experiment.THROUGHPUT).read_text())
+    assert set(rates) == {"train:gcn", "eval:gcn", "eval:random"}
+
+
+def test_the_eval_json_is_what_dsgnav_eval_writes(made: dict) -> None:
+    from dsgnav_lab.cli.eval import evaluate
+
+    job = experiment.plan(str(made["spec"]), made["runs"]).rows[2].evals[None]
+    cached = json.loads((job.dir / "eval.json").read_text())
+    fresh = evaluate("random", ["office-5", "office-6"], episodes=1, seed=0, quiet=True)
+    assert cached == json.loads(json.dumps(fresh))
+
+
+def test_second_call_trains_and_evaluates_nothing(made: dict, monkeypatch, capsys) -> None:
+    calls = []
+    monkeypatch.setattr(experiment, "run_job", lambda *a, **k: calls.append(a))
+    before = (made["results"] / "tiny.json").read_text()
+    assert main([*made["args"], "--quiet"]) == 0
+    assert calls == []
+    assert (made["results"] / "tiny.json").read_text() == before
+    assert main([*made["args"], "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "7 jobs, 0 to run" in out and out.count("  done ") == 7
+
+
+def test_one_changed_field_makes_exactly_that_run_stale(made: dict) -> None:
+    text = SPEC.replace("gcn_channels: 32", "gcn_channels: 16")
+    spec = write_spec(made["spec"].parent.parent / "changed", text)
+    p = experiment.plan(str(spec), made["runs"])
+    states = {(j.kind, j.name): experiment.job_state(j, "tiny") for j in p.jobs}
+    stale = sorted(k for k, s in states.items() if s.state == experiment.STALE)
+    assert stale == [
+        ("eval", "b-seed0"),
+        ("eval", "b-seed1"),
+        ("train", "b-seed0"),
+        ("train", "b-seed1"),
+    ]
+    assert all(s.done for k, s in states.items() if k not in stale)
+    assert states[("train", "b-seed0")].detail == "model.gcn_channels: 32 -> 16"
+    assert states[("eval", "b-seed0")].detail == "policy: its run changed"
+
+
+def test_a_bumped_generator_version_makes_every_run_stale(made: dict) -> None:
+    bump = (
+        "import sim_node.layout as L; L.GENERATORS[3] = L.GENERATORS[2]; "
+        "L.GENERATOR_VERSION = 3\nfrom dsgnav_lab.cli import main\n"
+        f"raise SystemExit(main([*{made['args']!r}, '--dry-run']))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", bump], cwd=REPO, capture_output=True, text=True, timeout=120
+    )
+    assert out.returncode == 0, out.stderr
+    lines = [line.split() for line in out.stdout.splitlines()[1:] if " train " in line]
+    assert len(lines) == 3 and all(w[0] == "stale" for w in lines), out.stdout
+    assert "env.sim.generator: 2 -> 3" in out.stdout
+
+
+@pytest.mark.parametrize(
+    ("text", "error"),
+    [
+        ("runs: {a: {seeds: 3}}", "runs.a.seeds: expected a list"),
+        ("runs: {a: {overrides: {ppo: {totl_steps: 1}}}}", "runs.a.overrides.ppo.totl_steps"),
+        ("evals: [{name: x, policy: nobody}]", "evals[0].policy: 'nobody' is neither"),
+        ("evals: [{name: x, policy: random, observation: {noise: 1}}]", "observation.noise"),
+        ("evals: [{name: x, policy: random, scenes: [office-9]}]", "office-9"),
+        ("table: {columns: [speed]}", "table.columns: 'speed' unknown"),
+        ("tabel: {}", "tabel: unknown key"),
+        ("export: 'x/{nope}.json'\nevals: [{name: x, policy: random}]", "bad field 'nope'"),
+        (
+            "export: x.json\nevals: [{name: a, policy: random}, {name: b, policy: bump}]",
+            "export: rows a and b both export to x.json",
+        ),
+    ],
+)
+def test_bad_spec_is_one_line_and_exit_2(tmp_path: Path, capsys, text: str, error: str) -> None:
+    spec = tmp_path / "bad.yaml"
+    spec.write_text(textwrap.dedent(text))
+    assert main(["experiment", str(spec), "--runs", str(tmp_path), "--dry-run"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert error in err and "\n" not in err, err
+
+
+def test_unknown_spec_name_lists_the_known(capsys, monkeypatch) -> None:
+    monkeypatch.chdir(REPO)
+    assert main(["experiment", "no_such_table", "--dry-run"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "no spec configs/experiments/no_such_table.yaml" in err
+    assert "baselines" in err and "calibration" in err and "\n" not in err
+
+
+def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
+    monkeypatch.chdir(REPO)
+    for name, jobs in (("baselines", 6), ("calibration", 24)):
+        assert main(["experiment", name, "--runs", str(tmp_path), "--dry-run"]) == 0
+        out = capsys.readouterr().out
+        assert f"{jobs} jobs, {jobs} to run" in out and "estimated CPU time" in out
+
+
+@pytest.mark.slow
+def test_parallel_jobs_stop_on_ctrl_c_and_resume(tmp_path: Path) -> None:
+    """--jobs 2: both runs train side by side in child processes; SIGINT stops them with
+    their checkpoints written; the next call resumes them and evaluates."""
+    spec = write_spec(tmp_path / "spec")
+    runs = tmp_path / "runs"
+    args = [
+        "experiment",
+        str(spec),
+        "--runs",
+        str(runs),
+        "--results",
+        str(tmp_path / "out"),
+        "--jobs",
+        "2",
+    ]
+    proc = cli(*args, "--quiet")
+    wait_for("b-seed0-*/checkpoint.pt", runs, proc)
+    wait_for("a-seed0-*/checkpoint.pt", runs, proc)
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=120) == 130
+    p = experiment.plan(str(spec), runs)
+    states = [experiment.job_state(j, "tiny").state for j in p.trains.values()]
+    assert experiment.PARTIAL in states
+    assert main([*args, "--quiet"]) == 0
+    for job in p.jobs:
+        assert experiment.job_state(job, "tiny").done
+
+
+def test_calibration_table_is_rendered_by_dsgnav_lab_calibration(tmp_path: Path) -> None:
+    from dsgnav_lab import calibration
+
+    spec = tmp_path / "cal.yaml"
+    spec.write_text(
+        textwrap.dedent("""\
+        anchors: {o: &o {group: office, scenes: [office-5], episodes: 1, num_envs: 1}}
+        evals:
+          - {<<: *o, name: office_oracle_v2, label: oracle, policy: oracle}
+          - {<<: *o, name: office_sweeper_v2, label: sweeper, policy: sweeper}
+          - {<<: *o, name: office_random_v2, label: random, policy: random}
+        table: {kind: calibration, floor: true}
+        """)
+    )
+    args = [str(spec), "--runs", str(tmp_path / "runs"), "--results", str(tmp_path)]
+    assert main(["experiment", *args, "--quiet"]) == 0
+    page = (tmp_path / "cal.md").read_text()
+    p = experiment.plan(str(spec), tmp_path / "runs")
+    root = tmp_path / "calib" / "v2"
+    root.mkdir(parents=True)
+    for r in p.rows:
+        (root / f"office_{r.spec.label}.json").symlink_to(r.evals[None].dir / "eval.json")
+    assert calibration.agents_table(root.parent, (2,), "office") in page
+    assert "### Bands, generator v2" in page and "| oracle pooled office >= 70 |" in page
+    assert calibration.floor_table((2,), ["office-5"]) in page
+    assert "random `office_random_v2`" in page
+
+
+# ---- adopting the reports `dsgnav eval` already wrote; exporting ----------------------------
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A tiny `dsgnav eval --json` report: random on office-5, 2 episodes, seed 0."""
+    out = tmp_path_factory.mktemp("reports") / "v2" / "random.json"
+    args = ["--scenes", "office-5", "--episodes", "2", "--quiet", "--json", str(out)]
+    assert main(["eval", "--policy", "random", *args]) == 0
+    return out
+
+
+def test_adopts_a_matching_report_and_exports_it(
+    report: Path, tmp_path: Path, capsys, monkeypatch
+) -> None:
+    spec = tmp_path / "adopt.yaml"
+    spec.write_text(
+        f"export: {tmp_path}/out/v{{generator}}/{{name}}.json\n"
+        "evals: [{name: r, policy: random, scenes: [office-5], episodes: 2}]\n"
+    )
+    runs, results = tmp_path / "runs", tmp_path / "results"
+    args = ["experiment", str(spec), "--runs", str(runs), "--results", str(results)]
+    adopt = ["--adopt", str(report.parent.parent)]
+    assert main([*args, *adopt, "--dry-run"]) == 0
+    out, err = capsys.readouterr()
+    assert "1 jobs, 0 to run" in out and f"  done {' ' * 16}eval  r " in out
+    assert f"(would adopt {report})" in out and f"would adopt {report} (uncommitted)" in err
+    assert not runs.exists(), "a dry run writes nothing"
+
+    def no_run(*a, **k):
+        raise AssertionError("an adopted evaluation was run")
+
+    monkeypatch.setattr(experiment, "run_job", no_run)
+    assert main([*args, *adopt, "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert f"experiment: adopted {report} (uncommitted) as eval r\n" in err
+    exported = tmp_path / "out" / "v2" / "r.json"
+    assert f"experiment: exported {exported}" in err
+    p = experiment.plan(str(spec), runs)
+    job = p.rows[0].evals[None]
+    assert (job.dir / "eval.json").read_bytes() == report.read_bytes()
+    assert exported.read_bytes() == report.read_bytes()
+    done = json.loads((job.dir / "done.json").read_text())
+    assert done["adopted_from"] == str(report) and done["commit"] == "uncommitted"
+    assert done["wall_s"] is None and done["cpu_s"] is None and done["episodes"] == 2
+    page = (results / "adopt.md").read_text()
+    assert "| r | 1 x 2 (seed 0, generator v2) | - | - | unknown (adopted) |" in page
+    assert f"; adopted: `{report}` (uncommitted)" in page
+    assert json.loads((results / "adopt.json").read_text())["rows"][0]["wall_s"] is None
+    # later calls: the job is done (adopted), the export is not rewritten
+    assert main([*args, "--dry-run"]) == 0
+    out = capsys.readouterr().out
+    assert "1 jobs, 0 to run" in out and f"(adopted from {report})" in out
+    before = exported.stat().st_mtime_ns
+    assert experiment.export(p) == [] and exported.stat().st_mtime_ns == before
+    exported.write_text("{}")
+    assert experiment.export(p) == [exported]
+    assert exported.read_bytes() == report.read_bytes()
+
+
+def test_refuses_a_report_of_other_settings(report: Path, tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.chdir(REPO)  # the checkpoint path of the spec and of the report
+    spec = tmp_path / "refuse.yaml"
+    spec.write_text(
+        textwrap.dedent("""\
+        anchors: {r: &r {policy: random, scenes: [office-5], episodes: 2}}
+        evals:
+          - {<<: *r, name: seed1, seed: 1}
+          - {<<: *r, name: three, episodes: 3}
+          - {<<: *r, name: envs, num_envs: 2}
+          - {<<: *r, name: gcn, policy: models/dsgnav_gcn/policy.pt}
+        """)
+    )
+    data = json.loads(report.read_text())
+    reports = tmp_path / "reports"
+    reports.mkdir()
+    (reports / "random.json").write_text(report.read_text())
+    learned = {**data, "policy": "models/dsgnav_gcn/policy.pt"}
+    learned["settings"] = {**data["settings"], "num_envs": 4}
+    (reports / "gcn.json").write_text(json.dumps(learned))
+    p = experiment.plan(str(spec), tmp_path / "runs")
+    adopted, lines = experiment.adopt(p, reports, write=False)
+    jobs = {j.name: j for j in p.jobs}
+    assert list(adopted) == [jobs["envs"].key]
+    assert lines == [
+        f"experiment: refused {reports / 'random.json'} for eval seed1: seed 0, the job's 1",
+        f"experiment: refused {reports / 'random.json'} for eval three: episodes 2, the job's 3",
+        f"experiment: would adopt {reports / 'random.json'} (uncommitted) as eval envs; "
+        "num_envs 8 (the job's 2: a scripted policy's episodes do not depend on it)",
+        f"experiment: refused {reports / 'gcn.json'} for eval gcn: num_envs 4, the job's 8: a "
+        "learned policy's batched inference can change its sampled actions",
+    ]
+    assert not (tmp_path / "runs").exists()
+    # every episode is checked: its scene and seed in order, and the actions digest
+    tampered = json.loads(report.read_text())
+    tampered["episodes"][1]["seed"] = 7
+    problems, _ = experiment.adoption_problems(jobs["envs"], tampered)
+    assert problems == [
+        "episode 1 is ('office-5', 7), not ('office-5', 1) (scene, episode_seed(seed, i))"
+    ]
+    tampered = json.loads(report.read_text())
+    tampered["episodes"][0]["actions"][0] ^= 1
+    problems, _ = experiment.adoption_problems(jobs["envs"], tampered)
+    assert problems == ["its episodes do not give its actions_digest (edited or mixed up)"]
+
+
+def test_calibration_spec_exports_the_committed_reports(monkeypatch, tmp_path: Path) -> None:
+    monkeypatch.chdir(REPO)
+    p = experiment.plan("calibration", tmp_path)
+    exports = {j.name: j.export for j in p.jobs}
+    assert len(set(exports.values())) == 24
+    assert exports["office_gcn_v2"] == Path("docs/calibration/v2/office_gcn.json")
+    assert exports["gen_oracle_v1"] == Path("docs/calibration/v1/gen_oracle.json")
