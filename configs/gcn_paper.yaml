@@ -31,6 +31,7 @@ model:
   - 512
   - 512
   num_actions: 3
+  class_encoding: raw  # the class id as one scalar (the paper's); onehot: one input per class
 env:
   scenes:
   - office-1

@@ -188,3 +188,34 @@ def test_model_config_uses_the_config_system() -> None:
     with pytest.raises(ConfigError, match="num_action_nodes"):
         from_dict(ModelConfig, {"num_action_nodes": 0})
     assert GraphPolicy(cfg).readout_mlp[0].in_features == 64
+
+
+def test_onehot_class_encoding_feeds_one_input_per_class(tmp_path) -> None:
+    """`class_encoding: onehot`: the class id becomes one input per class (NULL: none),
+    the other nine features pass unchanged, the planned and the plain batch still agree,
+    and a checkpoint keeps the encoding."""
+    from dsg_node.observation import F_CLASS, ObservationConfig
+    from policy_node.model import NUM_NODE_CLASSES
+    from policy_node.policies import load_checkpoint, save_checkpoint
+
+    torch.manual_seed(3)
+    obs = synthetic_observations(5, seed=2)
+    model = GraphPolicy(ModelConfig(class_encoding="onehot"))
+    assert model.gcn[0].lin.in_features == 9 + NUM_NODE_CLASSES
+    x = torch.tensor([[0.5] * 7 + [3.0, 1.0, 0.2], [0.5] * 7 + [-1.0, 0.0, 0.2]])
+    enc = model.encode(x)
+    assert enc.shape == (2, 9 + NUM_NODE_CLASSES)
+    torch.testing.assert_close(enc[:, :9], torch.cat([x[:, :F_CLASS], x[:, F_CLASS + 1 :]], 1))
+    assert enc[0, 9:].tolist() == [1.0 if k == 3 else 0.0 for k in range(NUM_NODE_CLASSES)]
+    assert enc[1, 9:].sum() == 0  # NULL class: no input set
+    with torch.no_grad():
+        planned = model.logits(batch_graphs(obs, readout_layers=3))
+        plain = model.logits(batch_graphs(obs, readout_layers=None))
+    torch.testing.assert_close(planned, plain, rtol=1e-4, atol=1e-6)
+    save_checkpoint(tmp_path / "p.pt", model, ObservationConfig())
+    back = load_checkpoint(tmp_path / "p.pt")
+    assert back.model.config.class_encoding == "onehot"
+    with torch.no_grad():
+        torch.testing.assert_close(back.model.logits(back.model.collate(obs)), planned)
+    with pytest.raises(ValueError, match="class_encoding"):
+        ModelConfig(class_encoding="embedding")  # type: ignore[arg-type]

@@ -19,7 +19,12 @@ import torch
 from torch import nn
 from torch.distributions import Categorical
 
+from dsg_node.observation import F_CLASS
+from dsgnav.labels import OBJECT_CLASSES, ROOM_CLASSES
 from policy_node.gcn import GCNLayer, GraphBatch, batch_graphs
+
+NUM_NODE_CLASSES = 1 + len(ROOM_CLASSES) + len(OBJECT_CLASSES)
+"""Class ids a node feature can hold (0 unknown, rooms, objects: 0..23, dsgnav.labels)."""
 
 
 @dataclass
@@ -41,12 +46,27 @@ class ModelConfig:
     """Readout MLP widths (paper: two layers of 512)."""
     num_actions: int = 3
     """Discrete actions: forward, turn left, turn right (dsgnav.actions)."""
+    class_encoding: Literal["raw", "onehot"] = "raw"
+    """How the semantic class feature enters the first GCN layer: `raw`, the class id as
+    one scalar (the paper's feature vector as it is), or `onehot`, one input per
+    node-feature class (ids 0..23 of `dsgnav.labels`; NULL, as on places and action
+    nodes, is all zeros), so a linear layer can tell an office from a hallway. The
+    observation, its message and bags keep the paper's 10 features either way."""
 
     def __post_init__(self) -> None:
         if self.readout == "action_nodes" and self.num_action_nodes < 1:
             raise ValueError("readout action_nodes needs num_action_nodes >= 1")
         if self.gcn_layers < 1 or self.gcn_channels < 1:
             raise ValueError("gcn_layers and gcn_channels must be >= 1")
+        if self.class_encoding not in ("raw", "onehot"):
+            raise ValueError(f"class_encoding: {self.class_encoding!r} is not raw or onehot")
+
+    @property
+    def input_width(self) -> int:
+        """Width of the first GCN layer's input after the class encoding."""
+        if self.class_encoding == "onehot":
+            return self.in_features - 1 + NUM_NODE_CLASSES
+        return self.in_features
 
 
 def layer_init(layer: nn.Linear, std: float = float(np.sqrt(2)), bias: float = 0.0) -> nn.Linear:
@@ -73,7 +93,7 @@ class GraphPolicy(nn.Module):
     def __init__(self, config: ModelConfig | None = None) -> None:
         super().__init__()
         self.config = cfg = config or ModelConfig()
-        widths = [cfg.in_features] + [cfg.gcn_channels] * cfg.gcn_layers
+        widths = [cfg.input_width] + [cfg.gcn_channels] * cfg.gcn_layers
         pairs = zip(widths[:-1], widths[1:], strict=True)
         self.gcn = nn.ModuleList(GCNLayer(a, b) for a, b in pairs)
         readout_in = cfg.gcn_channels * (
@@ -89,9 +109,19 @@ class GraphPolicy(nn.Module):
 
     # ---- backbone -----------------------------------------------------------------------
 
+    def encode(self, x: torch.Tensor) -> torch.Tensor:
+        """Node features as the first GCN layer takes them (`ModelConfig.class_encoding`)."""
+        if self.config.class_encoding == "raw":
+            return x
+        cls = x[:, F_CLASS].round().long()
+        valid = (cls >= 0) & (cls < NUM_NODE_CLASSES)
+        onehot = torch.zeros(x.shape[0], NUM_NODE_CLASSES, dtype=x.dtype)
+        onehot[valid, cls[valid]] = 1.0
+        return torch.cat([x[:, :F_CLASS], x[:, F_CLASS + 1 :], onehot], dim=1)
+
     def node_embeddings(self, batch: GraphBatch) -> torch.Tensor:
         """3 x (GCN + ReLU) over every node of the batch: float[sum N, C]."""
-        h = batch.x
+        h = self.encode(batch.x)
         for layer in self.gcn:
             h = torch.relu(layer(h, batch.full))
         return h
@@ -103,7 +133,7 @@ class GraphPolicy(nn.Module):
         """
         if batch.layers is None or len(batch.layers) != len(self.gcn):
             return self.node_embeddings(batch).index_select(0, batch.action_rows)
-        h = batch.x
+        h = self.encode(batch.x)
         for layer, plan in zip(self.gcn, batch.layers, strict=True):
             h = torch.relu_(layer(h, plan))  # in place: addmm keeps no output
         return h
