@@ -162,7 +162,7 @@ def lattice_search(
 
 
 @njit(cache=True)
-def cover_disc(covered, target, gain, ox, oy, res, x, y, radius):
+def cover_and_lower_gain(covered, target, gain, ox, oy, res, x, y, radius):
     """Mark target cells within `radius` of the cell of (x, y) covered; lower `gain`.
 
     gain[c] counts the uncovered target cells within `radius` of cell c (centre to
@@ -363,7 +363,7 @@ class SweeperPolicy(ReferenceAgent):
 
     def _cover(self) -> None:
         s, (x, y, _) = self._sim.scene, self._sim.pose
-        cover_disc(
+        cover_and_lower_gain(
             self._covered,
             self._target,
             self._gain,

@@ -27,7 +27,8 @@ from dsgnav.labels import TARGET_ROOM_CLASSES
 
 CELL_M = 0.1
 ROBOT_PROFILE_Z = (0.475, 0.925)  # the robot's vertical profile: what the ESDF slice holds
-TARGET_MARGIN_M = 0.165  # targets keep this clearance (robot radius + the reset's margin)
+ROBOT_RADIUS_M = 0.125  # the capsule's radius (sim_node.scene.ROBOT_RADIUS)
+DRAW_MARGIN_M = 0.04  # clearance over the radius that points a reset draws keep
 WALL = 2  # wall thickness, cells
 CEILING_M = 2.7
 DOOR = 10  # door width, cells
@@ -394,7 +395,7 @@ def _office_wing(lay: Layout, rng: np.random.Generator, params: GeneratorParams)
         for i in lay.suites[k]:  # room by room, so the last suite may end early
             if rooms[i].kind not in TARGET_ROOM_CLASSES:
                 continue  # made a distractor type by the every-type rule of `_build`
-            area = _free_floor_m2(lay, rooms[i], TARGET_MARGIN_M)
+            area = _free_floor_m2(lay, rooms[i], ROBOT_RADIUS_M + DRAW_MARGIN_M)
             if used < budget:
                 used += area
             else:

@@ -27,7 +27,7 @@ TEST_SCENES = ("office-5", "office-6", "office-7")
 GEN_AREA_RANGE_M2 = (800.0, 1900.0)
 
 PROFILE_Z = lay_mod.ROBOT_PROFILE_Z  # the robot's vertical profile: what the ESDF slice holds
-ROBOT_RADIUS = 0.125
+ROBOT_RADIUS = lay_mod.ROBOT_RADIUS_M
 MARGIN = 3  # occupied cells outside the outer walls
 PLACE_SPACING = 1.2
 PLACE_MIN_CLEARANCE = 0.3

@@ -19,7 +19,7 @@ import numpy as np
 
 from dsgnav.actions import FORWARD_M, NUM_ACTIONS, TURN_RAD
 from sim_node import physics
-from sim_node.layout import GENERATOR_VERSION
+from sim_node.layout import DRAW_MARGIN_M, GENERATOR_VERSION
 from sim_node.metrics import EpisodeMetrics
 from sim_node.physics import (
     S_CELLS,
@@ -159,7 +159,7 @@ class ImuSample:
 def _free_cells(scene: Scene, robot_radius_m: float) -> np.ndarray:
     """bool[H * W]: reachable cells with the reset's margin over the robot radius (the
     jitter of a drawn point moves it <= 0.036 m: 0.04 m keeps it free)."""
-    return scene.reachable.ravel() & (scene.esdf.ravel() > robot_radius_m + 0.04)
+    return scene.reachable.ravel() & (scene.esdf.ravel() > robot_radius_m + DRAW_MARGIN_M)
 
 
 def target_floor_cells(scene: Scene, robot_radius_m: float) -> np.ndarray:
