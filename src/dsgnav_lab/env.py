@@ -31,7 +31,7 @@ from dsg_node.observation import (
 from dsgnav.actions import NUM_ACTIONS
 from dsgnav_lab.scenes import observation_inputs
 from sim_node.metrics import EpisodeMetrics
-from sim_node.scene import TRAIN_SCENES, parse_scene_name
+from sim_node.scene import TRAIN_SCENES, expand_scene_names, parse_scene_name
 from sim_node.sim import OfficeSim, SimConfig
 
 ENV_ID = "dsgnav/ObjectSearch-v0"
@@ -42,17 +42,31 @@ class EnvConfig:
     """What an environment simulates and observes."""
 
     scenes: tuple[str, ...] = TRAIN_SCENES
-    """Scenes an episode is drawn from (uniformly, from the env's RNG)."""
+    """Scenes an episode is drawn from (uniformly, from the env's RNG); `gen-A..gen-B`
+    names a range of generated offices (`sim_node.scene.expand_scene_names`)."""
     sim: SimConfig = field(default_factory=lambda: SimConfig(sensors=()))
     """Task, robot and sensors (no rendering: the GNN reads the graph only)."""
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     """The graph observation; checkpoints store it so a policy meets what it learned on."""
+    scene_repeat: int = 1
+    """Episodes in a row each environment of the vector env plays on the scene it drew
+    (new episode seed each time) before it draws another, as Habitat-Lab's
+    `max_scene_repeat_episodes`: building a generated office costs about 0.3 s (about
+    a third of its 400 steps), so a pool of 1,000 of them is affordable at 4."""
+    collision_reward: float = 0.0
+    """Reward added on a step whose move collided: a training variant only (the paper's
+    reward, and the default, is 0; the simulator's reward and metrics ignore it)."""
 
     def __post_init__(self) -> None:
-        if not self.scenes:
+        self.scene_names = expand_scene_names(self.scenes)  # what episodes are drawn from
+        if not self.scene_names:
             raise ValueError("scenes: need at least one scene")
-        for name in self.scenes:
+        for name in dict.fromkeys(self.scene_names):
             parse_scene_name(name, self.sim.generator)
+        if self.scene_repeat < 1:
+            raise ValueError(f"scene_repeat: must be >= 1, got {self.scene_repeat}")
+        if self.collision_reward > 0:
+            raise ValueError(f"collision_reward: a penalty is <= 0, got {self.collision_reward}")
 
 
 class ObjectSearchEnv(gym.Env):
@@ -77,7 +91,7 @@ class ObjectSearchEnv(gym.Env):
             node_space=gym.spaces.Box(-np.inf, np.inf, (NUM_FEATURES,), np.float32), edge_space=None
         )
         self.episode_seed = 0
-        self.scene_name = self.config.scenes[0]
+        self.scene_name = self.config.scene_names[0]
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -87,9 +101,8 @@ class ObjectSearchEnv(gym.Env):
             super().reset(seed=seed)  # seeds self.np_random once, for drawn episodes
             self._seeded = True
         rng = self.np_random
-        self.scene_name = (
-            options.get("scene") or self.config.scenes[int(rng.integers(len(self.config.scenes)))]
-        )
+        names = self.config.scene_names
+        self.scene_name = options.get("scene") or names[int(rng.integers(len(names)))]
         self.episode_seed = int(seed) if seed is not None else int(rng.integers(2**31))
         self.sim.reset(self.scene_name, self.episode_seed)
         graph, free = observation_inputs(self.scene_name, self.config.sim.generator)
@@ -105,6 +118,7 @@ class ObjectSearchEnv(gym.Env):
         result = self.sim.step(int(action))
         obs = self._observe()
         m = result.metrics
+        reward = result.reward + (self.config.collision_reward if result.collision else 0.0)
         terminated = m.targets_found >= m.num_targets
         truncated = result.done and not terminated
         info: dict[str, Any] = {
@@ -115,7 +129,7 @@ class ObjectSearchEnv(gym.Env):
         }
         if result.done:
             info["episode_metrics"] = m
-        return obs, float(result.reward), terminated, truncated, info
+        return obs, float(reward), terminated, truncated, info
 
 
 class ObjectSearchVectorEnv(gym.vector.VectorEnv):
@@ -138,18 +152,24 @@ class ObjectSearchVectorEnv(gym.vector.VectorEnv):
         self.action_space = gym.spaces.MultiDiscrete([NUM_ACTIONS] * self.num_envs)
         self.observation_space = self.single_observation_space
         self._rngs = [np.random.default_rng(i) for i in range(self.num_envs)]
+        self._scene = [""] * self.num_envs
+        self._played = [0] * self.num_envs
 
     def _next_episode(self, i: int) -> tuple[GraphObservation, dict[str, Any]]:
         rng = self._rngs[i]
-        scenes = self.config.scenes
-        scene = scenes[int(rng.integers(len(scenes)))]
-        return self.envs[i].reset(seed=int(rng.integers(2**31)), options={"scene": scene})
+        scenes = self.config.scene_names
+        if self._played[i] % self.config.scene_repeat == 0:
+            self._scene[i] = scenes[int(rng.integers(len(scenes)))]
+        self._played[i] += 1
+        options = {"scene": self._scene[i]}
+        return self.envs[i].reset(seed=int(rng.integers(2**31)), options=options)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[list[GraphObservation], dict[str, Any]]:
         if seed is not None:
             self._rngs = [np.random.default_rng([int(seed), i]) for i in range(self.num_envs)]
+        self._played = [0] * self.num_envs
         obs = [self._next_episode(i)[0] for i in range(self.num_envs)]
         return obs, {}
 

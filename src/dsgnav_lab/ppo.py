@@ -77,7 +77,11 @@ class PPOConfig:
     """Weight of the value loss (authors' code: 0.25; the loss is the plain mean squared
     error, RLlib's convention, without CleanRL's extra factor 0.5)."""
     ent_coef: float = 0.03
-    """Weight of the entropy bonus (authors' code: 0.01)."""
+    """Weight of the entropy bonus (authors' code: 0.01); the first update's with
+    `ent_coef_final`."""
+    ent_coef_final: float | None = None
+    """Anneal the entropy weight linearly from `ent_coef` (first update) to this (last
+    update); None keeps it constant. Exploration early, a sharper policy late."""
     norm_adv: bool = True
     """Normalise advantages per minibatch to zero mean, unit std."""
     max_grad_norm: float | None = 0.5
@@ -97,6 +101,8 @@ class PPOConfig:
             )
         if self.minibatch_size > self.batch_size or self.minibatch_size < 1:
             raise ValueError("minibatch_size must be in [1, batch_size]")
+        if self.ent_coef < 0 or (self.ent_coef_final is not None and self.ent_coef_final < 0):
+            raise ValueError("ent_coef and ent_coef_final must be >= 0")
 
     @property
     def rollout_steps(self) -> int:
@@ -342,14 +348,17 @@ def ppo_update(
     config: PPOConfig,
     collate: Collate,
     rng: np.random.Generator,
+    ent_coef: float | None = None,
 ) -> dict[str, float]:
-    """`update_epochs` passes of minibatch SGD on the clipped PPO objective.
+    """`update_epochs` passes of minibatch SGD on the clipped PPO objective, with entropy
+    weight `ent_coef` (default `config.ent_coef`; the loop passes `entropy_coef_at`).
 
     Returns TensorBoard-ready scalars (`losses/...`).
     """
     if buffer.advantages is None or buffer.returns is None:
         raise ValueError("ppo_update: buffer has no advantages (call compute_advantages)")
     cfg = config
+    ent_coef = cfg.ent_coef if ent_coef is None else ent_coef
     b_obs = buffer.flat_obs()
     b_actions = torch.from_numpy(buffer.actions.reshape(-1))
     b_logprobs = torch.from_numpy(buffer.logprobs.reshape(-1))
@@ -391,7 +400,7 @@ def ppo_update(
             else:
                 v_loss = v_unclipped.mean()
             entropy_loss = entropy.mean()
-            loss = pg_loss - cfg.ent_coef * entropy_loss + cfg.vf_coef * v_loss
+            loss = pg_loss - ent_coef * entropy_loss + cfg.vf_coef * v_loss
             optimizer.zero_grad(set_to_none=True)
             loss.backward()
             if cfg.max_grad_norm is not None:
@@ -425,6 +434,15 @@ def learning_rate_at(config: PPOConfig, update: int) -> float:
     if not config.anneal_lr:
         return config.learning_rate
     return config.learning_rate * (1.0 - update / config.num_updates)
+
+
+def entropy_coef_at(config: PPOConfig, update: int) -> float:
+    """Entropy weight of update `update` (0-based): constant, or linear from `ent_coef`
+    at the first update to `ent_coef_final` at the last."""
+    if config.ent_coef_final is None or config.num_updates == 1:
+        return config.ent_coef
+    frac = update / (config.num_updates - 1)
+    return config.ent_coef + frac * (config.ent_coef_final - config.ent_coef)
 
 
 # ---- the loop -----------------------------------------------------------------------------
@@ -469,8 +487,10 @@ def train(
             group["lr"] = lr
         agent.eval()
         finished = collector.collect(buffer)
-        stats = ppo_update(agent, optimizer, buffer, config, collate, rng)
+        ent_coef = entropy_coef_at(config, update)
+        stats = ppo_update(agent, optimizer, buffer, config, collate, rng, ent_coef)
         stats["charts/learning_rate"] = lr
+        stats["charts/ent_coef"] = ent_coef
         stats["charts/global_step"] = collector.global_step
         stats["charts/SPS"] = (collector.global_step - start_step) / (time.perf_counter() - t_start)
         if finished:

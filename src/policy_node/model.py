@@ -19,12 +19,18 @@ import torch
 from torch import nn
 from torch.distributions import Categorical
 
-from dsg_node.observation import F_CLASS
+from dsg_node.observation import F_CATEGORY, F_CLASS, F_POSITION
 from dsgnav.labels import OBJECT_CLASSES, ROOM_CLASSES
+from dsgnav.layers import ACTION, OBJECTS, PLACES, ROOMS
 from policy_node.gcn import GCNLayer, GraphBatch, batch_graphs
 
 NUM_NODE_CLASSES = 1 + len(ROOM_CLASSES) + len(OBJECT_CLASSES)
 """Class ids a node feature can hold (0 unknown, rooms, objects: 0..23, dsgnav.labels)."""
+NODE_CATEGORIES = (ACTION, OBJECTS, PLACES, ROOMS)
+"""The values of the node-category feature, one input each under `feature_scaling: unit`."""
+POSITION_SCALE_M = 5.0
+"""`feature_scaling: unit` divides relative positions by this: a pruned 3-hop
+observation spans about +-10 m, so positions land in about [-2, 2] like the flags."""
 
 
 @dataclass
@@ -52,6 +58,12 @@ class ModelConfig:
     node-feature class (ids 0..23 of `dsgnav.labels`; NULL, as on places and action
     nodes, is all zeros), so a linear layer can tell an office from a hallway. The
     observation, its message and bags keep the paper's 10 features either way."""
+    feature_scaling: Literal["none", "unit"] = "none"
+    """`none`: the features as observed (the paper's; positions in metres); `unit`:
+    positions / `POSITION_SCALE_M` and the node category (0, 2, 3, 4) as one input per
+    category, so no input of the first layer is an order of magnitude larger than the
+    0/1 flags or is a category read as a magnitude. In the model's input layer only, as
+    the class encoding."""
 
     def __post_init__(self) -> None:
         if self.readout == "action_nodes" and self.num_action_nodes < 1:
@@ -60,13 +72,18 @@ class ModelConfig:
             raise ValueError("gcn_layers and gcn_channels must be >= 1")
         if self.class_encoding not in ("raw", "onehot"):
             raise ValueError(f"class_encoding: {self.class_encoding!r} is not raw or onehot")
+        if self.feature_scaling not in ("none", "unit"):
+            raise ValueError(f"feature_scaling: {self.feature_scaling!r} is not none or unit")
 
     @property
     def input_width(self) -> int:
-        """Width of the first GCN layer's input after the class encoding."""
+        """Width of the first GCN layer's input after the class encoding and the scaling."""
+        width = self.in_features
         if self.class_encoding == "onehot":
-            return self.in_features - 1 + NUM_NODE_CLASSES
-        return self.in_features
+            width += NUM_NODE_CLASSES - 1
+        if self.feature_scaling == "unit":
+            width += len(NODE_CATEGORIES) - 1
+        return width
 
 
 def layer_init(layer: nn.Linear, std: float = float(np.sqrt(2)), bias: float = 0.0) -> nn.Linear:
@@ -110,14 +127,28 @@ class GraphPolicy(nn.Module):
     # ---- backbone -----------------------------------------------------------------------
 
     def encode(self, x: torch.Tensor) -> torch.Tensor:
-        """Node features as the first GCN layer takes them (`ModelConfig.class_encoding`)."""
-        if self.config.class_encoding == "raw":
+        """Node features as the first GCN layer takes them (`ModelConfig.class_encoding`,
+        `feature_scaling`): the kept columns in their order, then the one-hot blocks
+        (classes, then categories)."""
+        cfg = self.config
+        if cfg.class_encoding == "raw" and cfg.feature_scaling == "none":
             return x
-        cls = x[:, F_CLASS].round().long()
-        valid = (cls >= 0) & (cls < NUM_NODE_CLASSES)
-        onehot = torch.zeros(x.shape[0], NUM_NODE_CLASSES, dtype=x.dtype)
-        onehot[valid, cls[valid]] = 1.0
-        return torch.cat([x[:, :F_CLASS], x[:, F_CLASS + 1 :], onehot], dim=1)
+        drop: list[int] = []
+        extra: list[torch.Tensor] = []
+        if cfg.class_encoding == "onehot":
+            cls = x[:, F_CLASS].round().long()
+            valid = (cls >= 0) & (cls < NUM_NODE_CLASSES)
+            onehot = torch.zeros(x.shape[0], NUM_NODE_CLASSES, dtype=x.dtype)
+            onehot[valid, cls[valid]] = 1.0
+            drop.append(F_CLASS)
+            extra.append(onehot)
+        if cfg.feature_scaling == "unit":
+            cat = x[:, F_CATEGORY : F_CATEGORY + 1]
+            extra.append((cat == torch.tensor(NODE_CATEGORIES, dtype=x.dtype)).to(x.dtype))
+            drop.append(F_CATEGORY)
+            x = torch.cat([x[:, F_POSITION] / POSITION_SCALE_M, x[:, F_POSITION.stop :]], dim=1)
+        keep = [k for k in range(x.shape[1]) if k not in drop]
+        return torch.cat([x[:, keep], *extra], dim=1)
 
     def node_embeddings(self, batch: GraphBatch) -> torch.Tensor:
         """3 x (GCN + ReLU) over every node of the batch: float[sum N, C]."""

@@ -53,6 +53,28 @@ class SceneSpec:
 
 
 _NAME = re.compile(r"^(office-([1-7])|gen-(-?\d+))$")
+_RANGE = re.compile(r"^gen-(-?\d+)\.\.(?:gen-)?(-?\d+)$")
+MAX_RANGE = 100_000
+"""the most scenes one `gen-A..gen-B` range may name"""
+
+
+def expand_scene_names(names: str | tuple[str, ...] | list[str]) -> tuple[str, ...]:
+    """Scene names with `gen-A..gen-B` ranges (inclusive, also `gen-A..B`) spelled out, in
+    order; other names pass as they are (check them with `parse_scene_name`). A config can
+    so name the 1,000 generated training offices in one line."""
+    out: list[str] = []
+    for name in [names] if isinstance(names, str) else names:
+        m = _RANGE.match(str(name).strip())
+        if m is None:
+            out.append(str(name).strip())
+            continue
+        lo, hi = int(m.group(1)), int(m.group(2))
+        if hi < lo or hi - lo >= MAX_RANGE:
+            raise ValueError(
+                f"scene range {name!r}: need gen-A..gen-B with A <= B, at most {MAX_RANGE:,} scenes"
+            )
+        out.extend(f"gen-{k}" for k in range(lo, hi + 1))
+    return tuple(out)
 
 
 def check_generator(generator: int) -> int:

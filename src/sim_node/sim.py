@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import zlib
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,6 +44,9 @@ from sim_node.physics import (
     esdf_at,
 )
 from sim_node.scene import CEILING_M, Scene, check_generator, load_scene
+
+SCENES_KEPT = 8
+"""Scenes one simulator keeps prepared (the rest are rebuilt from `load_scene`'s cache)."""
 
 SENSORS = ("rgb", "depth", "semantic", "esdf_crop")
 GRAVITY = 9.81
@@ -195,7 +199,7 @@ class OfficeSim:
 
     def __init__(self, config: SimConfig | None = None) -> None:
         self.config = config or SimConfig()
-        self._scenes: dict[str, _SceneCache] = {}
+        self._scenes: OrderedDict[str, _SceneCache] = OrderedDict()  # recently used last
         self._state = np.zeros(physics.STATE_SIZE, dtype=np.float64)
         self._prev_v = np.zeros(3, dtype=np.float64)
         self._found_now = np.zeros(self.config.num_targets, dtype=np.int64)
@@ -213,7 +217,9 @@ class OfficeSim:
     # ---- episode ------------------------------------------------------------------------
 
     def _cache(self, name: str) -> _SceneCache:
-        if name not in self._scenes:
+        if name in self._scenes:
+            self._scenes.move_to_end(name)
+        else:
             from sim_node.render import block_classes
 
             s = load_scene(name, self.config.generator)  # one sim, one generator version
@@ -224,6 +230,8 @@ class OfficeSim:
                 target_floor_cells(s, self.config.robot_radius_m),
                 block_classes(s),
             )
+            while len(self._scenes) > SCENES_KEPT:  # a pool of 1,000 offices must not pile up
+                self._scenes.popitem(last=False)
         return self._scenes[name]
 
     def reset(self, scene_name: str, seed: int) -> EpisodeStart:

@@ -100,8 +100,13 @@ def parse_scene(name: str, flag: str = "") -> str:
 
 
 def parse_scenes(text: str) -> tuple[str, ...]:
-    """A comma-separated `--scenes` list, each name checked."""
-    scenes = tuple(s.strip() for s in text.split(",") if s.strip())
+    """A comma-separated `--scenes` list (`gen-A..gen-B` ranges spelled out), each name checked."""
+    from sim_node.scene import expand_scene_names
+
+    try:
+        scenes = expand_scene_names([s for s in text.split(",") if s.strip()])
+    except ValueError as e:
+        raise CliError(f"--scenes: {e}") from e
     if not scenes:
         raise CliError("--scenes: give at least one scene name")
     for s in scenes:
