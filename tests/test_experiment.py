@@ -41,10 +41,15 @@ evals:
   - {name: a, policy: a, scenes: [office-5], episodes: 2, num_envs: 2}
   - {name: b, policy: b, scenes: [office-5], episodes: 2, num_envs: 2}
   - {name: random, policy: random, scenes: [office-5, office-6], episodes: 1}
+  - {name: random_noisy, policy: random, scenes: [office-5, office-6], episodes: 1,
+     observation: {position_noise_sd: 1.0}}
 table:
   paper: {a: {targets_found_pct: 44.2}}
 figures:
   - {runs: [a, b], out: tiny_curves.png}
+  - {runs: [b], spread: true, out: tiny_spread.png}
+  - {kind: noise, rows: [random, random_noisy], x: position_noise_sd, out: tiny_noise.png,
+     columns: [targets_found_pct, collisions], paper: {targets_found_pct: [44.2, 31.7]}}
 """
 
 
@@ -124,7 +129,7 @@ def test_writes_page_and_json_with_seeds_and_provenance(made: dict) -> None:
     page = (made["results"] / "tiny.md").read_text()
     data = json.loads((made["results"] / "tiny.json").read_text())
     rows = {r["name"]: r for r in data["rows"]}
-    assert list(rows) == ["a", "b", "random"]
+    assert list(rows) == ["a", "b", "random", "random_noisy"]
     assert rows["b"]["training_seeds"] == [0, 1] and set(rows["b"]["per_seed"]) == {"0", "1"}
     per = [s["overall"]["targets_found_pct"]["mean"] for s in rows["b"]["per_seed"].values()]
     assert rows["b"]["mean"]["targets_found_pct"] == pytest.approx(sum(per) / 2)
@@ -138,7 +143,9 @@ def test_writes_page_and_json_with_seeds_and_provenance(made: dict) -> None:
     assert "| b, 2 seeds |" in page and "| a, paper | 44.2 |" in page
     assert "| random | 2 x 1 (seed 0, generator v2) | - | - |" in page
     assert "(resumed 1x)" in page and "![tiny_curves.png](tiny_curves.png)" in page
-    assert (made["results"] / "tiny_curves.png").stat().st_size > 1000
+    for fig in ("tiny_curves.png", "tiny_spread.png", "tiny_noise.png"):
+        assert f"![{fig}]({fig})" in page
+        assert (made["results"] / fig).stat().st_size > 1000
     rates = json.loads((made["runs"] / experiment.THROUGHPUT).read_text())
     assert set(rates) == {"train:gcn", "eval:gcn", "eval:random"}
 
@@ -161,7 +168,7 @@ def test_second_call_trains_and_evaluates_nothing(made: dict, monkeypatch, capsy
     assert (made["results"] / "tiny.json").read_text() == before
     assert main([*made["args"], "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert "7 jobs, 0 to run" in out and out.count("  done ") == 7
+    assert "8 jobs, 0 to run" in out and out.count("  done ") == 8
 
 
 def test_one_changed_field_makes_exactly_that_run_stale(made: dict) -> None:
@@ -205,6 +212,15 @@ def test_a_bumped_generator_version_makes_every_run_stale(made: dict) -> None:
         ("evals: [{name: x, policy: random, observation: {noise: 1}}]", "observation.noise"),
         ("evals: [{name: x, policy: random, scenes: [office-9]}]", "office-9"),
         ("table: {columns: [speed]}", "table.columns: 'speed' unknown"),
+        (
+            "evals: [{name: x, policy: random}]\nfigures: [{kind: noise, rows: [x], x: sd}]",
+            "figures[0].x: 'sd' is not one of",
+        ),
+        (
+            "evals: [{name: x, policy: random}]\nfigures: [{kind: noise, rows: [y], "
+            "x: label_corruption}]",
+            "figures[0].rows: give rows of evals",
+        ),
         ("tabel: {}", "tabel: unknown key"),
         ("export: 'x/{nope}.json'\nevals: [{name: x, policy: random}]", "bad field 'nope'"),
         (
@@ -231,7 +247,7 @@ def test_unknown_spec_name_lists_the_known(capsys, monkeypatch) -> None:
 
 def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
     monkeypatch.chdir(REPO)
-    for name, jobs in (("baselines", 6), ("calibration", 24)):
+    for name, jobs in (("baselines", 6), ("calibration", 24), ("study", 26), ("noise", 10)):
         assert main(["experiment", name, "--runs", str(tmp_path), "--dry-run"]) == 0
         out = capsys.readouterr().out
         assert f"{jobs} jobs, {jobs} to run" in out and "estimated CPU time" in out

@@ -67,4 +67,4 @@ table:
   diagnostics: true
 
 figures:
-  - {kind: curves, runs: [paper_features, onehot_class, unit_scaling, gen_offices, entropy_anneal, collision_penalty], out: study_curves.png}
+  - {kind: curves, spread: true, runs: [paper_features, onehot_class, unit_scaling, gen_offices, entropy_anneal, collision_penalty], out: study_curves.png}

@@ -179,9 +179,23 @@ class TableSpec:
 class FigureSpec:
     """A figure of the results page."""
 
-    kind: Literal["curves"] = "curves"
-    """curves: learning curves of runs (`dsgnav plot curve`)"""
+    kind: Literal["curves", "noise"] = "curves"
+    """curves: learning curves of runs (`dsgnav plot curve`); noise: measures of
+    evaluation rows against one observation-noise setting (the paper's noise studies)"""
     runs: list[str] = field(default_factory=list)
+    """curves: the runs drawn"""
+    spread: bool = False
+    """curves: one line per run, the mean over its training seeds, shaded from their min
+    to max (default: one line per run and seed)"""
+    rows: list[str] = field(default_factory=list)
+    """noise: evaluation rows in order of the noise level, one line through them"""
+    x: str = ""
+    """noise: the observation override the rows differ in (position_noise_sd,
+    label_corruption, delayed_rooms); a row without it sits at 0"""
+    columns: list[str] = field(default_factory=lambda: ["targets_found_pct"])
+    """noise: measures, one panel each (mean and 95% CI per row)"""
+    paper: dict[str, list[float]] = field(default_factory=dict)
+    """noise: the paper's values at the rows' levels, measure -> one value per row"""
     out: str = ""
     """file name, written beside the page"""
 
@@ -252,9 +266,22 @@ def load_spec(path: Path) -> ExperimentSpec:
                     f"{list(SCENE_SETS)} and a policy that is not a run of the spec"
                 )
     for i, f in enumerate(spec.figures):
-        unknown = [r for r in f.runs if r not in spec.runs]
-        if unknown or not f.runs:
-            raise bad(f"figures[{i}].runs: give runs of this spec (not {unknown or 'none'})")
+        if f.kind == "noise":
+            unknown = [r for r in f.rows if r not in names]
+            if unknown or not f.rows:
+                raise bad(f"figures[{i}].rows: give rows of evals (not {unknown or 'none'})")
+            if f.x not in OBS_VALUES:
+                raise bad(f"figures[{i}].x: {f.x!r} is not one of {', '.join(OBS_VALUES)}")
+            for key, values in f.paper.items():
+                if key not in f.columns or len(values) != len(f.rows):
+                    raise bad(f"figures[{i}].paper.{key}: a column, with one value per row")
+            for key in f.columns:
+                if key not in stats.HEADERS:
+                    raise bad(f"figures[{i}].columns: {key!r} unknown")
+        else:
+            unknown = [r for r in f.runs if r not in spec.runs]
+            if unknown or not f.runs:
+                raise bad(f"figures[{i}].runs: give runs of this spec (not {unknown or 'none'})")
         if not f.out.endswith(".png") or "/" in f.out:
             raise bad(f"figures[{i}].out: a file name ending in .png")
     exports: dict[str, str] = {}
@@ -1400,14 +1427,28 @@ def render(p: Plan, results_dir: str | Path = "docs/results") -> tuple[Path, Pat
         ]
     if spec.table.note:
         parts += [spec.table.note.strip(), ""]
+    by_name = {r["name"]: r for r in rows}
     for f in spec.figures:
-        from dsgnav_lab.figures.curves import plot_learning_curves
+        from dsgnav_lab.figures.curves import plot_learning_curves, plot_noise
 
+        if f.kind == "noise":
+            plot_noise(
+                [by_name[n] for n in f.rows],
+                f.x,
+                f.columns,
+                f.paper,
+                results_dir / f.out,
+                command=f"dsgnav experiment {p.name}",
+            )
+            parts += [f"![{f.out}]({f.out})", ""]
+            continue
         runs = [(r, s) for r in f.runs for s in spec.runs[r].seeds]
         plot_learning_curves(
             [p.trains[k].dir for k in runs],
             [f"{r} seed {s}" for r, s in runs],
             results_dir / f.out,
+            groups=[r for r, _ in runs] if f.spread else None,
+            command=f"dsgnav experiment {p.name}",
         )
         parts += [f"![{f.out}]({f.out})", ""]
     parts += [
