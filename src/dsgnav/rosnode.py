@@ -14,15 +14,29 @@ node is built (one error line, exit 2), and later changes are refused with a rea
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Callable
 from typing import Any
 
 EXIT_BAD_INPUT = 2
+DOMAIN_ENV = "ROS_DOMAIN_ID"
+MAX_DOMAIN_ID = 232  # the largest id whose DDS ports fit in 16 bits (ROS 2 docs)
 
 
 class ParameterError(ValueError):
     """A node parameter that cannot be used (the message names it)."""
+
+
+def check_domain_id(value: int | str) -> int:
+    """A ROS domain id, 0..232 (ValueError naming the value otherwise)."""
+    try:
+        n = int(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"--domain-id: {value!r} is not an integer") from None
+    if not 0 <= n <= MAX_DOMAIN_ID:
+        raise ValueError(f"--domain-id: {n} is not a ROS domain id (0..{MAX_DOMAIN_ID})")
+    return n
 
 
 def refuse_parameter_changes(node: Any, prog: str) -> None:
@@ -55,7 +69,18 @@ def run_node(
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="Parameters are ROS parameters: --ros-args -p name:=value ...",
     )
-    parser.parse_args(remove_ros_args(argv)[1:])
+    parser.add_argument(
+        "--domain-id",
+        metavar="N",
+        help=f"ROS domain id (default: the environment's {DOMAIN_ENV}, else 0)",
+    )
+    opts = parser.parse_args(remove_ros_args(argv)[1:])
+    if opts.domain_id is not None:
+        try:  # before rclpy.init, which reads the domain from the environment
+            os.environ[DOMAIN_ENV] = str(check_domain_id(opts.domain_id))
+        except ValueError as e:
+            print(f"{prog}: error: {e}", file=sys.stderr)
+            return EXIT_BAD_INPUT
     import rclpy
     from rclpy.executors import ExternalShutdownException
 

@@ -28,13 +28,28 @@ def register(root: Any) -> None:
         help="wait at most this many seconds for every topic to have a subscriber "
         "before the first message",
     )
+    p.add_argument(
+        "--domain-id",
+        metavar="N",
+        help="ROS domain to publish in (default: the environment's ROS_DOMAIN_ID)",
+    )
     p.set_defaults(func=cmd_replay)
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
+    import os
+
+    from dsgnav.rosnode import DOMAIN_ENV, check_domain_id
     from record_node.bag import BagError
     from record_node.replay import run_cli
 
+    if args.delay < 0:
+        raise CliError(f"--delay: must be >= 0 seconds, got {args.delay}")
+    if args.domain_id is not None:
+        try:  # before replay's rclpy.init, which reads it from the environment
+            os.environ[DOMAIN_ENV] = str(check_domain_id(args.domain_id))
+        except ValueError as e:
+            raise CliError(str(e)) from e
     try:
         return run_cli(args.bag, args.rate, args.topics, args.loop, args.delay)
     except BagError as e:
