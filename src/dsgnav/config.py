@@ -115,7 +115,7 @@ def from_dict(cls: type[T], data: dict[str, Any] | None, prefix: str = "") -> T:
     kwargs = {k: _coerce(v, hints[k], prefix + k) for k, v in data.items()}
     try:
         obj = cls(**kwargs)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, ArithmeticError) as e:  # e.g. `x % 0` in a __post_init__
         raise ConfigError(f"{prefix.rstrip('.') or cls.__name__}: {e}") from e
     return obj
 

@@ -35,6 +35,7 @@ import numpy as np
 from dsg_node.observation import GraphObservation
 from dsgnav import topics as T
 from dsgnav.actions import NUM_ACTIONS
+from dsgnav.files import give_umask_mode
 from dsgnav_lab.ppo import make_optimizer
 from dsgnav_lab.train_config import BCConfig, TrainConfig, model_config
 
@@ -217,6 +218,7 @@ def save_dataset(ds: OfflineDataset, path: str | Path) -> Path:
     try:
         with os.fdopen(fd, "wb") as f:
             np.savez_compressed(f, **ds.arrays)
+        give_umask_mode(tmp)  # mkstemp made it 0600
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):

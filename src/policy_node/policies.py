@@ -28,6 +28,7 @@ import torch
 
 from dsg_node.observation import GraphObservation, ObservationConfig
 from dsgnav.config import ConfigError, from_dict, to_dict
+from dsgnav.files import give_umask_mode
 from policy_node.baselines import BASELINES, Policy, make_baseline
 from policy_node.model import GraphPolicy, ModelConfig
 
@@ -73,6 +74,7 @@ def save_checkpoint(
     os.close(fd)
     try:
         torch.save(payload, tmp)
+        give_umask_mode(tmp)  # mkstemp made it 0600
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
@@ -108,9 +110,25 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
         obs = from_dict(ObservationConfig, raw["observation_config"])
         generator = int(raw.get("generator_version", 1))
     except (ConfigError, KeyError, RuntimeError, TypeError, ValueError) as e:
-        raise CheckpointError(f"{path}: checkpoint content does not fit this dsgnav ({e})") from e
+        raise CheckpointError(
+            f"{path}: checkpoint content does not fit this dsgnav ({_one_line(e)})"
+        ) from e
     model.eval()
     return Checkpoint(model, obs, raw, generator)
+
+
+def _one_line(e: Exception) -> str:
+    """torch's load_state_dict lists every mismatched tensor over many lines: the first
+    mismatch and how many there are, in one line."""
+    lines = [ln.strip() for ln in str(e).splitlines() if ln.strip()]
+    if not lines:
+        return type(e).__name__
+    details = [ln for ln in lines[1:] if ln.startswith(("size mismatch", "Missing", "Unexpected"))]
+    if not details:
+        return lines[0][:300]
+    head = details[0].rstrip(".")
+    more = f" (and {len(details) - 1} more)" if len(details) > 1 else ""
+    return f"{head[:240]}{more}"
 
 
 # ---- the learned policy ----------------------------------------------------------------------

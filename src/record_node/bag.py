@@ -49,8 +49,12 @@ def mcap_path(path: str | Path) -> Path:
         try:
             info = yaml.safe_load(meta.read_text())["rosbag2_bagfile_information"]
             rel = info["relative_file_paths"]
-        except (yaml.YAMLError, KeyError, TypeError) as e:
-            raise BagError(f"{meta}: not a rosbag2 metadata file") from e
+            if not isinstance(rel, list) or not rel or not isinstance(rel[0], str):
+                raise TypeError("relative_file_paths is not a list of file names")
+        except (yaml.YAMLError, KeyError, TypeError, IndexError, UnicodeDecodeError) as e:
+            raise BagError(f"{meta}: not a rosbag2 metadata file ({type(e).__name__})") from e
+        except OSError as e:
+            raise BagError(f"{meta}: unreadable ({e.strerror})") from e
         if info.get("storage_identifier") != "mcap":
             raise BagError(f"{p}: storage {info.get('storage_identifier')!r} is not mcap")
         f = p / rel[0]

@@ -11,6 +11,7 @@ line naming the problem and exits 2, never a traceback.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from dsgnav.config import ConfigError
@@ -20,6 +21,15 @@ from dsgnav_lab.cli.errors import EXIT_USAGE, CliError
 
 # The subcommands, in the order they appear in --help.
 COMMANDS = (scene, train, eval_, experiment, run, bag, replay, dataset, plot, bench)
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as a shell reports a reader that went away
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null: the reader is gone (`| head`), and the interpreter's
+    final flush must not raise again."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,6 +55,10 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     try:
         rc = args.func(args)
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+    except BrokenPipeError:
+        _silence_stdout()
+        return EXIT_BROKEN_PIPE
     except (CliError, ConfigError, FileNotFoundError) as e:
         print(f"dsgnav: error: {e}", file=sys.stderr)
         return EXIT_USAGE

@@ -18,6 +18,7 @@ from dsgnav_lab.cli.options import (
     observation_overrides,
     parse_generator,
     parse_scenes,
+    refuse_missing_action_layer,
     write_report,
 )
 
@@ -34,7 +35,7 @@ def _register_eval(root: Any) -> None:
         description="Run N episodes per scene with fixed per-episode seeds (start pose, "
         "targets, noise and the policy's action sampling all follow from the seed, so "
         "`dsgnav run` replays the same episodes) and report the paper's measures as mean "
-        "and 95%% bootstrap CI.",
+        "and 95% bootstrap CI.",
     )
     p.add_argument(
         "--policy",
@@ -71,6 +72,8 @@ def _eval(args: argparse.Namespace) -> int:
     if args.episodes < 1 or args.num_envs < 1:
         raise CliError("--episodes and --num-envs must be >= 1")
     generator = parse_generator(args.generator)  # before the heavy imports: a quick error
+    overrides = observation_overrides(args)
+    refuse_missing_action_layer(args.policy, overrides)
     report = evaluate(
         args.policy,
         parse_scenes(args.scenes),
@@ -79,7 +82,7 @@ def _eval(args: argparse.Namespace) -> int:
         generator=generator,
         num_envs=args.num_envs,
         greedy=args.greedy,
-        overrides=observation_overrides(args),
+        overrides=overrides,
         quiet=args.quiet,
     )
     write_report(report, args.json)

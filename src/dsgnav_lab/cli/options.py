@@ -36,8 +36,36 @@ def add_observation_args(p: argparse.ArgumentParser) -> None:
 
 
 def observation_overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The observation flags given, each number checked here (ObservationConfig takes a
+    negative noise SD or range as a silent no-op)."""
     keys = list(OBS_FLAGS) + list(OBS_VALUES)
-    return {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
+    out = {k: getattr(args, k) for k in keys if getattr(args, k, None) is not None}
+    for name in ("position_noise_sd", "max_range"):
+        if name in out and not out[name] >= 0:
+            raise CliError(f"--{name.replace('_', '-')}: must be >= 0, got {out[name]}")
+    fov = out.get("reveal_fov_deg")
+    if fov is not None and not 0 < fov <= 360:
+        raise CliError(f"--reveal-fov-deg: must be in (0, 360], got {fov}")
+    return out
+
+
+def refuse_missing_action_layer(spec: str, overrides: dict[str, Any]) -> None:
+    """`--no-action-layer` with a checkpoint whose readout reads the action nodes: one line
+    saying so (it would fail at the first observation, deep inside the model)."""
+    from policy_node.policies import POLICY_NAMES, PRIVILEGED, CheckpointError, load_checkpoint
+
+    if not overrides.get("no_action_layer") or spec in POLICY_NAMES or spec in PRIVILEGED:
+        return
+    try:
+        ck = load_checkpoint(spec)
+    except CheckpointError as e:
+        raise CliError(str(e)) from e
+    if ck.model.config.readout != "mean_pool":
+        raise CliError(
+            f"--no-action-layer: {spec} was trained with the action layer (readout "
+            f"{ck.model.config.readout!r} reads the action nodes); only a mean_pool "
+            "checkpoint runs without it"
+        )
 
 
 def add_generator_arg(p: argparse.ArgumentParser) -> None:

@@ -1,0 +1,30 @@
+"""Files written atomically get the mode every other output gets.
+
+`tempfile.mkstemp` creates its file 0600 (it is meant for secrets); renamed into place, a
+checkpoint or dataset would then be readable by its owner only, unlike every other file
+dsgnav writes (0666 less the umask). `give_umask_mode` puts the usual mode back before
+the rename.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def current_umask() -> int:
+    """This process's umask (read from /proc, so no thread ever sees it changed)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def give_umask_mode(path: str | Path) -> None:
+    """chmod `path` to 0666 less the umask: the mode `open(path, "w")` would have given."""
+    os.chmod(path, 0o666 & ~current_umask())
