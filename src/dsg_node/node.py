@@ -38,6 +38,7 @@ from dsgnav.rosnode import ParameterError, refuse_parameter_changes, run_node
 PROG = "dsgnav-dsg"
 FREE_SPACES = ("auto", "esdf", "occupancy", "place_balls")
 DEFAULT_STEP_DT_S = 0.5  # SimConfig.step_dt_s (dsg_node must not import sim_node)
+WAIT_LOG_S = 5.0  # how often a real source says what it still waits for
 
 
 class DsgNode(Node):
@@ -154,14 +155,20 @@ class DsgNode(Node):
             )
         self.subs.append(self.create_subscription(Odometry, odom_topic, self.on_odometry, step_q))
         self.timer = self.create_timer(period, self.on_publish_timer) if period > 0 else None
+        self.odom_topic = self.resolve_topic_name(odom_topic)
+        self.odom_count = 0
+        self.graph_topic = self.resolve_topic_name(topics.HYDRA_DSG.name)
+        if self.source_kind != "reveal":  # a robot's topics may be misnamed: say so
+            self.wait_timer = self.create_timer(WAIT_LOG_S, self.on_wait_timer)
         if self.source_kind == "file":
             path = source.split(":", 1)[1]
-            try:
-                from dsg_node.dsg import SceneGraph
+            from dsg_node.check import GraphFileError, load_graph_file
 
-                self.set_graph(SceneGraph.load(path, self.label_map))
-            except Exception as e:  # noqa: BLE001 - any unreadable file is one clear line
-                raise ParameterError(f"source: cannot read {path}: {e}") from e
+            try:
+                graph = load_graph_file(path, self.label_map)
+            except GraphFileError as e:  # unreadable or unobservable: one clear line
+                raise ParameterError(f"source: {e}") from e
+            self.set_graph(graph)
         self.get_logger().info(f"source {source}, free space {free_space}, odometry {odom_topic}")
 
     # ---- inputs -------------------------------------------------------------------------
@@ -206,7 +213,20 @@ class DsgNode(Node):
             return
         self.set_graph(graph)
 
+    def on_wait_timer(self) -> None:
+        """Every few seconds until the first observation: what the node still waits for."""
+        if self.ready:
+            self.wait_timer.cancel()
+            return
+        if self.odom_count == 0:
+            self.get_logger().warning(f"waiting for odometry on {self.odom_topic} (none yet)")
+        elif self.graph is None:
+            self.get_logger().warning(f"waiting for a scene graph on {self.graph_topic}")
+        elif self.free_space is None:
+            self.get_logger().warning(f"waiting for free space ({self.free_space_kind})")
+
     def on_odometry(self, msg) -> None:
+        self.odom_count += 1
         stamp, x, y, yaw = self.conv.odometry_pose(msg)
         ox, oy, oyaw = self.offset
         if ox or oy or oyaw:

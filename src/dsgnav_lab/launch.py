@@ -4,17 +4,21 @@ The ROS 2 wheels on PyPI have no `launch`, so `dsgnav run` uses this small proce
 manager. Each node runs as its own OS process (`python -m PACKAGE.node --ros-args ...`),
 in its own session, with the parent-death signal set to SIGTERM, so a launcher killed
 by any means leaves no orphans. `check()` raises `NodeDied` naming the first node that
-exited; `stop()` sends SIGINT (a node's quiet shutdown path), then SIGTERM, then SIGKILL,
-in the given order, so a recorder can be stopped last and finish its bag.
+exited, with the node's last error line (each node's output goes to `log_dir/NAME.log`,
+or to a temporary directory removed by `stop()`); `stop()` sends SIGINT (a node's quiet
+shutdown path), then SIGTERM, then SIGKILL, in the given order, so a recorder can be
+stopped last and finish its bag.
 """
 
 from __future__ import annotations
 
 import ctypes
 import os
+import re
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -22,6 +26,20 @@ from pathlib import Path
 from typing import Any
 
 PR_SET_PDEATHSIG = 1
+# a line that says what went wrong: "prog: error: ...", a Python exception, a ROS error log
+_ERROR_LINE = re.compile(r"error|exception|traceback|fatal|\[ERROR\]", re.IGNORECASE)
+_EXCEPTION_LINE = re.compile(r"^[A-Za-z_][\w.]*(Error|Exception|Interrupt)\b")
+
+
+def last_error_line(text: str) -> str:
+    """The line of a node's output that says why it failed: the last exception line, else
+    the last line naming an error, else the last line (a traceback's frames say less)."""
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    for pattern in (_EXCEPTION_LINE, _ERROR_LINE):
+        for ln in reversed(lines):
+            if pattern.search(ln) and not ln.startswith("Traceback"):
+                return ln
+    return lines[-1] if lines else ""
 
 
 class NodeDied(RuntimeError):
@@ -81,43 +99,57 @@ class NodeSpec:
 class Launch:
     """A set of running node processes."""
 
-    def __init__(self, specs: Sequence[NodeSpec], log_dir: Path | None = None) -> None:
+    def __init__(
+        self,
+        specs: Sequence[NodeSpec],
+        log_dir: Path | None = None,
+        env: dict[str, str] | None = None,
+    ) -> None:
+        """`env`: variables set for every node on top of this process's environment (the
+        run's ROS_DOMAIN_ID)."""
         self.specs = list(specs)
         self.procs: dict[str, subprocess.Popen] = {}
         self.log_dir = log_dir
+        self.env = dict(env or {})
         self.logs: dict[str, Path] = {}
+        self._tmp_logs: tempfile.TemporaryDirectory | None = None
 
     def start(self) -> None:
         from dsgnav.dds import profile_env
 
         env = profile_env()  # every node with the Fast DDS profile the recorder needs
         env.setdefault("PYTHONUNBUFFERED", "1")
+        env.update(self.env)
+        log_dir = self.log_dir
+        if log_dir is None:  # still kept, so that a node's death can be explained
+            self._tmp_logs = tempfile.TemporaryDirectory(prefix="dsgnav-logs-")
+            log_dir = Path(self._tmp_logs.name)
+        log_dir.mkdir(parents=True, exist_ok=True)
         for spec in self.specs:
-            if self.log_dir is not None:
-                self.log_dir.mkdir(parents=True, exist_ok=True)
-                path = self.log_dir / f"{spec.name}.log"
-                self.logs[spec.name] = path
-                out: Any = path.open("w")
-            else:
-                out = subprocess.DEVNULL
-            self.procs[spec.name] = subprocess.Popen(
-                spec.argv(),
-                stdout=out,
-                stderr=subprocess.STDOUT,
-                stdin=subprocess.DEVNULL,
-                env=env,
-                preexec_fn=_die_with_parent,
-            )
+            path = log_dir / f"{spec.name}.log"
+            self.logs[spec.name] = path
+            with path.open("w") as out:
+                self.procs[spec.name] = self._popen(spec, out, env)
+
+    def _popen(self, spec: NodeSpec, out: Any, env: dict[str, str]) -> subprocess.Popen:
+        return subprocess.Popen(
+            spec.argv(),
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=env,
+            preexec_fn=_die_with_parent,
+        )
 
     def pids(self) -> dict[str, int]:
         return {n: p.pid for n, p in self.procs.items()}
 
-    def tail(self, name: str, lines: int = 3) -> str:
+    def tail(self, name: str) -> str:
+        """The last error line of a node's output ("" if it wrote none)."""
         path = self.logs.get(name)
         if path is None or not path.exists():
             return ""
-        text = [ln for ln in path.read_text(errors="replace").splitlines() if ln.strip()]
-        return " | ".join(text[-lines:])
+        return last_error_line(path.read_text(errors="replace"))
 
     def check(self) -> None:
         """Raise NodeDied if any node has exited."""
@@ -155,3 +187,6 @@ class Launch:
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
+        if self._tmp_logs is not None:
+            self._tmp_logs.cleanup()
+            self._tmp_logs = None

@@ -7,11 +7,16 @@ until every endpoint is matched, and for each episode seed (`episode_seed(S, i)`
 `done`. The per-episode records (actions from the statuses, metrics from the last one)
 and the report are `dsgnav_lab.evaluate`'s, so `dsgnav run` and
 `dsgnav eval --num-envs 1` print the same table for the same policy, scene and seeds.
+
+A simulator-driven run takes a ROS domain of its own (`dsgnav_lab.domains`: a lock held
+for the run's life), so two runs on one machine never see each other; a run on a real DSG
+source stays on the environment's domain, where Hydra and the robot's nodes are.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -19,6 +24,8 @@ from typing import Any
 from dsg_node.observation import ObservationConfig
 from dsgnav import topics
 from dsgnav.config import ros_parameters
+from dsgnav.rosnode import DOMAIN_ENV
+from dsgnav_lab.domains import DomainBusy, acquire_domain
 from dsgnav_lab.evaluate import EpisodeRecord, episode_seed
 from dsgnav_lab.launch import Launch, NodeDied, NodeSpec
 from sim_node.layout import GENERATOR_VERSION
@@ -29,6 +36,7 @@ MATCH_SETTLE_S = 1.5
 STEP0_TIMEOUT_S = 15.0
 STEP0_RETRIES = 3
 ALL_SENSORS = ("rgb", "depth", "semantic", "esdf_crop")
+WAIT_NOTE_S = 5.0  # how often a real-source run says what it still waits for
 
 
 class NodeGraphError(RuntimeError):
@@ -55,6 +63,8 @@ class RunSpec:
     log_dir: Path | None = None
     cmd_vel: bool = False
     extra_params: dict[str, dict[str, Any]] = field(default_factory=dict)
+    domain_id: int | None = None
+    """ROS domain of the run; None takes a free one (`dsgnav_lab.domains`)"""
 
     def sim_sensors(self) -> tuple[str, ...]:
         """Sensors sim_node renders: `sensors`, else those the record profile holds (images
@@ -129,7 +139,9 @@ class RunSpec:
 class _Driver:
     """The launcher's own rclpy node: resets episodes and follows their status."""
 
-    def __init__(self, launch: Launch, spec: RunSpec) -> None:
+    def __init__(
+        self, launch: Launch, spec: RunSpec, on_step: Callable[[Any], None] | None = None
+    ) -> None:
         import rclpy
         from dsgnav_msgs.msg import EpisodeStatus
         from dsgnav_msgs.srv import ResetEpisode
@@ -139,6 +151,7 @@ class _Driver:
         self.node = rclpy.create_node("dsgnav_run")
         self.reset = self.node.create_client(ResetEpisode, topics.RESET_EPISODE.name)
         self.statuses: dict[int, list[Any]] = {}
+        self.on_step = on_step
         self.last_progress = time.monotonic()
         self.node.create_subscription(
             EpisodeStatus,
@@ -151,6 +164,8 @@ class _Driver:
     def _on_status(self, msg: Any) -> None:
         self.statuses.setdefault(int(msg.episode_id), []).append(msg)
         self.last_progress = time.monotonic()
+        if self.on_step is not None:
+            self.on_step(msg)
 
     def spin_until(self, done, timeout: float, what: str) -> None:
         deadline = time.monotonic() + timeout
@@ -248,20 +263,26 @@ class _Driver:
         self.node.destroy_node()
 
 
-def run_node_graph(spec: RunSpec, on_episode=None) -> list[EpisodeRecord]:
-    """Launch the node graph, run `spec.episodes` episodes, stop it; NodeDied if one dies."""
+def run_node_graph(
+    spec: RunSpec,
+    on_episode: Callable[[EpisodeRecord], None] | None = None,
+    on_step: Callable[[Any], None] | None = None,
+) -> list[EpisodeRecord]:
+    """Launch the node graph, run `spec.episodes` episodes, stop it; NodeDied if one dies,
+    DomainBusy if its ROS domain is taken. `on_step(status)` sees every EpisodeStatus."""
     import rclpy
 
-    launch = Launch(spec.node_specs(), spec.log_dir)
+    lock = acquire_domain(spec.domain_id)
+    launch = Launch(spec.node_specs(), spec.log_dir, env={DOMAIN_ENV: str(lock.domain_id)})
     records: list[EpisodeRecord] = []
     from dsgnav.dds import ensure_profile
 
     ensure_profile()
-    rclpy.init()
+    rclpy.init(domain_id=lock.domain_id)
     driver = None
     try:
         launch.start()
-        driver = _Driver(launch, spec)
+        driver = _Driver(launch, spec, on_step)
         driver.wait_ready()
         for i in range(spec.episodes):
             rec = driver.run_episode(episode_seed(spec.seed, i))
@@ -275,6 +296,7 @@ def run_node_graph(spec: RunSpec, on_episode=None) -> list[EpisodeRecord]:
             driver.close()
         launch.stop(order=["policy_node", "dsg_node", "sim_node", "recorder"])
         rclpy.try_shutdown()
+        lock.release()
     return records
 
 
@@ -293,6 +315,8 @@ class ExternalSpec:
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     strict_observation: bool = True
     log_dir: Path | None = None
+    domain_id: int | None = None
+    """ROS domain of the run; None: the environment's (where Hydra and the robot are)"""
 
     def node_specs(self) -> list[NodeSpec]:
         obs = ros_parameters(self.observation, "observation.")
@@ -328,24 +352,58 @@ class ExternalSpec:
         ]
 
 
-def run_external(spec: ExternalSpec, duration_s: float | None = None) -> dict[str, int]:
+def waiting_note(spec: ExternalSpec, counts: dict[str, int]) -> str:
+    """What a real-source run without graph observations (or commands) still waits for."""
+    odom = spec.odom_topic or topics.ODOM.name
+    if counts["odometry"] == 0:
+        return f"no graph observation yet: dsg_node waits for odometry on {odom} (none received)"
+    if counts["graph_observations"] == 0:
+        graph = topics.HYDRA_DSG.name if spec.dsg_source == "hydra" else "its file's graph"
+        return (
+            f"{counts['odometry']} odometry messages on {odom}, no graph observation yet: "
+            f"dsg_node waits for {graph} and free space ({spec.free_space})"
+        )
+    return (
+        f"{counts['graph_observations']} graph observations, no command yet: "
+        "policy_node has answered none"
+    )
+
+
+def run_external(
+    spec: ExternalSpec,
+    duration_s: float | None = None,
+    counts: dict[str, int] | None = None,
+    on_note: Callable[[str], None] | None = None,
+) -> dict[str, int]:
     """dsg_node + policy_node on a real DSG source until Ctrl-C or `duration_s`.
 
-    Returns counts of the observations and commands seen; NodeDied if a node dies.
+    Returns (and keeps in `counts`, so they survive an interrupt) the odometry messages,
+    observations and commands seen; NodeDied if a node dies. While there are no commands,
+    `on_note` hears every WAIT_NOTE_S what the run waits for (`waiting_note`).
     """
     import rclpy
     from dsgnav_msgs.msg import DiscreteCommand, GraphObservation
+    from nav_msgs.msg import Odometry
 
-    launch = Launch(spec.node_specs(), spec.log_dir)
-    counts = {"graph_observations": 0, "commands": 0}
+    env = {} if spec.domain_id is None else {DOMAIN_ENV: str(spec.domain_id)}
+    launch = Launch(spec.node_specs(), spec.log_dir, env=env)
+    if counts is None:
+        counts = {}
+    counts.update(odometry=0, graph_observations=0, commands=0)
     from dsgnav.dds import ensure_profile
 
     ensure_profile()
-    rclpy.init()
+    rclpy.init(domain_id=spec.domain_id)
     node = None
     try:
         launch.start()
         node = rclpy.create_node("dsgnav_run_external")
+        node.create_subscription(
+            Odometry,
+            spec.odom_topic or topics.ODOM.name,
+            lambda m: counts.__setitem__("odometry", counts["odometry"] + 1),
+            topics.qos(topics.ODOM.qos),
+        )
         node.create_subscription(
             GraphObservation,
             topics.GRAPH_OBSERVATION.name,
@@ -359,9 +417,13 @@ def run_external(spec: ExternalSpec, duration_s: float | None = None) -> dict[st
             topics.qos(topics.COMMAND.qos),
         )
         end = None if duration_s is None else time.monotonic() + duration_s
+        next_note = time.monotonic() + WAIT_NOTE_S
         while end is None or time.monotonic() < end:
             launch.check()
             rclpy.spin_once(node, timeout_sec=0.05)
+            if on_note is not None and counts["commands"] == 0 and time.monotonic() > next_note:
+                on_note(waiting_note(spec, counts))
+                next_note = time.monotonic() + WAIT_NOTE_S
     finally:
         if node is not None:
             node.destroy_node()
@@ -371,6 +433,7 @@ def run_external(spec: ExternalSpec, duration_s: float | None = None) -> dict[st
 
 
 __all__ = [
+    "DomainBusy",
     "ExternalSpec",
     "NodeDied",
     "NodeGraphError",

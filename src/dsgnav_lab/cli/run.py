@@ -4,13 +4,33 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import signal
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
 
 EXIT_NODE_DIED = 1
+EXIT_SIGTERM = 128 + signal.SIGTERM
+PROGRESS_EVERY = 100  # a progress line every this many steps of an episode
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, taken the way Ctrl-C is: stop every node (bags complete), exit 143."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second one must not cut the stop short
+    raise Terminated
+
+
+def _interrupted(e: KeyboardInterrupt) -> int:
+    how = "terminated" if isinstance(e, Terminated) else "interrupted"
+    print(f"dsgnav run: {how}; stopped every node", file=sys.stderr)
+    return EXIT_SIGTERM if isinstance(e, Terminated) else 130
 
 
 def register(root: Any) -> None:
@@ -71,6 +91,12 @@ def register(root: Any) -> None:
     )
     p.add_argument("--json", metavar="OUT", help="write the full report (every episode) here")
     p.add_argument("--logs", metavar="DIR", help="keep each node's output in DIR/NAME.log")
+    p.add_argument(
+        "--domain-id",
+        metavar="N",
+        help="ROS domain (default: a free one held for the run's life with the simulator; "
+        "the environment's ROS_DOMAIN_ID with --dsg-source hydra|file:PATH)",
+    )
     add_observation_args(p)
     p.set_defaults(func=_run)
 
@@ -84,24 +110,35 @@ def _run(args: argparse.Namespace) -> int:
         parse_generator,
         parse_scene,
         print_report,
+        refuse_missing_action_layer,
         refuse_privileged,
     )
-    from dsgnav_lab.node_graph import NodeDied, NodeGraphError, RunSpec, run_node_graph
+    from dsgnav_lab.node_graph import (
+        DomainBusy,
+        NodeDied,
+        NodeGraphError,
+        RunSpec,
+        run_node_graph,
+    )
 
     if args.episodes < 1:
         raise CliError("--episodes must be >= 1")
     refuse_privileged(args.policy)
+    domain_id = _domain_id(args.domain_id)
     if args.dsg_source != "reveal":
-        return _run_external_source(args)
+        return _run_external_source(args, domain_id)
+    if args.duration is not None:
+        raise CliError("--duration: only with --dsg-source hydra|file:PATH (episodes end by steps)")
     generator = parse_generator(args.generator)
     parse_scene(args.scene, "--scene")
     overrides = observation_overrides(args)
+    refuse_missing_action_layer(args.policy, overrides)
     _, obs = build_policy(args.policy, args.greedy, overrides)
     trained_on = checkpoint_generator(args.policy)
     note_generator(trained_on, generator)
-    if args.record and Path(args.record).exists():
-        raise CliError(f"--record: {args.record} exists (one bag per run; choose a new path)")
-    sensors = tuple(s for s in args.sensors.split(",") if s) if args.sensors else None
+    if args.record:
+        _check_record(args.record, args.record_profile)
+    sensors = _sensors(args.sensors)
     spec = RunSpec(
         policy=args.policy,
         scene=args.scene,
@@ -116,25 +153,39 @@ def _run(args: argparse.Namespace) -> int:
         sensors=sensors,
         log_dir=Path(args.logs) if args.logs else None,
         cmd_vel=args.cmd_vel,
+        domain_id=domain_id,
     )
-    try:
-        records = run_node_graph(
-            spec,
-            on_episode=lambda r: print(
-                f"episode seed {r.seed}: {r.metrics['targets_found_pct']:.1f}% targets, "
-                f"{r.metrics['collisions']:.0f} collisions",
-                file=sys.stderr,
-            ),
+    done = [0]
+
+    def on_episode(r: Any) -> None:
+        done[0] += 1
+        print(
+            f"episode {done[0]}/{args.episodes} seed {r.seed}: "
+            f"{r.metrics['targets_found_pct']:.1f}% targets, "
+            f"{r.metrics['collisions']:.0f} collisions",
+            file=sys.stderr,
         )
+
+    def on_step(status: Any) -> None:
+        step = int(status.step)
+        if step > 0 and step % PROGRESS_EVERY == 0 and not status.done:
+            print(
+                f"episode {done[0] + 1}/{args.episodes}: step {step}, "
+                f"{int(status.targets_found)} targets found",
+                file=sys.stderr,
+            )
+
+    signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        records = run_node_graph(spec, on_episode=on_episode, on_step=on_step)
     except NodeDied as e:
         print(f"dsgnav run: {e}; stopped the other nodes", file=sys.stderr)
         return EXIT_NODE_DIED
-    except NodeGraphError as e:
+    except (NodeGraphError, DomainBusy) as e:
         print(f"dsgnav run: {e}", file=sys.stderr)
         return EXIT_NODE_DIED
-    except KeyboardInterrupt:
-        print("dsgnav run: interrupted; stopped every node", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        return _interrupted(e)
     settings = {
         "driver": "node_graph",
         "scenes": [args.scene],
@@ -152,16 +203,76 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_external_source(args: argparse.Namespace) -> int:
+def _domain_id(text: str | None) -> int | None:
+    """`--domain-id N`, checked (None when not given)."""
+    from dsgnav.rosnode import check_domain_id
+
+    if text is None:
+        return None
+    try:
+        return check_domain_id(text)
+    except ValueError as e:
+        raise CliError(str(e)) from e
+
+
+def _sensors(text: str | None) -> tuple[str, ...] | None:
+    """`--sensors a,b`: each a sensor sim_node renders (checked before any node starts)."""
+    from dsgnav_lab.node_graph import ALL_SENSORS
+
+    if not text:
+        return None
+    sensors = tuple(s.strip() for s in text.split(",") if s.strip())
+    unknown = [s for s in sensors if s not in ALL_SENSORS]
+    if unknown:
+        raise CliError(f"--sensors: {unknown[0]!r} is not one of {', '.join(ALL_SENSORS)}")
+    return sensors
+
+
+def _check_record(path: str, profile: str) -> None:
+    """A new bag path the recorder can create, and a known record profile."""
+    from dsgnav import topics
+
+    if profile not in topics.RECORD_PROFILES:
+        raise CliError(
+            f"--record-profile: {profile!r} is not one of {', '.join(topics.RECORD_PROFILES)}"
+        )
+    p = Path(path)
+    if p.exists():
+        raise CliError(f"--record: {path} exists (one bag per run; choose a new path)")
+    ancestor = next(d for d in p.absolute().parents if d.exists())
+    if not ancestor.is_dir():
+        raise CliError(f"--record: cannot write {path} ({ancestor} is a file)")
+    try:  # the recorder would create the parents too; a probe file proves they take files
+        p.absolute().parent.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(dir=p.absolute().parent, prefix=".dsgnav-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise CliError(f"--record: cannot write {path} ({e.strerror or e})") from e
+
+
+def _run_external_source(args: argparse.Namespace, domain_id: int | None) -> int:
     """Hydra / file sources: dsg_node + policy_node only, until Ctrl-C (or --duration)."""
-    from dsgnav_lab.cli.options import build_policy, observation_overrides
-    from dsgnav_lab.node_graph import ExternalSpec, NodeDied, run_external
+    from dsg_node.check import GraphFileError, load_graph_file
+    from dsgnav_lab.cli.options import (
+        build_policy,
+        observation_overrides,
+        refuse_missing_action_layer,
+    )
+    from dsgnav_lab.node_graph import ExternalSpec, NodeDied, run_external, waiting_note
 
     src = args.dsg_source
     if src != "hydra" and not src.startswith("file:"):
         raise CliError(f"--dsg-source: {src!r} is not reveal, hydra or file:PATH")
-    if src.startswith("file:") and not Path(src[5:]).is_file():
-        raise CliError(f"--dsg-source: {src[5:]} is not a file")
+    if src.startswith("file:"):
+        try:  # what dsg_node would fail on, before it starts
+            load_graph_file(src[5:])
+        except GraphFileError as e:
+            raise CliError(f"--dsg-source: {e}") from e
+    if args.duration is not None and not args.duration > 0:
+        raise CliError(f"--duration: must be > 0 seconds, got {args.duration}")
+    if args.sensors:
+        raise CliError("--sensors with --dsg-source: there is no simulator to render them")
     if args.record:
         raise CliError("--record with --dsg-source: record with dsgnav-record beside it")
     try:
@@ -171,6 +282,7 @@ def _run_external_source(args: argparse.Namespace) -> int:
     if len(offset) != 3:
         raise CliError("--map-from-odom: expected X,Y,YAW (metres, metres, radians)")
     overrides = observation_overrides(args)
+    refuse_missing_action_layer(args.policy, overrides)
     _, obs = build_policy(args.policy, args.greedy, overrides)
     spec = ExternalSpec(
         policy=args.policy,
@@ -184,15 +296,26 @@ def _run_external_source(args: argparse.Namespace) -> int:
         observation=obs,
         strict_observation=not overrides,
         log_dir=Path(args.logs) if args.logs else None,
+        domain_id=domain_id,
     )
     print(f"dsgnav run: dsg_node ({src}) + policy_node; Ctrl-C to stop", file=sys.stderr)
+    counts: dict[str, int] = {}
+    signal.signal(signal.SIGTERM, _on_sigterm)
     try:
-        counts = run_external(spec, args.duration)
+        run_external(
+            spec,
+            args.duration,
+            counts,
+            on_note=lambda text: print(f"dsgnav run: {text}", file=sys.stderr),
+        )
+        rc = 0
     except NodeDied as e:
         print(f"dsgnav run: {e}; stopped the other nodes", file=sys.stderr)
         return EXIT_NODE_DIED
-    except KeyboardInterrupt:
-        print("dsgnav run: interrupted; stopped every node", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as e:
+        rc = _interrupted(e)
     print(json.dumps(counts))
-    return 0
+    if counts.get("commands", 0) == 0:  # the run did nothing: say why, never exit 0
+        print(f"dsgnav run: ended with {waiting_note(spec, counts)}", file=sys.stderr)
+        return rc or EXIT_NODE_DIED
+    return rc
