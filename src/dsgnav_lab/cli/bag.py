@@ -19,7 +19,11 @@ def register(root: Any) -> None:
     p.add_argument("bag", help="bag directory (or its .mcap file)")
     p.add_argument("--json", action="store_true", help="one JSON object instead of tables")
     p.set_defaults(func=cmd_info)
-    p = sub.add_parser("recover", help="complete a bag whose recorder was killed (SIGKILL)")
+    p = sub.add_parser(
+        "recover",
+        help="complete a bag whose recorder was killed (SIGKILL); the original is kept "
+        "beside it as NAME.mcap.truncated",
+    )
     p.add_argument("bag", help="bag directory")
     p.set_defaults(func=cmd_recover)
 
@@ -75,11 +79,11 @@ def cmd_info(args: argparse.Namespace) -> int:
 
 
 def cmd_recover(args: argparse.Namespace) -> int:
-    from record_node.recover import recover
+    from record_node.recover import recover_bag
 
     try:
-        n = recover(args.bag)
+        done = recover_bag(args.bag)
     except Exception as e:
         raise _bag_error(args.bag, e) from e
-    print(f"{args.bag}: recovered {n} messages")
+    print(done.summary(args.bag))
     return 0

@@ -4,10 +4,15 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
+from pathlib import Path
 from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
 from dsgnav_lab.cli.options import parse_scenes
+
+# what a run directory holds (dsgnav_lab.train, dsgnav_lab.offline): one of them = a run
+RUN_FILES = ("checkpoint.pt", "policy.pt", "config.yaml", "train_log.csv")
 
 
 def register(root: Any) -> None:
@@ -28,6 +33,11 @@ def _register_train(root: Any) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="run directory (runs/NAME)")
     p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
     p.add_argument(
+        "--force",
+        action="store_true",
+        help="train afresh into a DIR that already holds a run (overwrites it)",
+    )
+    p.add_argument(
         "--init",
         metavar="CHECKPOINT",
         help="start from these weights (e.g. behaviour cloning), fresh optimiser",
@@ -46,11 +56,37 @@ def _register_train(root: Any) -> None:
     p.set_defaults(func=_train)
 
 
+def existing_run(out: str | Path) -> list[str]:
+    """The run files already in `out` (empty for a new or empty directory)."""
+    return [f for f in RUN_FILES if (Path(out) / f).exists()]
+
+
+def _check_out(args: argparse.Namespace) -> None:
+    """--out: a new directory, unless --resume continues it or --force overwrites it."""
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out: {out} is a file, not a run directory")
+    found = existing_run(out)
+    if found and not (args.resume or args.force):
+        raise CliError(
+            f"--out: {out} already holds a run ({', '.join(found)}); --resume continues it, "
+            "--force trains afresh over it"
+        )
+    if args.resume and args.force:
+        raise CliError("--resume and --force exclude each other")
+
+
 def _train(args: argparse.Namespace) -> int:
     from dsgnav.config import replace
     from dsgnav_lab.train import run_training
     from dsgnav_lab.train_config import train_config
+    from policy_node.policies import CheckpointError
 
+    if args.steps is not None and args.steps < 1:
+        raise CliError(f"--steps: must be >= 1, got {args.steps}")
+    if args.num_envs is not None and args.num_envs < 1:
+        raise CliError(f"--num-envs: must be >= 1, got {args.num_envs}")
+    _check_out(args)
     cfg = train_config(args.config)
     ppo = {
         k: v
@@ -64,6 +100,8 @@ def _train(args: argparse.Namespace) -> int:
             raise CliError(str(e)) from e
     if args.scenes:
         cfg = replace(cfg, env=replace(cfg.env, scenes=list(parse_scenes(args.scenes))))
+    if cfg.ppo.total_steps < 1:  # PPO would still run one update: a silent default
+        raise CliError(f"ppo.total_steps: must be >= 1, got {cfg.ppo.total_steps}")
     if args.resume and args.init:
         raise CliError("--resume and --init exclude each other")
     if args.offline:
@@ -73,12 +111,22 @@ def _train(args: argparse.Namespace) -> int:
             raise CliError("--offline and --resume exclude each other")
         try:
             summary = run_behaviour_cloning(cfg, args.offline, args.out, args.init, args.quiet)
-        except DatasetError as e:
+        except (DatasetError, CheckpointError) as e:
             raise CliError(str(e)) from e
         print(json.dumps(summary))
         return 0
-    summary = run_training(
-        cfg, args.out, resume=args.resume, init_checkpoint=args.init, quiet=args.quiet
-    )
+    if not args.quiet:  # otherwise the bar sits at 0 steps with no word
+        print(
+            f"dsgnav train: building {cfg.ppo.num_envs} environments (a first run after an "
+            "install also compiles the numba kernels, cached afterwards: up to ~30 s)",
+            file=sys.stderr,
+        )
+    try:
+        summary = run_training(
+            cfg, args.out, resume=args.resume, init_checkpoint=args.init, quiet=args.quiet
+        )
+    except CheckpointError as e:  # --init / --resume: raised before any training
+        flag = "--resume" if args.resume else "--init"
+        raise CliError(f"{flag}: {e}") from e
     print(json.dumps(summary))
     return 0
