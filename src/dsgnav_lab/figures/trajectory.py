@@ -5,8 +5,10 @@ Everything comes from the bag: the scene from `EpisodeInfo.scene_name` and
 `generator_version` (rebuilt with `sim_node.scene.load_scene`, which is deterministic; 0,
 in a bag from before the field, means version 1), the targets and collection radius
 from `EpisodeInfo`, the path from the odometry of the episode, and the found count from
-the last `EpisodeStatus`. Which targets were found is the simulator's rule (a target within
-the collection radius of a post-step position) applied to the recorded path.
+the last `EpisodeStatus`, and so does the path length (the simulator's metric, the one
+the metrics table shows: straight segments between the recorded odometry points come out
+shorter). Which targets were found is the simulator's rule (a target within the
+collection radius of a post-step position) applied to the recorded path.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ class EpisodeTrajectory:
     steps: int
     done: bool
     generator: int = 1  # office generator version the scene name was read under
+    path_length_m: float = float("nan")  # EpisodeStatus.path_length of the last step
 
 
 def found_targets(path_xy: np.ndarray, targets_xy: np.ndarray, radius: float) -> np.ndarray:
@@ -93,11 +96,26 @@ def read_trajectories(bag: str | Path, max_episodes: int | None = None) -> list[
                 int(last.step),
                 bool(last.done),
                 int(getattr(info, "generator_version", 0)) or 1,
+                float(last.path_length),
             )
         )
         if max_episodes is not None and len(out) >= max_episodes:
             break
     return out
+
+
+def panel_title(tr: EpisodeTrajectory) -> str:
+    """A panel's title: scene, seed, targets, steps and the simulator's path length (the
+    metrics table's number; the recorded segments only when a bag lacks it)."""
+    path_m = tr.path_length_m
+    if not np.isfinite(path_m):
+        p = tr.path_xy
+        path_m = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
+    return (
+        f"{tr.scene}, seed {tr.seed} (episode {tr.episode_id}): "
+        f"{tr.targets_found}/{len(tr.targets_xy)} targets found, {tr.steps} steps, "
+        f"{path_m:.1f} m"
+    )
 
 
 def plot_trajectories(
@@ -164,13 +182,7 @@ def plot_trajectories(
             zorder=7,
             label="target (found)",
         )
-        path_m = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
-        ax.set_title(
-            f"{tr.scene}, seed {tr.seed} (episode {tr.episode_id}): "
-            f"{tr.targets_found}/{len(t)} targets found, {tr.steps} steps, "
-            f"{path_m:.0f} m",
-            fontsize=9,
-        )
+        ax.set_title(panel_title(tr), fontsize=9)
     handles, labels = axes.ravel()[0].get_legend_handles_labels()
     fig.legend(
         handles,
