@@ -1,0 +1,663 @@
+"""Fault injection: what a user can type or point at, and processes killed by pid.
+
+Every case runs the real entry points in their own processes against files this module
+breaks on purpose (garbage metadata, random bytes instead of an MCAP, truncated bags,
+NaN positions, wrong-shape checkpoints) and checks the answer: one error line and exit
+status 2 for bad input, never a traceback; nothing the user had is destroyed or
+overwritten; a node that dies is named with its last error line; two simulator runs at
+once are isolated. The multi-minute cases (whole episodes through the node graph) are
+marked slow.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+BIN = Path(sys.executable).parent
+DSGNAV = str(BIN / "dsgnav")
+REPO = Path(__file__).resolve().parents[1]
+HYDRA = REPO.parent / "shared" / "data" / "hydra" / "apartment_dsg.json"
+
+
+def dsgnav(*args: str, timeout: float = 120, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [DSGNAV, *map(str, args)], capture_output=True, text=True, timeout=timeout, **kw
+    )
+
+
+def cli(capsys, *args: object) -> subprocess.CompletedProcess:
+    """`dsgnav ARGS` in this process (the same `main()` as the entry point; an exception
+    escaping it would fail the test): its status and output."""
+    from dsgnav_lab.cli import main
+
+    capsys.readouterr()
+    rc = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess(args, rc, out, err)
+
+
+def one_error_line(r: subprocess.CompletedProcess, *needles: str, rc: int = 2) -> str:
+    """The run failed with status `rc` and one `dsgnav: error:` line naming the needles."""
+    assert r.returncode == rc, (r.returncode, r.stdout[-500:], r.stderr[-2000:])
+    assert "Traceback" not in r.stderr, r.stderr
+    lines = [ln for ln in r.stderr.splitlines() if "error" in ln.lower()]
+    assert len(lines) == 1, r.stderr
+    for n in needles:
+        assert n in lines[0], (n, lines[0])
+    return lines[0]
+
+
+# ---- bags made by the test ----------------------------------------------------------------
+
+
+def _odometry(x: float, y: float, stamp_ns: int):
+    from nav_msgs.msg import Odometry
+
+    m = Odometry()
+    m.header.stamp.sec, m.header.stamp.nanosec = divmod(stamp_ns, 10**9)
+    m.pose.pose.position.x, m.pose.pose.position.y = x, y
+    m.pose.pose.orientation.w = 1.0
+    return m
+
+
+def write_bag(path: Path, n: int = 300, flush_every: int = 50) -> int:
+    """A complete bag of `n` odometry messages in several chunks; returns n."""
+    from rclpy.serialization import serialize_message
+
+    from dsgnav import topics as T
+    from record_node.definitions import qos_profiles
+    from record_node.writer import BagWriter
+
+    w = BagWriter(path)
+    w.add_topic("/odom", T.ODOM.type, qos_profiles(T.ODOM.qos))
+    for i in range(n):
+        t = 10**9 + i * 10**7
+        w.write("/odom", serialize_message(_odometry(0.01 * i, 0.0, t)), t)
+        if (i + 1) % flush_every == 0:
+            w.flush()
+    w.close()
+    return n
+
+
+def episode_bag(path: Path, path_length: float) -> None:
+    """One 3-step episode: odometry on a straight line (2 m of segments), the simulator's
+    path length `path_length` in the statuses."""
+    from dsgnav_msgs.msg import EpisodeInfo, EpisodeStatus
+    from rclpy.serialization import serialize_message
+
+    from dsgnav import topics as T
+    from record_node.definitions import qos_profiles
+    from record_node.writer import BagWriter
+
+    w = BagWriter(path)
+    for t in (T.ODOM, T.EPISODE_INFO, T.EPISODE_STATUS):
+        w.add_topic("/" + t.name, t.type, qos_profiles(t.qos))
+    t0 = 10**9
+    info = EpisodeInfo(episode_id=1, scene_name="office-5", generator_version=2, seed=5)
+    info.header.stamp.sec = 1
+    info.collection_radius = 2.0
+    info.target_positions = [50.0, 50.0, 0.0]
+    w.write("/episode/info", serialize_message(info), t0)
+    for step in range(4):
+        t = t0 + step * 5 * 10**8
+        w.write("/odom", serialize_message(_odometry(min(step, 2) * 1.0, 0.0, t)), t)
+        s = EpisodeStatus(episode_id=1, step=step, done=step == 3, targets_total=1)
+        s.header.stamp.sec, s.header.stamp.nanosec = divmod(t, 10**9)
+        s.path_length = path_length * step / 3
+        w.write("/episode/status", serialize_message(s), t + 1)
+    w.close()
+
+
+def kill_recording(bag: Path) -> bytes:
+    """What SIGKILL leaves: no metadata.yaml, the MCAP cut in the middle of its last chunk."""
+    from record_node.reader import read_summary
+
+    f = next(bag.glob("*.mcap"))
+    last = max(c.chunk_start_offset for c in read_summary(bag).chunk_indexes)
+    data = f.read_bytes()
+    (bag / "metadata.yaml").unlink()
+    f.write_bytes(data[: last + 40])
+    return f.read_bytes()
+
+
+# ---- item 4: one line, never a traceback ---------------------------------------------------
+
+
+@pytest.fixture
+def garbage_bag(tmp_path) -> Path:
+    bag = tmp_path / "garbage"
+    bag.mkdir()
+    (bag / "metadata.yaml").write_bytes(b"\xff\xfe\x00 not yaml \x80\x81")
+    (bag / "garbage_0.mcap").write_bytes(b"")
+    return bag
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ("replay", "{bag}"),
+        ("dataset", "{bag}", "--out", "{tmp}/d.npz", "--quiet"),
+        ("plot", "trajectory", "{bag}", "--out", "{tmp}/t.png"),
+        ("bag", "info", "{bag}"),
+    ],
+)
+def test_garbage_metadata_is_one_line(garbage_bag, tmp_path, command, capsys):
+    """Before: replay, dataset and plot trajectory raised UnicodeDecodeError."""
+    args = [a.format(bag=garbage_bag, tmp=tmp_path) for a in command]
+    one_error_line(cli(capsys, *args), "metadata.yaml", "not a rosbag2 metadata file")
+
+
+def test_closed_pipe_is_quiet(tmp_path):
+    """`dsgnav bag info --json | head -c 100`: no BrokenPipeError, status 141 (SIGPIPE)."""
+    write_bag(tmp_path / "bag", n=3000, flush_every=500)
+    r = subprocess.run(
+        [
+            "bash",
+            "-c",
+            f'"{DSGNAV}" bag info --json "{tmp_path / "bag"}" | head -c 100; '
+            'echo " rc=${PIPESTATUS[0]}"',
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.stdout.endswith(" rc=141\n") and len(r.stdout) == 100 + len(" rc=141\n"), r.stdout
+    assert r.stderr == "", r.stderr
+
+
+def _checkpoint(path: Path, **model: object) -> Path:
+    import torch
+
+    from dsg_node.observation import ObservationConfig
+    from policy_node.model import GraphPolicy, ModelConfig
+    from policy_node.policies import save_checkpoint
+
+    torch.manual_seed(0)
+    save_checkpoint(path, GraphPolicy(ModelConfig(**model)), ObservationConfig())
+    return path
+
+
+def test_wrong_shape_checkpoint_is_one_line(tmp_path, capsys):
+    """Before: torch's multi-line list of every mismatched tensor."""
+    import torch
+
+    from policy_node.policies import CheckpointError, load_checkpoint
+
+    ck = _checkpoint(tmp_path / "ck.pt")
+    raw = torch.load(ck, weights_only=True)
+    raw["model_state"] = {k: torch.zeros(3, 5) for k in raw["model_state"]}
+    torch.save(raw, ck)
+    with pytest.raises(CheckpointError) as e:
+        load_checkpoint(ck)
+    assert "\n" not in str(e.value) and "size mismatch" in str(e.value), str(e.value)
+    assert "more)" in str(e.value)
+    r = cli(capsys, "eval", "--policy", ck, "--scenes", "office-5", "--episodes", "1")
+    one_error_line(r, "size mismatch")
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (("--steps", "0"), "--steps: must be >= 1"),
+        (("--steps", "-5"), "--steps: must be >= 1"),
+        (("--num-envs", "0"), "--num-envs: must be >= 1"),
+        (("CONFIG:ppo:\n  num_envs: 0\n",), "ppo: integer modulo by zero"),
+        (("CONFIG:ppo:\n  total_steps: 0\n",), "ppo.total_steps: must be >= 1"),
+        (("--init", "GARBAGE"), "--init: "),
+    ],
+)
+def test_train_bad_numbers_and_checkpoints(tmp_path, args, needle, capsys):
+    """Before: 0 / negative steps trained one update silently, num_envs 0 raised
+    ZeroDivisionError, a garbage --init raised CheckpointError with a traceback."""
+    config = "default"
+    argv: list[str] = []
+    for a in args:
+        if a.startswith("CONFIG:"):
+            config = str(tmp_path / "c.yaml")
+            Path(config).write_text(a[len("CONFIG:") :])
+        elif a == "GARBAGE":
+            (tmp_path / "bad.pt").write_bytes(b"garbage, not a checkpoint")
+            argv.append(str(tmp_path / "bad.pt"))
+        else:
+            argv.append(a)
+    r = cli(capsys, "train", config, "--out", tmp_path / "run", "--quiet", *argv)
+    one_error_line(r, needle)
+    assert not (tmp_path / "run" / "checkpoint.pt").exists()
+
+
+def test_eval_refuses_a_missing_action_layer_and_bad_numbers(tmp_path, capsys):
+    """Before: `--no-action-layer` with an action-node GCN failed deep in the model with a
+    ValueError traceback; a negative noise SD ran as if it were 0."""
+    ck = _checkpoint(tmp_path / "ck.pt")
+    base = ("eval", "--scenes", "office-5", "--episodes", "1", "--quiet")
+    r = cli(capsys, *base, "--policy", ck, "--no-action-layer")
+    assert "trained with the action layer" in one_error_line(r, "--no-action-layer")
+    for flag, value, needle in (
+        ("--position-noise-sd", "-1", ">= 0"),
+        ("--max-range", "-2", ">= 0"),
+        ("--reveal-fov-deg", "0", "(0, 360]"),
+    ):
+        one_error_line(cli(capsys, *base, "--policy", "random", flag, value), flag, needle)
+
+
+# ---- item 3: nothing lost, nothing overwritten ----------------------------------------------
+
+
+def test_recover_refuses_what_is_not_mcap(tmp_path, capsys):
+    """Before: random bytes were 'recovered' into an empty bag over the original."""
+    bag = tmp_path / "bag"
+    bag.mkdir()
+    junk = np.random.default_rng(0).bytes(5000)
+    (bag / "bag_0.mcap").write_bytes(junk)
+    one_error_line(cli(capsys, "bag", "recover", bag), "not an MCAP file", "untouched")
+    assert (bag / "bag_0.mcap").read_bytes() == junk
+    assert sorted(p.name for p in bag.iterdir()) == ["bag_0.mcap"]
+
+
+def test_recover_keeps_the_original_and_counts(tmp_path, capsys):
+    """A killed recording: the recovered bag in place, the truncated original beside it
+    byte for byte, and the count of messages kept of those read."""
+    bag = tmp_path / "bag"
+    write_bag(bag, n=300, flush_every=50)
+    original = kill_recording(bag)
+    r = dsgnav("bag", "recover", bag, timeout=60)
+    assert r.returncode == 0, r.stderr
+    assert "recovered 250 of 250 messages read" in r.stdout, r.stdout
+    assert "original kept as" in r.stdout
+    assert (bag / "bag_0.mcap.truncated").read_bytes() == original
+    info = json.loads(cli(capsys, "bag", "info", "--json", bag).stdout)
+    assert info["message_count"] == 250
+    again = cli(capsys, "bag", "recover", bag)  # a complete bag is left alone
+    assert again.returncode == 0 and "nothing to recover" in again.stdout
+    assert (bag / "bag_0.mcap.truncated").read_bytes() == original
+
+
+def test_train_out_refuses_an_existing_run(tmp_path, capsys):
+    """Before: `train --out DIR` trained over a finished run without a word. --resume
+    still reaches the run (here: its garbage checkpoint, one line)."""
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text("{}\n")
+    (run / "checkpoint.pt").write_bytes(b"garbage")
+    before = {p.name: p.read_bytes() for p in run.iterdir()}
+    one_error_line(cli(capsys, "train", "default", "--out", run), "already holds a run")
+    r = cli(capsys, "train", "default", "--out", run, "--resume", "--force")
+    one_error_line(r, "exclude each other")
+    r = cli(capsys, "train", "default", "--out", run, "--resume", "--quiet")
+    assert r.returncode == 2 and "already holds" not in r.stderr and "Traceback" not in r.stderr
+    assert {p.name: p.read_bytes() for p in run.iterdir()} == before
+
+
+def test_checkpoints_and_datasets_get_the_umask_mode(tmp_path):
+    """Before: mkstemp's 0600 went through the rename (other outputs are 0644 here)."""
+    from types import SimpleNamespace
+
+    from dsgnav_lab.offline import save_dataset
+
+    old = os.umask(0o022)
+    try:
+        ck = _checkpoint(tmp_path / "ck.pt")
+        ds = save_dataset(SimpleNamespace(arrays={"x": np.arange(3)}), tmp_path / "d.npz")
+        plain = tmp_path / "plain.txt"
+        plain.write_text("x")
+    finally:
+        os.umask(old)
+    modes = {p.name: p.stat().st_mode & 0o777 for p in (ck, ds, plain)}
+    assert set(modes.values()) == {0o644}, modes
+
+
+# ---- item 5: small things --------------------------------------------------------------------
+
+
+def test_eval_help_says_95_percent(capsys):
+    with pytest.raises(SystemExit) as e:
+        cli(capsys, "eval", "--help")
+    r = subprocess.CompletedProcess([], e.value.code, capsys.readouterr().out, "")
+    assert r.returncode == 0 and "95%%" not in r.stdout and "95% bootstrap" in r.stdout
+
+
+def test_trajectory_title_uses_the_simulators_path_length(tmp_path):
+    """Before: the title summed odometry segments (2 m here) against the table's metric."""
+    from dsgnav_lab.figures.trajectory import panel_title, read_trajectories
+
+    episode_bag(tmp_path / "bag", path_length=2.6)
+    (tr,) = read_trajectories(tmp_path / "bag")
+    assert tr.path_length_m == pytest.approx(2.6)
+    assert panel_title(tr).endswith(", 3 steps, 2.6 m"), panel_title(tr)
+
+
+# ---- item 1: isolated runs (domain locks; processes killed by pid) ---------------------------
+
+
+def test_domain_locks_are_exclusive_and_die_with_their_holder(tmp_path, monkeypatch):
+    """Two runs never share a domain; a SIGKILLed holder frees its domain at once."""
+    from dsgnav_lab.domains import DomainBusy, acquire_domain
+
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))
+    monkeypatch.setenv("ROS_DOMAIN_ID", "101")
+    a, b = acquire_domain(), acquire_domain()
+    assert a.domain_id != b.domain_id and 101 not in (a.domain_id, b.domain_id)
+    with pytest.raises(DomainBusy, match=f"pid {os.getpid()}"):
+        acquire_domain(a.domain_id)
+    a.release()
+    acquire_domain(a.domain_id).release()
+    b.release()
+    holder = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "from dsgnav_lab.domains import acquire_domain; import time; "
+            "print(acquire_domain(77).domain_id, flush=True); time.sleep(600)",
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "XDG_RUNTIME_DIR": str(tmp_path)},
+    )
+    try:
+        assert holder.stdout.readline().strip() == "77"
+        with pytest.raises(DomainBusy, match=f"pid {holder.pid}"):
+            acquire_domain(77)
+        os.kill(holder.pid, signal.SIGKILL)
+        holder.wait(10)
+        acquire_domain(77).release()
+    finally:
+        if holder.poll() is None:
+            holder.kill()
+            holder.wait()
+
+
+def test_explicit_domain_held_by_another_run_is_refused(tmp_path, monkeypatch, capsys):
+    """`dsgnav run --domain-id N` while another run holds N: one line, no node started."""
+    from dsgnav_lab.domains import acquire_domain
+
+    monkeypatch.setenv("XDG_RUNTIME_DIR", str(tmp_path))
+    with acquire_domain(88):
+        r = cli(capsys, "run", "--policy", "random", "--domain-id", "88")
+    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
+    assert f"ROS domain 88 is held by another dsgnav run (pid {os.getpid()})" in r.stderr
+    one_error_line(cli(capsys, "run", "--policy", "random", "--domain-id", "300"), "0..232")
+    one_error_line(cli(capsys, "replay", tmp_path, "--domain-id", "x"), "not an integer")
+
+
+# ---- item 2: fail fast, with the reason ------------------------------------------------------
+
+
+def _broken_graphs(tmp_path: Path) -> dict[str, Path]:
+    """The apartment graph broken five ways, plus bytes that are not JSON."""
+    import copy
+
+    data = json.loads(HYDRA.read_text())
+    first = data["nodes"][0]["id"]
+    out: dict[str, dict] = {}
+    d = copy.deepcopy(data)
+    d["nodes"][0]["attributes"]["position"] = [float("nan"), 0.0, 0.0]
+    out["non-finite position"] = d
+    d = copy.deepcopy(data)
+    del d["nodes"][0]["attributes"]["position"]
+    out["has no position"] = d
+    d = copy.deepcopy(data)
+    d["edges"].append({"info": {"type": "EdgeAttributes"}, "source": 123, "target": first})
+    out["not in the graph"] = d
+    d = copy.deepcopy(data)
+    d["nodes"] = [n for n in d["nodes"] if n["layer"] != 3]
+    ids = {n["id"] for n in d["nodes"]}
+    d["edges"] = [e for e in d["edges"] if e["source"] in ids and e["target"] in ids]
+    out["no places"] = d
+    d = copy.deepcopy(data)
+    for n in d["nodes"]:
+        n["layer"] = 7
+    d["layer_ids"] = [7]
+    out["none the observation uses"] = d
+    paths = {}
+    for i, (needle, graph) in enumerate(out.items()):
+        paths[needle] = tmp_path / f"g{i}.json"
+        paths[needle].write_text(json.dumps(graph))
+    paths["not a JSON scene graph"] = tmp_path / "garbage.json"
+    paths["not a JSON scene graph"].write_bytes(b"\xff\xfe garbage")
+    return paths
+
+
+def test_bad_inputs_fail_before_any_node(tmp_path, capsys):
+    """DSG files, sensors, record profile and record path: checked before a node starts
+    (before: a node died later with 'X died (exit status 2)', or a run hung)."""
+    if not HYDRA.is_file():
+        pytest.skip(f"{HYDRA} not present")
+    for needle, path in _broken_graphs(tmp_path).items():
+        r = cli(capsys, "run", "--dsg-source", f"file:{path}", "--policy", "random")
+        one_error_line(r, "--dsg-source", needle)
+    run = ("run", "--policy", "random")
+    (tmp_path / "file").write_text("")
+    for args, needle in (
+        (("--sensors", "rgb,lidar"), "'lidar'"),
+        (("--record", tmp_path / "b", "--record-profile", "nope"), "--record-profile"),
+        (("--record", tmp_path / "file" / "bag"), "is a file"),
+        (("--record", "/proc/dsgnav/bag"), "cannot write"),
+        (("--duration", "5"), "--duration"),
+        (("--dsg-source", f"file:{HYDRA}", "--duration", "-1"), "--duration: must be > 0"),
+    ):
+        one_error_line(cli(capsys, *run, *args), needle)
+
+
+def test_launcher_names_the_last_error_line_of_a_dead_node(tmp_path):
+    """A node that dies at start-up: NodeDied carries its error line even without --logs."""
+    from dsgnav_lab.launch import Launch, NodeDied, NodeSpec, last_error_line
+
+    assert last_error_line("Traceback (most recent call last):\n  File x\nValueError: bad\n") == (
+        "ValueError: bad"
+    )
+    launch = Launch([NodeSpec("dsg_node", "dsg_node.node", {"source": "bogus"})])
+    launch.start()
+    try:
+        deadline = time.monotonic() + 60
+        err = None
+        while err is None and time.monotonic() < deadline:
+            try:
+                launch.check()
+            except NodeDied as e:
+                err = e
+            time.sleep(0.1)
+    finally:
+        launch.stop()
+    assert err is not None and err.returncode == 2
+    assert str(err).endswith(
+        "died (exit status 2): dsgnav-dsg: error: source: 'bogus' is not reveal, hydra or file:PATH"
+    ), str(err)
+
+
+def test_node_entry_point_domain_id_is_checked():
+    r = subprocess.run(
+        [str(BIN / "dsgnav-dsg"), "--domain-id", "999"], capture_output=True, text=True, timeout=60
+    )
+    assert r.returncode == 2 and r.stderr.strip() == (
+        "dsgnav-dsg: error: --domain-id: 999 is not a ROS domain id (0..232)"
+    ), r.stderr
+
+
+@pytest.mark.ros
+def test_real_source_without_odometry_says_what_it_waits_for(tmp_path):
+    """Before: `{"graph_observations": 0, "commands": 0}` and exit 0, after silence. Now
+    a line every few seconds naming the odometry topic, dsg_node logs the same, exit 1."""
+    if not HYDRA.is_file():
+        pytest.skip(f"{HYDRA} not present")
+    r = dsgnav(
+        "run",
+        "--dsg-source",
+        f"file:{HYDRA}",
+        "--policy",
+        "explorer",
+        "--odom-topic",
+        "/robot7/odom",
+        "--duration",
+        "12",
+        "--logs",
+        tmp_path,
+        timeout=120,
+    )
+    assert r.returncode == 1, r.stderr
+    assert "dsg_node waits for odometry on /robot7/odom (none received)" in r.stderr
+    assert "ended with no graph observation" in r.stderr
+    assert json.loads(r.stdout.strip().splitlines()[-1])["graph_observations"] == 0
+    assert "waiting for odometry on /robot7/odom" in (tmp_path / "dsg_node.log").read_text()
+
+
+# ---- the node graph: killed and terminated launchers, concurrent runs (slow) -------------
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return False
+    return stat[0] != "Z"
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_sigterm_to_the_launcher_is_quiet_and_completes_the_bag(tmp_path):
+    """Before: SIGTERM killed the launcher (-15) without its stop. Now: exit 143, one line,
+    every node gone, the bag complete (readable without recovery)."""
+    bag = tmp_path / "bag"
+    proc = subprocess.Popen(
+        [
+            DSGNAV,
+            "run",
+            "--policy",
+            "random",
+            "--scene",
+            "office-1",
+            "--episodes",
+            "20",
+            "--record",
+            str(bag),
+            "--record-profile",
+            "training",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = ""
+        deadline = time.monotonic() + 180
+        while "step 100" not in line and time.monotonic() < deadline:
+            line = proc.stderr.readline()
+            assert line or proc.poll() is None, "launcher exited"
+        assert "step 100" in line, "no progress line"
+        kids = _children(proc.pid)
+        proc.send_signal(signal.SIGTERM)
+        rc = proc.wait(90)
+        err = proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert rc == 143, err
+    assert "terminated; stopped every node" in err and "Traceback" not in err, err
+    time.sleep(0.5)
+    assert not [p for p in kids if _alive(p)]
+    info = json.loads(dsgnav("bag", "info", "--json", bag).stdout)
+    assert info["message_count"] > 100
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_two_simulator_runs_at_once_match_a_run_alone(tmp_path):
+    """Before: the second run's reset reached the first run's simulator; one run hung 60 s
+    and failed with "no status". Now each takes a domain of its own."""
+    args = ["run", "--policy", "random", "--scene", "office-1", "--episodes", "1", "--seed", "4"]
+
+    def start(name: str) -> subprocess.Popen:
+        return subprocess.Popen(
+            [DSGNAV, *args, "--json", str(tmp_path / f"{name}.json")],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+
+    both = [start("a"), start("b")]
+    errs = [p.communicate(timeout=400)[1] for p in both]
+    assert [p.returncode for p in both] == [0, 0], errs
+    alone = start("alone")
+    err = alone.communicate(timeout=400)[1]
+    assert alone.returncode == 0, err
+    eps = {n: json.loads((tmp_path / f"{n}.json").read_text())["episodes"] for n in "ab"}
+    ref = json.loads((tmp_path / "alone.json").read_text())["episodes"]
+    for n in "ab":
+        assert [e["actions"] for e in eps[n]] == [e["actions"] for e in ref]
+        assert [e["metrics"] for e in eps[n]] == [e["metrics"] for e in ref]
+
+
+@pytest.mark.ros
+@pytest.mark.slow
+def test_killed_recorder_bag_recovers_with_the_original_kept(tmp_path):
+    """SIGKILL of the recorder by pid mid-run: the launcher names it; `bag recover` keeps
+    the truncated original beside the recovered bag and counts what it kept."""
+    bag = tmp_path / "bag"
+    logs = tmp_path / "logs"
+    proc = subprocess.Popen(
+        [
+            DSGNAV,
+            "run",
+            "--policy",
+            "random",
+            "--scene",
+            "office-1",
+            "--episodes",
+            "20",
+            "--record",
+            str(bag),
+            "--record-profile",
+            "training",
+            "--logs",
+            str(logs),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = ""
+        deadline = time.monotonic() + 180
+        while "step 200" not in line and time.monotonic() < deadline:
+            line = proc.stderr.readline()
+            assert line or proc.poll() is None, "launcher exited"
+        rec = next(
+            p
+            for p in _children(proc.pid)
+            if b"record_node.node" in Path(f"/proc/{p}/cmdline").read_bytes()
+        )
+        os.kill(rec, signal.SIGKILL)
+        rc = proc.wait(90)
+        err = proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert rc == 1 and f"recorder (pid {rec}) died (signal 9)" in err, err
+    original = next(bag.glob("*.mcap")).read_bytes()
+    r = dsgnav("bag", "recover", bag)
+    assert r.returncode == 0 and "recovered" in r.stdout and " of " in r.stdout, r.stderr
+    assert next(bag.glob("*.mcap.truncated")).read_bytes() == original
+    assert json.loads(dsgnav("bag", "info", "--json", bag).stdout)["message_count"] > 0
