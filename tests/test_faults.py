@@ -473,6 +473,62 @@ def test_launcher_names_the_last_error_line_of_a_dead_node(tmp_path):
     ), str(err)
 
 
+@pytest.mark.ros
+def test_node_entry_point_joins_the_domain_it_is_given():
+    """`dsgnav-dsg --domain-id N`: its publishers are in domain N, not the environment's."""
+    import rclpy
+    from rclpy.context import Context
+
+    if not HYDRA.is_file():
+        pytest.skip(f"{HYDRA} not present")
+    from dsgnav_lab.domains import acquire_domain
+
+    here = int(os.environ["ROS_DOMAIN_ID"])
+    lock = acquire_domain()  # a domain no dsgnav run on this machine is using
+    other = lock.domain_id
+    node_proc = subprocess.Popen(
+        [
+            str(BIN / "dsgnav-dsg"),
+            "--domain-id",
+            str(other),
+            "--ros-args",
+            "-p",
+            f"source:=file:{HYDRA}",
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    contexts = {d: Context() for d in (here, other)}
+    nodes = {}
+    try:
+        for d, ctx in contexts.items():
+            rclpy.init(context=ctx, domain_id=d)
+            nodes[d] = rclpy.create_node(f"probe_{d}", context=ctx)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            if nodes[other].count_publishers("/graph_observation") >= 1:
+                break
+            time.sleep(0.2)
+        assert nodes[other].count_publishers("/graph_observation") == 1
+        assert nodes[here].count_publishers("/graph_observation") == 0
+    finally:
+        os.kill(node_proc.pid, signal.SIGINT)
+        node_proc.wait(30)
+        for d, ctx in contexts.items():
+            if d in nodes:
+                nodes[d].destroy_node()
+            rclpy.try_shutdown(context=ctx)
+        lock.release()
+
+
+def test_first_train_says_what_it_waits_for(tmp_path, capsys):
+    """Before: the bar sat at 0 steps for ~24 s with no word; now a note comes first."""
+    (tmp_path / "bad.pt").write_bytes(b"garbage")
+    r = cli(capsys, "train", "default", "--out", tmp_path / "run", "--init", tmp_path / "bad.pt")
+    one_error_line(r, "--init")
+    assert "building 8 environments" in r.stderr and "numba kernels" in r.stderr
+
+
 def test_node_entry_point_domain_id_is_checked():
     r = subprocess.run(
         [str(BIN / "dsgnav-dsg"), "--domain-id", "999"], capture_output=True, text=True, timeout=60
