@@ -50,6 +50,7 @@ figures:
   - {runs: [b], spread: true, out: tiny_spread.png}
   - {kind: noise, rows: [random, random_noisy], x: position_noise_sd, out: tiny_noise.png,
      columns: [targets_found_pct, collisions], paper: {targets_found_pct: [44.2, 31.7]}}
+  - {kind: trajectory, rows: [a, b, random], episode: 1, out: tiny_paths.png}
 """
 
 
@@ -143,7 +144,7 @@ def test_writes_page_and_json_with_seeds_and_provenance(made: dict) -> None:
     assert "| b, 2 seeds |" in page and "| a, paper | 44.2 |" in page
     assert "| random | 2 x 1 (seed 0, generator v2) | - | - |" in page
     assert "(resumed 1x)" in page and "![tiny_curves.png](tiny_curves.png)" in page
-    for fig in ("tiny_curves.png", "tiny_spread.png", "tiny_noise.png"):
+    for fig in ("tiny_curves.png", "tiny_spread.png", "tiny_noise.png", "tiny_paths.png"):
         assert f"![{fig}]({fig})" in page
         assert (made["results"] / fig).stat().st_size > 1000
     rates = json.loads((made["runs"] / experiment.THROUGHPUT).read_text())
@@ -215,6 +216,11 @@ def test_a_bumped_generator_version_makes_every_run_stale(made: dict) -> None:
         (
             "evals: [{name: x, policy: random}]\nfigures: [{kind: noise, rows: [x], x: sd}]",
             "figures[0].x: 'sd' is not one of",
+        ),
+        (
+            "evals: [{name: x, policy: random}]\nfigures: [{kind: trajectory, rows: [x], "
+            "episode: -1}]",
+            "figures[0].episode: must be >= 0",
         ),
         (
             "evals: [{name: x, policy: random}]\nfigures: [{kind: noise, rows: [y], "

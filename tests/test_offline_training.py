@@ -198,3 +198,33 @@ def test_trajectory_plot(recording, tmp_path):
     out = tmp_path / "traj.png"
     assert dsgnav_main(["plot", "trajectory", str(bag), "--out", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 20_000
+
+
+def test_trajectories_replayed_from_an_eval_report_match_its_metrics(tmp_path, capsys):
+    """`dsgnav plot trajectory REPORT.json`: the episode replayed from its seed and actions
+    is the evaluated one (targets found, steps and path length as the report says), and a
+    file that is no report is one line."""
+    import json
+
+    from dsgnav_lab.cli.eval import evaluate
+    from dsgnav_lab.figures.trajectory import report_trajectories
+
+    report = evaluate("bump", ["office-5", "office-6"], episodes=1, seed=3, quiet=True)
+    path = tmp_path / "bump.json"
+    path.write_text(json.dumps(report))
+    trs = report_trajectories(path, [0, 1], "bump")
+    for tr, ep in zip(trs, report["episodes"], strict=True):
+        assert (tr.scene, tr.seed, tr.label) == (ep["scene"], ep["seed"], "bump")
+        assert tr.targets_found == ep["metrics"]["targets_found"] == tr.found.sum()
+        assert tr.steps == ep["metrics"]["steps"] == len(tr.path_xy) - 1
+        assert tr.path_length_m == pytest.approx(ep["metrics"]["path_length"])
+    out = tmp_path / "paths.png"
+    args = ["plot", "trajectory", str(path), str(path), "--episode", "1", "--style", "paper"]
+    assert dsgnav_main([*args, "--labels", "a,b", "--out", str(out)]) == 0
+    assert out.stat().st_size > 10_000
+    bad = tmp_path / "bad.json"
+    bad.write_text("[1, 2]")
+    capsys.readouterr()
+    assert dsgnav_main(["plot", "trajectory", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "not a dsgnav eval report" in err and "\n" not in err

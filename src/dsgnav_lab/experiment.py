@@ -179,16 +179,21 @@ class TableSpec:
 class FigureSpec:
     """A figure of the results page."""
 
-    kind: Literal["curves", "noise"] = "curves"
+    kind: Literal["curves", "noise", "trajectory"] = "curves"
     """curves: learning curves of runs (`dsgnav plot curve`); noise: measures of
-    evaluation rows against one observation-noise setting (the paper's noise studies)"""
+    evaluation rows against one observation-noise setting (the paper's noise studies);
+    trajectory: one episode of each row, replayed from its report, in the paper's
+    colours (`dsgnav plot trajectory REPORT.json ... --style paper`)"""
     runs: list[str] = field(default_factory=list)
     """curves: the runs drawn"""
     spread: bool = False
     """curves: one line per run, the mean over its training seeds, shaded from their min
     to max (default: one line per run and seed)"""
     rows: list[str] = field(default_factory=list)
-    """noise: evaluation rows in order of the noise level, one line through them"""
+    """noise: evaluation rows in order of the noise level, one line through them;
+    trajectory: the rows drawn, one panel each (a trained row: its first training seed)"""
+    episode: int = 0
+    """trajectory: which episode of each row's report (the same scene and seed in each)"""
     x: str = ""
     """noise: the observation override the rows differ in (position_noise_sd,
     label_corruption, delayed_rooms); a row without it sits at 0"""
@@ -266,10 +271,14 @@ def load_spec(path: Path) -> ExperimentSpec:
                     f"{list(SCENE_SETS)} and a policy that is not a run of the spec"
                 )
     for i, f in enumerate(spec.figures):
-        if f.kind == "noise":
+        if f.kind in ("noise", "trajectory"):
             unknown = [r for r in f.rows if r not in names]
             if unknown or not f.rows:
                 raise bad(f"figures[{i}].rows: give rows of evals (not {unknown or 'none'})")
+        if f.kind == "trajectory":
+            if f.episode < 0:
+                raise bad(f"figures[{i}].episode: must be >= 0")
+        elif f.kind == "noise":
             if f.x not in OBS_VALUES:
                 raise bad(f"figures[{i}].x: {f.x!r} is not one of {', '.join(OBS_VALUES)}")
             for key, values in f.paper.items():
@@ -1440,6 +1449,17 @@ def render(p: Plan, results_dir: str | Path = "docs/results") -> tuple[Path, Pat
                 results_dir / f.out,
                 command=f"dsgnav experiment {p.name}",
             )
+            parts += [f"![{f.out}]({f.out})", ""]
+            continue
+        if f.kind == "trajectory":
+            from dsgnav_lab.figures.trajectory import plot_trajectories, report_trajectories
+
+            trs = []
+            for name in f.rows:
+                row = next(r for r in p.rows if r.spec.name == name)
+                job = row.evals[min(row.evals, key=lambda k: -1 if k is None else k)]
+                trs += report_trajectories(job.dir / "eval.json", [f.episode], row.spec.label)
+            plot_trajectories(trs, results_dir / f.out, f"dsgnav experiment {p.name}", "paper")
             parts += [f"![{f.out}]({f.out})", ""]
             continue
         runs = [(r, s) for r in f.runs for s in spec.runs[r].seeds]

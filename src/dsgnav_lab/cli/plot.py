@@ -82,32 +82,62 @@ def _curve(args: argparse.Namespace) -> int:
 def _register_trajectory(plot: Any) -> None:
     p = plot.add_parser(
         "trajectory",
-        help="top-down robot paths of a recorded bag, with targets found",
-        description="One panel per recorded episode (the first --episodes): the office "
-        "floor plan of EpisodeInfo.scene_name, the path from odometry coloured by step, "
-        "start and end, and the targets (filled: found).",
+        help="top-down robot paths of recorded bags or evaluation reports, with targets",
+        description="One panel per episode: the office floor plan, the path coloured by "
+        "step, start and end, and the targets (filled: found). A SOURCE is a recorded bag "
+        "(its first --episodes episodes: the path from odometry) or a `dsgnav eval --json` "
+        "report (episode --episode of it, replayed through the simulator from its seed and "
+        "actions); several sources give one panel each, e.g. three policies on one seed.",
     )
-    p.add_argument("bag", metavar="BAG", help="rosbag2 directory (or .mcap file)")
+    p.add_argument(
+        "sources", nargs="+", metavar="SOURCE", help="rosbag2 directory, .mcap file or eval .json"
+    )
     p.add_argument("--out", required=True, metavar="FILE.png")
     p.add_argument(
-        "--episodes", type=int, default=4, metavar="N", help="plot the first N episodes (4)"
+        "--episodes", type=int, default=4, metavar="N", help="bags: the first N episodes (4)"
+    )
+    p.add_argument(
+        "--episode", type=int, default=0, metavar="K", help="reports: episode K of each (0)"
+    )
+    p.add_argument("--labels", help="reports: comma-separated panel labels (default: policies)")
+    p.add_argument(
+        "--style",
+        choices=("dsgnav", "paper"),
+        default="dsgnav",
+        help="room colours: by room class (dsgnav) or target green / distractor orange (paper)",
     )
     p.set_defaults(func=_trajectory)
 
 
 def _trajectory(args: argparse.Namespace) -> int:
-    from dsgnav_lab.figures.trajectory import plot_trajectories, read_trajectories
+    from dsgnav_lab.figures.trajectory import (
+        ReportError,
+        plot_trajectories,
+        read_trajectories,
+        report_trajectories,
+    )
     from record_node.bag import BagError
 
-    if args.episodes < 1:
-        raise CliError("--episodes must be >= 1")
-    try:
-        trs = read_trajectories(args.bag, args.episodes)
-    except BagError as e:
-        raise CliError(str(e)) from e
-    if not trs:
-        raise CliError(f"{args.bag}: no episode with at least one step")
-    plot_trajectories(trs, args.out, title=f"{Path(args.bag).name}")
+    if args.episodes < 1 or args.episode < 0:
+        raise CliError("--episodes must be >= 1 and --episode >= 0")
+    labels = [s.strip() for s in args.labels.split(",")] if args.labels else []
+    if labels and len(labels) != len(args.sources):
+        raise CliError(f"--labels: give one per source ({len(args.sources)}), got {len(labels)}")
+    trs = []
+    for i, source in enumerate(args.sources):
+        try:
+            if source.endswith(".json"):
+                label = labels[i] if labels else ""
+                trs += report_trajectories(source, [args.episode], label)
+            else:
+                got = read_trajectories(source, args.episodes)
+                if not got:
+                    raise CliError(f"{source}: no episode with at least one step")
+                trs += got
+        except (BagError, ReportError) as e:
+            raise CliError(str(e)) from e
+    title = ", ".join(Path(s).name for s in args.sources)
+    plot_trajectories(trs, args.out, title=title, style=args.style)
     for t in trs:
         if int(t.found.sum()) != t.targets_found:
             print(

@@ -34,10 +34,16 @@ def plot_scene(scene: Scene, out: str | Path, show_places: bool = True) -> Path:
 
 
 def draw_scene(
-    ax, scene: Scene, show_places: bool = True, legend: bool = True, room_labels: bool = True
+    ax,
+    scene: Scene,
+    show_places: bool = True,
+    legend: bool = True,
+    room_labels: bool = True,
+    room_colors: dict[bool, str] | None = None,
 ) -> None:
     """Draw the floor plan into a matplotlib axes (shared by the scene and trajectory
-    figures): rooms by type, target rooms hatched, walls, objects, the place graph."""
+    figures): rooms by type, target rooms hatched, walls, objects, the place graph;
+    `room_colors` (is target room -> colour) fills rooms by that instead, unhatched."""
     from matplotlib.collections import LineCollection
     from matplotlib.patches import Patch, Rectangle
 
@@ -45,7 +51,7 @@ def draw_scene(
     res, (ox, oy) = scene.resolution, scene.origin
     extent = (ox, ox + w * res, oy, oy + h * res)
     for r in scene.rooms:
-        col = CLASS_COLORS[r.label] / 255.0
+        col = CLASS_COLORS[r.label] / 255.0 if room_colors is None else room_colors[r.is_target]
         ax.add_patch(
             Rectangle(
                 (r.x0, r.y0),
@@ -53,7 +59,7 @@ def draw_scene(
                 r.y1 - r.y0,
                 facecolor=col,
                 edgecolor="none",
-                hatch="//" if r.is_target else None,
+                hatch="//" if r.is_target and room_colors is None else None,
                 zorder=0,
             )
         )

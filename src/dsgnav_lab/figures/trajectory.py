@@ -9,6 +9,13 @@ the last `EpisodeStatus`, and so does the path length (the simulator's metric, t
 the metrics table shows: straight segments between the recorded odometry points come out
 shorter). Which targets were found is the simulator's rule (a target within the
 collection radius of a post-step position) applied to the recorded path.
+
+An evaluation report (`dsgnav eval --json`, an experiment row's eval.json) holds every
+episode's scene, seed and actions; `report_trajectories` replays chosen episodes through
+`OfficeSim` (deterministic: the same path, targets and metrics as the evaluation) into
+the same `EpisodeTrajectory`, so bags and reports are drawn by one function. The `paper`
+style colours rooms as the paper's figures: target rooms green, distractor rooms orange,
+targets red.
 """
 
 from __future__ import annotations
@@ -38,6 +45,7 @@ class EpisodeTrajectory:
     done: bool
     generator: int = 1  # office generator version the scene name was read under
     path_length_m: float = float("nan")  # EpisodeStatus.path_length of the last step
+    label: str = ""  # what the panel's title starts with (the policy of a report)
 
 
 def found_targets(path_xy: np.ndarray, targets_xy: np.ndarray, radius: float) -> np.ndarray:
@@ -112,16 +120,89 @@ def panel_title(tr: EpisodeTrajectory) -> str:
         p = tr.path_xy
         path_m = float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum()) if len(p) > 1 else 0.0
     return (
-        f"{tr.scene}, seed {tr.seed} (episode {tr.episode_id}): "
+        (f"{tr.label}: " if tr.label else "")
+        + f"{tr.scene}, seed {tr.seed} (episode {tr.episode_id}): "
         f"{tr.targets_found}/{len(tr.targets_xy)} targets found, {tr.steps} steps, "
         f"{path_m:.1f} m"
     )
 
 
+class ReportError(ValueError):
+    """An evaluation report that cannot be replayed (one line)."""
+
+
+def replay_trajectory(
+    scene: str, seed: int, actions: list[int], generator: int, episode_id: int = 0, label: str = ""
+) -> EpisodeTrajectory:
+    """An episode replayed from its scene, seed and actions (as `dsgnav eval` ran it)."""
+    from sim_node.sim import OfficeSim, SimConfig
+
+    sim = OfficeSim(SimConfig(sensors=(), generator=generator))
+    start = sim.reset(scene, seed)
+    path = [(start.x, start.y)]
+    done = False
+    for a in actions:
+        r = sim.step(int(a))
+        path.append(r.pose[:2])
+        if r.done:
+            done = True
+            break
+    m = sim.metrics
+    xy = np.asarray(path, np.float64)
+    targets = np.asarray(start.target_positions, np.float32)[:, :2]
+    radius = sim.config.collect_radius_m
+    return EpisodeTrajectory(
+        episode_id,
+        scene,
+        int(seed),
+        xy,
+        targets,
+        found_targets(xy, targets, radius),
+        radius,
+        int(m.targets_found),
+        int(m.steps),
+        done,
+        generator,
+        float(m.path_length_m),
+        label,
+    )
+
+
+def report_trajectories(
+    path: str | Path, episodes: list[int], label: str = ""
+) -> list[EpisodeTrajectory]:
+    """Episodes (indices into the report's episode list) of an evaluation report,
+    replayed; ReportError for a file that is not one or an index it lacks."""
+    import json
+
+    try:
+        report = json.loads(Path(path).read_text())
+        runs = report["episodes"]
+        generator = int(report["settings"]["generator"])
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise ReportError(f"{path}: not a dsgnav eval report ({type(e).__name__}: {e})") from e
+    label = label or str(report.get("policy", ""))
+    out = []
+    for k in episodes:
+        if not 0 <= k < len(runs):
+            raise ReportError(f"{path}: no episode {k} (it holds {len(runs)})")
+        ep = runs[k]
+        out.append(replay_trajectory(ep["scene"], ep["seed"], ep["actions"], generator, k, label))
+    return out
+
+
+PAPER_ROOM_COLORS = {True: "#8fd18f", False: "#f5b971"}
+"""the paper's trajectory figures: target rooms green, distractor rooms orange"""
+
+
 def plot_trajectories(
-    trajectories: list[EpisodeTrajectory], out: str | Path, title: str = ""
+    trajectories: list[EpisodeTrajectory],
+    out: str | Path,
+    title: str = "",
+    style: str = "dsgnav",
 ) -> Path:
-    """One panel per episode: floor plan, path coloured by time, start/end, targets."""
+    """One panel per episode: floor plan, path coloured by time, start/end, targets;
+    `style="paper"`: rooms green (target) / orange (distractor), targets red."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -147,7 +228,14 @@ def plot_trajectories(
     for ax in axes.ravel()[n:]:
         ax.set_axis_off()
     for ax, tr in zip(axes.ravel(), trajectories, strict=False):
-        draw_scene(ax, scenes[tr.scene, tr.generator], show_places=False, legend=False)
+        room_colors = PAPER_ROOM_COLORS if style == "paper" else None
+        draw_scene(
+            ax,
+            scenes[tr.scene, tr.generator],
+            show_places=False,
+            legend=False,
+            room_colors=room_colors,
+        )
         p = tr.path_xy
         if len(p) >= 2:
             segs = np.stack([p[:-1], p[1:]], axis=1)
@@ -176,7 +264,7 @@ def plot_trajectories(
             t[tr.found, 1],
             marker="*",
             s=110,
-            c="#f1c40f",
+            c="#c0392b" if style == "paper" else "#f1c40f",
             edgecolors="k",
             linewidths=0.6,
             zorder=7,
