@@ -110,6 +110,7 @@ class GraphPolicy(nn.Module):
     def __init__(self, config: ModelConfig | None = None) -> None:
         super().__init__()
         self.config = cfg = config or ModelConfig()
+        self._input_layout(cfg)
         widths = [cfg.input_width] + [cfg.gcn_channels] * cfg.gcn_layers
         pairs = zip(widths[:-1], widths[1:], strict=True)
         self.gcn = nn.ModuleList(GCNLayer(a, b) for a, b in pairs)
@@ -126,29 +127,36 @@ class GraphPolicy(nn.Module):
 
     # ---- backbone -----------------------------------------------------------------------
 
+    def _input_layout(self, cfg: ModelConfig) -> None:
+        """The constant tensors of `encode` (not weights: kept out of the state dict)."""
+        drop = ([F_CLASS] if cfg.class_encoding == "onehot" else []) + (
+            [F_CATEGORY] if cfg.feature_scaling == "unit" else []
+        )
+        keep = [k for k in range(cfg.in_features) if k not in drop]
+        div = torch.ones(cfg.in_features)
+        if cfg.feature_scaling == "unit":
+            div[F_POSITION] = POSITION_SCALE_M
+        self.register_buffer("_keep", torch.tensor(keep), persistent=False)
+        self.register_buffer("_keep_div", div[keep].clone(), persistent=False)
+        self.register_buffer("_class_ids", torch.arange(NUM_NODE_CLASSES).float(), persistent=False)
+        self.register_buffer("_categories", torch.tensor(NODE_CATEGORIES).float(), persistent=False)
+
     def encode(self, x: torch.Tensor) -> torch.Tensor:
         """Node features as the first GCN layer takes them (`ModelConfig.class_encoding`,
-        `feature_scaling`): the kept columns in their order, then the one-hot blocks
-        (classes, then categories)."""
+        `feature_scaling`): the kept columns in their order (positions / 5 m under
+        `unit`), then the one-hot blocks (classes, then categories; a NULL or unknown
+        value sets none). A handful of whole-tensor ops: it runs on every forward."""
         cfg = self.config
         if cfg.class_encoding == "raw" and cfg.feature_scaling == "none":
             return x
-        drop: list[int] = []
-        extra: list[torch.Tensor] = []
+        parts = [x.index_select(1, self._keep) / self._keep_div]
         if cfg.class_encoding == "onehot":
-            cls = x[:, F_CLASS].round().long()
-            valid = (cls >= 0) & (cls < NUM_NODE_CLASSES)
-            onehot = torch.zeros(x.shape[0], NUM_NODE_CLASSES, dtype=x.dtype)
-            onehot[valid, cls[valid]] = 1.0
-            drop.append(F_CLASS)
-            extra.append(onehot)
+            cls = x[:, F_CLASS : F_CLASS + 1].round()
+            parts.append((cls == self._class_ids).to(x.dtype))
         if cfg.feature_scaling == "unit":
             cat = x[:, F_CATEGORY : F_CATEGORY + 1]
-            extra.append((cat == torch.tensor(NODE_CATEGORIES, dtype=x.dtype)).to(x.dtype))
-            drop.append(F_CATEGORY)
-            x = torch.cat([x[:, F_POSITION] / POSITION_SCALE_M, x[:, F_POSITION.stop :]], dim=1)
-        keep = [k for k in range(x.shape[1]) if k not in drop]
-        return torch.cat([x[:, keep], *extra], dim=1)
+            parts.append((cat == self._categories).to(x.dtype))
+        return torch.cat(parts, dim=1)
 
     def node_embeddings(self, batch: GraphBatch) -> torch.Tensor:
         """3 x (GCN + ReLU) over every node of the batch: float[sum N, C]."""
