@@ -240,7 +240,8 @@ def test_bad_source_is_one_line_and_exit_code_2(tmp_path):
     r = run_node("dsg_node.node", f"source:=file:{tmp_path / 'none.json'}")
     assert r.returncode == 2, r.stderr
     lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("dsgnav-dsg: error: source: cannot read"), lines
+    assert len(lines) == 1 and lines[0].startswith("dsgnav-dsg: error: source: "), lines
+    assert "none.json: no such scene graph file" in lines[0], lines
 
 
 @pytest.mark.parametrize("done_first", [False, True])

@@ -157,21 +157,19 @@ def test_garbage_metadata_is_one_line(garbage_bag, tmp_path, command, capsys):
 
 
 def test_closed_pipe_is_quiet(tmp_path):
-    """`dsgnav bag info --json | head -c 100`: no BrokenPipeError, status 141 (SIGPIPE)."""
+    """`dsgnav bag info --json | head -c 100`: no BrokenPipeError, status 141 (SIGPIPE).
+    The reader is gone before the first write (a small output would otherwise fit the
+    pipe's buffer, and whether head had closed it yet would be a race)."""
     write_bag(tmp_path / "bag", n=3000, flush_every=500)
-    r = subprocess.run(
-        [
-            "bash",
-            "-c",
-            f'"{DSGNAV}" bag info --json "{tmp_path / "bag"}" | head -c 100; '
-            'echo " rc=${PIPESTATUS[0]}"',
-        ],
-        capture_output=True,
-        text=True,
-        timeout=60,
+    proc = subprocess.Popen(
+        [str(DSGNAV), "bag", "info", "--json", str(tmp_path / "bag")],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
     )
-    assert r.stdout.endswith(" rc=141\n") and len(r.stdout) == 100 + len(" rc=141\n"), r.stdout
-    assert r.stderr == "", r.stderr
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=60) == 141, err
+    assert err == "", err
 
 
 def _checkpoint(path: Path, **model: object) -> Path:
