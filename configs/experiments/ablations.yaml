@@ -1,0 +1,61 @@
+# dsgnav experiment ablations: the paper's Tables 2-3 (ablations) on the calibrated task:
+# the proposed model and its four trained ablations, each 3 training seeds x 2 x 10^6
+# steps from configs/dsgnav_gcn.yaml, evaluated on the test offices (docs/results/ablations.md).
+title: Ablations (office-5..7, generator v2)
+description: |
+  The proposed model (configs/dsgnav_gcn.yaml) and the paper's ablations, each trained
+  with the same budget and seeds: No Hierarchy (object and room nodes removed: places
+  only), No Memory (no traversal flag), No Occlusion Check (places revealed through
+  walls), No Action Layer (no action nodes: the readout mean-pools over all nodes). Every
+  row: office-5..7 x 50 episodes, episode seed 0, stochastic actions, the mean over 3
+  training seeds [min, max of the per-seed means]. The delayed-rooms study is an
+  evaluation of the proposed model (dsgnav experiment noise).
+
+anchors:
+  office: &office {scenes: [office-5, office-6, office-7], episodes: 50, seed: 0, generator: 2}
+
+runs:
+  proposed: {config: configs/dsgnav_gcn.yaml, seeds: [0, 1, 2]}
+  no_hierarchy:
+    config: configs/dsgnav_gcn.yaml
+    seeds: [0, 1, 2]
+    overrides: {env: {observation: {no_hierarchy: true}}}
+  no_memory:
+    config: configs/dsgnav_gcn.yaml
+    seeds: [0, 1, 2]
+    overrides: {env: {observation: {no_memory: true}}}
+  no_occlusion_check:
+    config: configs/dsgnav_gcn.yaml
+    seeds: [0, 1, 2]
+    overrides: {env: {observation: {no_occlusion_check: true}}}
+  no_action_layer:
+    config: configs/dsgnav_gcn.yaml
+    seeds: [0, 1, 2]
+    overrides: {env: {observation: {no_action_layer: true}}, model: {readout: mean_pool}}
+
+evals:
+  - {<<: *office, name: proposed, policy: proposed, label: Proposed}
+  - {<<: *office, name: no_hierarchy, policy: no_hierarchy, label: No Hierarchy}
+  - {<<: *office, name: no_memory, policy: no_memory, label: No Memory}
+  - {<<: *office, name: no_occlusion_check, policy: no_occlusion_check, label: No Occ. Check}
+  - {<<: *office, name: no_action_layer, policy: no_action_layer, label: No Action Layer}
+  - {<<: *office, name: explorer, policy: explorer, label: explorer (baseline)}
+  - {<<: *office, name: sweeper, policy: sweeper, label: sweeper (privileged)}
+
+table:
+  kind: metrics
+  columns: [targets_found_pct, collisions, area_explored, path_length]
+  diagnostics: true
+  paper:
+    # Ravichandran et al. (ICRA 2022), Tables 2-3, on their offices
+    proposed: {targets_found_pct: [44.2, 42.7, 45.7], collisions: [90.0, 84.3, 95.6], area_explored: [59.1, 57.7, 60.5]}
+    no_hierarchy: {targets_found_pct: [41.9, 40.5, 43.3], collisions: [91.9, 85.6, 98.3], area_explored: [58.3, 56.8, 59.7]}
+    no_memory: {targets_found_pct: [38.6, 37.3, 39.9], collisions: [67.2, 61.6, 72.4], area_explored: [53.0, 51.6, 54.4]}
+    no_occlusion_check: {targets_found_pct: [31.7, 30.3, 33.0], collisions: [229.8, 222.6, 236.9], area_explored: [35.7, 34.3, 37.1]}
+    no_action_layer: {targets_found_pct: [8.7, 8.2, 9.2], collisions: [377.9, 374.2, 382.0], area_explored: [8.5, 7.8, 9.2]}
+  note: |
+    "paper": the paper's agents on its own offices (not these), for the orderings.
+
+figures:
+  - {kind: curves, spread: true, runs: [proposed, no_hierarchy, no_memory, no_occlusion_check, no_action_layer], out: ablations_curves.png}
+  - {kind: trajectory, rows: [proposed, no_hierarchy, no_memory], episode: 0, out: ablations_paths.png}
