@@ -253,7 +253,8 @@ def test_unknown_spec_name_lists_the_known(capsys, monkeypatch) -> None:
 
 def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
     monkeypatch.chdir(REPO)
-    for name, jobs in (("baselines", 6), ("calibration", 24), ("study", 22), ("noise", 10), ("ablations", 32)):
+    specs = (("baselines", 6), ("calibration", 24), ("study", 22), ("noise", 10), ("ablations", 32))
+    for name, jobs in specs:
         assert main(["experiment", name, "--runs", str(tmp_path), "--dry-run"]) == 0
         out = capsys.readouterr().out
         assert f"{jobs} jobs, {jobs} to run" in out and "estimated CPU time" in out
