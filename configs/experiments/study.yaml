@@ -59,12 +59,21 @@ evals:
   - {<<: *val, name: gen_offices, policy: gen_offices, label: "+ 1,000 generated training offices"}
   - {<<: *val, name: entropy_anneal, policy: entropy_anneal, label: "+ entropy 0.03 -> 0.003"}
   - {<<: *val, name: explorer, policy: explorer, label: explorer (baseline)}
-  - {<<: *val, name: sweeper, policy: sweeper, label: sweeper (privileged)}
+  - {<<: *val, name: sweeper, policy: sweeper, label: sweeper}
 
 table:
   kind: metrics
   columns: [targets_found_pct, collisions, area_explored, path_length]
   diagnostics: true
+  note: |
+    Reading (2 seeds x 10^6 steps each, so only large differences count): the one-hot
+    class is the one clear gain, 14.2 -> 21.2% with the seeds' ranges apart and the steps
+    in target rooms 23 -> 42%: the raw class id was a feature the GCN could not use.
+    Unit scaling (19.4) and the generated offices (20.6, with 20% fewer collisions) are
+    within the seeds' spread of it; annealing the entropy to 0.003 hurts (16.5, collisions
+    147 -> 206: a sharper policy pushes into walls). Every setting stays far below the
+    paper's 44.2% and the privileged sweeper's 53.6% here; every learning curve still
+    rises at 10^6 steps.
 
 figures:
   - {kind: curves, spread: true, runs: [paper_features, onehot_class, unit_scaling, gen_offices, entropy_anneal], out: study_curves.png}
