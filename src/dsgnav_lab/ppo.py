@@ -93,6 +93,10 @@ class PPOConfig:
     400-step episode limit is not learned as a terminal state."""
     seed: int = 0
     """Seeds python, numpy, torch, the environments and the minibatch shuffling."""
+    seq_len: int = 0
+    """Recurrent agents: steps of one training sequence; a minibatch is
+    `minibatch_size / seq_len` sequences, each replayed from the state stored at its first
+    step (0: each environment's whole rollout is one sequence). Unused by others."""
 
     def __post_init__(self) -> None:
         if self.batch_size % self.num_envs:
@@ -103,6 +107,13 @@ class PPOConfig:
             raise ValueError("minibatch_size must be in [1, batch_size]")
         if self.ent_coef < 0 or (self.ent_coef_final is not None and self.ent_coef_final < 0):
             raise ValueError("ent_coef and ent_coef_final must be >= 0")
+        if self.seq_len < 0 or (self.seq_len and self.rollout_steps % self.seq_len):
+            raise ValueError(
+                f"seq_len {self.seq_len} must be 0 or divide the rollout steps per "
+                f"environment ({self.rollout_steps})"
+            )
+        if self.seq_len and self.minibatch_size % self.seq_len:
+            raise ValueError(f"minibatch_size must be a multiple of seq_len {self.seq_len}")
 
     @property
     def rollout_steps(self) -> int:
@@ -156,7 +167,9 @@ class RolloutBuffer:
 
     `episode_starts[t, e]` is True when `obs[t][e]` begins a new episode (CleanRL's
     `dones`); `next_obs`/`next_episode_start`/`next_value` bootstrap the step after the
-    batch. `obs[t]` is the list of the N environments' observations at step t.
+    batch. `obs[t]` is the list of the N environments' observations at step t. For a
+    recurrent agent `states[t]` is its state before step t (before the reset of an
+    episode that starts there: the agent applies `episode_starts`).
     """
 
     num_steps: int
@@ -171,6 +184,7 @@ class RolloutBuffer:
     next_episode_start: np.ndarray = field(init=False)
     advantages: np.ndarray | None = None
     returns: np.ndarray | None = None
+    states: torch.Tensor | None = None
 
     def __post_init__(self) -> None:
         shape = (self.num_steps, self.num_envs)
@@ -279,6 +293,8 @@ class RolloutCollector:
                 f"(autoreset_mode=AutoresetMode.SAME_STEP), got {mode}"
             )
         self.envs, self.agent, self.collate, self.config = envs, agent, collate, config
+        self.recurrent = bool(getattr(agent, "recurrent", False))
+        self.state = agent.initial_state(config.num_envs) if self.recurrent else None
         obs, _ = envs.reset(seed=config.seed)
         self.next_obs = list(obs)
         self.next_episode_start = np.ones(config.num_envs, bool)
@@ -286,14 +302,32 @@ class RolloutCollector:
         self.episode_length = np.zeros(config.num_envs, np.int64)
         self.global_step = 0
 
+    def _value(self, obs: list[Any], rows: np.ndarray | None = None) -> np.ndarray:
+        """V(obs) for the environments `rows` (all by default); a recurrent agent reads
+        them with its current state, not as episode starts."""
+        if not self.recurrent:
+            return self.agent.get_value(self.collate(obs)).reshape(-1).numpy()
+        state = self.state if rows is None else self.state[:, torch.from_numpy(rows)]
+        start = torch.zeros(len(obs), dtype=torch.bool)
+        return self.agent.get_value(self.collate(obs), state, start).reshape(-1).numpy()
+
     @torch.inference_mode()
     def collect(self, buffer: RolloutBuffer) -> list[dict[str, Any]]:
         """Fill `buffer` with `buffer.num_steps` steps of every environment."""
         cfg, finished = self.config, []
         buffer.clear()
+        if self.recurrent:
+            buffer.states = torch.zeros((buffer.num_steps, *self.state.shape))
         for t in range(buffer.num_steps):
             obs = self.next_obs
-            action, logprob, _, value = self.agent.get_action_and_value(self.collate(obs))
+            if self.recurrent:
+                buffer.states[t] = self.state
+                start = torch.from_numpy(self.next_episode_start)
+                action, logprob, _, value, self.state = self.agent.get_action_and_value(
+                    self.collate(obs), state=self.state, episode_start=start
+                )
+            else:
+                action, logprob, _, value = self.agent.get_action_and_value(self.collate(obs))
             action_np = action.numpy()
             next_obs, reward, terminated, truncated, infos = self.envs.step(action_np)
             reward = np.asarray(reward, np.float32)
@@ -305,9 +339,7 @@ class RolloutCollector:
                 cut = np.flatnonzero(np.logical_and(truncated, np.logical_not(terminated)))
                 if len(cut):
                     final = [infos["final_obs"][i] for i in cut]
-                    boot[cut] += (
-                        cfg.gamma * self.agent.get_value(self.collate(final)).reshape(-1).numpy()
-                    )
+                    boot[cut] += cfg.gamma * self._value(final, cut)
             buffer.add(
                 t,
                 obs,
@@ -332,7 +364,12 @@ class RolloutCollector:
             self.next_obs = list(next_obs)
             self.next_episode_start = done
             self.global_step += cfg.num_envs
-        buffer.next_value = self.agent.get_value(self.collate(self.next_obs)).reshape(-1).numpy()
+        if self.recurrent:
+            start = torch.from_numpy(self.next_episode_start)
+            x = self.collate(self.next_obs)
+            buffer.next_value = self.agent.get_value(x, self.state, start).reshape(-1).numpy()
+        else:
+            buffer.next_value = self._value(self.next_obs)
         buffer.next_episode_start = self.next_episode_start.copy()
         buffer.compute_advantages(cfg.gamma, cfg.gae_lambda)
         return finished
@@ -369,13 +406,22 @@ def ppo_update(
     clipfracs, approx_kl, old_approx_kl = [], torch.zeros(()), torch.zeros(())
     pg_loss = v_loss = entropy_loss = torch.zeros(())
     agent.train()
+    recurrent = bool(getattr(agent, "recurrent", False))
+    if recurrent and buffer.states is None:
+        raise ValueError("ppo_update: a recurrent agent needs the buffer's states")
     for _epoch in range(cfg.update_epochs):
-        order = rng.permutation(n)
-        for start in range(0, n, cfg.minibatch_size):
-            mb = order[start : start + cfg.minibatch_size]
+        for mb, seqs in _minibatches(buffer, cfg, rng, recurrent):
             mb_t = torch.from_numpy(mb)
             x = collate([b_obs[i] for i in mb])
-            _, newlogprob, entropy, newvalue = agent.get_action_and_value(x, b_actions[mb_t])
+            if seqs is None:
+                _, newlogprob, entropy, newvalue = agent.get_action_and_value(x, b_actions[mb_t])
+            else:  # mb is time-major over the sequences: replay each from its stored state
+                t0, env = seqs
+                state = buffer.states[t0, :, env].transpose(0, 1).contiguous()
+                starts = torch.from_numpy(buffer.episode_starts.reshape(-1)[mb])
+                _, newlogprob, entropy, newvalue, _ = agent.get_action_and_value(
+                    x, b_actions[mb_t], state=state, episode_start=starts
+                )
             logratio = newlogprob - b_logprobs[mb_t]
             ratio = logratio.exp()
             with torch.no_grad():  # diagnostics (CleanRL's k3 estimator)
@@ -420,6 +466,29 @@ def ppo_update(
         "losses/clipfrac": float(np.mean(clipfracs)) if clipfracs else 0.0,
         "losses/explained_variance": explained_var,
     }
+
+
+def _minibatches(
+    buffer: RolloutBuffer, cfg: PPOConfig, rng: np.random.Generator, recurrent: bool
+) -> Any:
+    """One epoch's minibatches: (flat indices t * N + e, None) drawn by one permutation,
+    or for a recurrent agent (indices time-major over whole sequences, (first step,
+    environment) of each sequence) from a permutation of the sequences."""
+    t_len, n_env = buffer.num_steps, buffer.num_envs
+    if not recurrent:
+        order = rng.permutation(t_len * n_env)
+        for start in range(0, len(order), cfg.minibatch_size):
+            yield order[start : start + cfg.minibatch_size], None
+        return
+    seq = cfg.seq_len or t_len
+    per_env = t_len // seq
+    order = rng.permutation(per_env * n_env)  # sequence k: env k % N, chunk k // N
+    per_mb = max(1, cfg.minibatch_size // seq)
+    for start in range(0, len(order), per_mb):
+        ks = order[start : start + per_mb]
+        env, t0 = ks % n_env, (ks // n_env) * seq
+        steps = t0[None, :] + np.arange(seq)[:, None]  # [L, B]
+        yield (steps * n_env + env[None, :]).reshape(-1), (t0, env)
 
 
 def make_optimizer(model: nn.Module, learning_rate: float, eps: float = 1e-5) -> torch.optim.Adam:
