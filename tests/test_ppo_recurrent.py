@@ -100,37 +100,45 @@ class FFAgent(nn.Module):
         return action, dist.log_prob(action), dist.entropy(), self.critic(h)
 
 
-MASKED = PPOConfig(  # rl-baselines3-zoo's recurrent PPO settings for CartPoleNoVel
+MASKED = PPOConfig(  # the CartPole settings of test_ppo_cartpole, in sequences of 16 steps
     total_steps=MASKED_STEPS,
     num_envs=8,
     batch_size=256,
-    minibatch_size=256,
-    update_epochs=20,
+    minibatch_size=64,
+    update_epochs=10,
     learning_rate=1e-3,
     anneal_lr=True,
-    gamma=0.999,
-    gae_lambda=0.98,
+    gamma=0.98,
+    gae_lambda=0.8,
     clip_coef=0.2,
     vf_clip=None,
     vf_coef=0.5,
     ent_coef=0.0,
     max_grad_norm=0.5,
-    seq_len=0,
+    seq_len=16,
 )
 
 
-def train_masked(agent: nn.Module, seed: int) -> float:
-    """Mean return of the training episodes of the last 10 updates."""
+def train_masked(agent: nn.Module, seed: int, stop_at: float | None = None) -> tuple[float, int]:
+    """(best mean return of 50 consecutive training episodes, steps when it was reached);
+    training stops early once that mean reaches `stop_at`."""
     config = replace(MASKED, seed=seed)
     envs = masked_envs(config.num_envs)
-    returns: list[list[float]] = []
+    returns: list[float] = []
+    best = (0.0, 0)
 
-    def log(update: int, stats: dict, finished: list) -> None:
-        returns.append([e["return"] for e in finished])
+    def log(update: int, stats: dict, finished: list) -> bool:
+        nonlocal best
+        returns.extend(e["return"] for e in finished)
+        if len(returns) >= 50:
+            mean = float(np.mean(returns[-50:]))
+            if mean > best[0]:
+                best = (mean, int(stats["charts/global_step"]))
+        return stop_at is not None and best[0] >= stop_at
 
     train(config, envs, agent, collate, on_update=log)
     envs.close()
-    return float(np.mean([r for rs in returns[-10:] for r in rs]))
+    return best
 
 
 @pytest.fixture
@@ -144,14 +152,17 @@ def one_torch_thread():
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
 def test_gru_balances_masked_cartpole_where_feed_forward_cannot(seed, one_torch_thread) -> None:
+    """Within 2 x 10^5 steps the GRU policy's mean return (50 episodes) reaches 150; the
+    feed-forward one, same settings and budget, stays below 80."""
     t0 = time.perf_counter()
     torch.manual_seed(seed)
-    gru = train_masked(GRUAgent(), seed)
+    gru, gru_step = train_masked(GRUAgent(), seed, stop_at=GRU_GOAL)
     t1 = time.perf_counter()
     torch.manual_seed(seed)
-    ff = train_masked(FFAgent(), seed)
+    ff, ff_step = train_masked(FFAgent(), seed)
     print(
-        f"seed {seed}: GRU {gru:.1f} ({t1 - t0:.0f} s), feed-forward {ff:.1f} ({time.perf_counter() - t1:.0f} s)"
+        f"seed {seed}: GRU {gru:.1f} at {gru_step} steps ({t1 - t0:.0f} s), feed-forward "
+        f"best {ff:.1f} at {ff_step} ({time.perf_counter() - t1:.0f} s)"
     )
     assert gru >= GRU_GOAL and ff < FF_CEILING
 

@@ -402,7 +402,6 @@ def ppo_update(
     b_advantages = torch.from_numpy(buffer.advantages.reshape(-1))
     b_returns = torch.from_numpy(buffer.returns.reshape(-1))
     b_values = torch.from_numpy(buffer.values.reshape(-1))
-    n = len(b_obs)
     clipfracs, approx_kl, old_approx_kl = [], torch.zeros(()), torch.zeros(())
     pg_loss = v_loss = entropy_loss = torch.zeros(())
     agent.train()
