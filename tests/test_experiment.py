@@ -430,3 +430,18 @@ def test_calibration_spec_exports_the_committed_reports(monkeypatch, tmp_path: P
     assert len(set(exports.values())) == 24
     assert exports["office_gcn_v2"] == Path("docs/calibration/v2/office_gcn.json")
     assert exports["gen_oracle_v1"] == Path("docs/calibration/v1/gen_oracle.json")
+
+
+def test_a_new_field_at_its_neutral_value_keeps_the_cached_key(tmp_path: Path) -> None:
+    """NEUTRAL_FIELDS: a config that names ppo.seq_len: 0 (what the code did before the
+    field) is keyed as one that does not; another value is another key."""
+    text = (
+        "runs:\n"
+        "  plain: {}\n"
+        "  neutral: {overrides: {ppo: {seq_len: 0}}}\n"
+        "  other: {overrides: {ppo: {seq_len: 8}}}\n"
+    )
+    p = experiment.plan(str(write_spec(tmp_path, text)), tmp_path / "runs")
+    keys = {run: job.key for (run, _), job in p.trains.items()}
+    assert keys["plain"] == keys["neutral"] != keys["other"]
+    assert "seq_len" not in p.trains[("plain", 0)].inputs["train_config"]["ppo"]

@@ -376,6 +376,29 @@ class Plan:
         return [*self.trains.values(), *(j for r in self.rows for j in r.evals.values())]
 
 
+NEUTRAL_FIELDS: dict[str, Any] = {
+    "ppo.seq_len": 0,  # recurrent agents (issue 13); 0 = what the GCN always did
+}
+"""TrainConfig fields added after results were cached, with the value that does what the
+code did before the field existed: a config holding that value is keyed as if the field
+were not there, so a new option does not make every cached run stale (another value is
+a new key). Never list a field whose neutral value changes behaviour."""
+
+
+def keyed_train_config(cfg: dict[str, Any]) -> dict[str, Any]:
+    """A resolved TrainConfig dict without the `NEUTRAL_FIELDS` at their neutral values
+    (what a training job's key hashes; from_dict restores them as defaults)."""
+    out = json.loads(json.dumps(cfg))
+    for dotted, neutral in NEUTRAL_FIELDS.items():
+        *parents, leaf = dotted.split(".")
+        d = out
+        for k in parents:
+            d = d.get(k, {}) if isinstance(d, dict) else {}
+        if isinstance(d, dict) and leaf in d and d[leaf] == neutral:
+            del d[leaf]
+    return out
+
+
 def _key(inputs: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()
 
@@ -474,7 +497,10 @@ def plan(name: str, runs_dir: str | Path = "runs") -> Plan:
                 cfg = resolve_run(run, rs, seed)
             except ConfigError as e:
                 raise ConfigError(f"{path}: {e}") from e
-            inputs = {"train_config": to_dict(cfg), "versions": versions(cfg.env.sim.generator)}
+            inputs = {
+                "train_config": keyed_train_config(to_dict(cfg)),
+                "versions": versions(cfg.env.sim.generator),
+            }
             key = _key(inputs)
             d = _cached_dir(runs_dir / f"{run}-seed{seed}-{key[:12]}", key)
             trains[(run, seed)] = Job(
