@@ -56,6 +56,10 @@ class EnvConfig:
     collision_reward: float = 0.0
     """Reward added on a step whose move collided: a training variant only (the paper's
     reward, and the default, is 0; the simulator's reward and metrics ignore it)."""
+    visual: str = ""
+    """Empty: graph observations (the GNN). `rgb`, `rgbd_sem` or `esdf`: the visuomotor
+    baselines' observation instead, `policy_node.atarinet.pack_observation` of the
+    sensor images rendered in the step (no scene graph is built)."""
 
     def __post_init__(self) -> None:
         self.scene_names = expand_scene_names(self.scenes)  # what episodes are drawn from
@@ -65,6 +69,11 @@ class EnvConfig:
             parse_scene_name(name, self.sim.generator)
         if self.scene_repeat < 1:
             raise ValueError(f"scene_repeat: must be >= 1, got {self.scene_repeat}")
+        if self.visual:
+            from policy_node.atarinet import CHANNELS
+
+            if self.visual not in CHANNELS:
+                raise ValueError(f"visual: {self.visual!r} is not one of {', '.join(CHANNELS)}")
         if self.collision_reward > 0:
             raise ValueError(f"collision_reward: a penalty is <= 0, got {self.collision_reward}")
 
@@ -105,13 +114,19 @@ class ObjectSearchEnv(gym.Env):
         self.scene_name = options.get("scene") or names[int(rng.integers(len(names)))]
         self.episode_seed = int(seed) if seed is not None else int(rng.integers(2**31))
         self.sim.reset(self.scene_name, self.episode_seed)
-        graph, free = observation_inputs(self.scene_name, self.config.sim.generator)
-        self.builder.reset(graph, free, self.episode_seed)
+        if not self.config.visual:
+            graph, free = observation_inputs(self.scene_name, self.config.sim.generator)
+            self.builder.reset(graph, free, self.episode_seed)
         obs = self._observe()
         return obs, {"scene": self.scene_name, "seed": self.episode_seed, "collision": False}
 
-    def _observe(self) -> GraphObservation:
+    def _observe(self) -> Any:
         x, y, yaw = self.sim.pose
+        if self.config.visual:
+            from policy_node.atarinet import SENSORS, pack_observation
+
+            images = self.sim.render(SENSORS[self.config.visual])
+            return pack_observation(self.config.visual, images, (x, y, yaw))
         return self.builder.observe(x, y, yaw)
 
     def step(self, action: int) -> tuple[GraphObservation, float, bool, bool, dict[str, Any]]:

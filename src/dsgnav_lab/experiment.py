@@ -378,6 +378,7 @@ class Plan:
 
 NEUTRAL_FIELDS: dict[str, Any] = {
     "ppo.seq_len": 0,  # recurrent agents (issue 13); 0 = what the GCN always did
+    "env.visual": "",  # image observations (issue 13); "" = graph observations
 }
 """TrainConfig fields added after results were cached, with the value that does what the
 code did before the field existed: a config holding that value is keyed as if the field
