@@ -253,7 +253,14 @@ def test_unknown_spec_name_lists_the_known(capsys, monkeypatch) -> None:
 
 def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
     monkeypatch.chdir(REPO)
-    specs = (("baselines", 6), ("calibration", 24), ("study", 22), ("noise", 10), ("ablations", 32))
+    specs = (
+        ("baselines", 6),
+        ("calibration", 24),
+        ("study", 22),
+        ("noise", 10),
+        ("ablations", 32),
+        ("table1", 18),
+    )
     for name, jobs in specs:
         assert main(["experiment", name, "--runs", str(tmp_path), "--dry-run"]) == 0
         out = capsys.readouterr().out

@@ -118,6 +118,37 @@ def test_run_equals_in_process_for_a_gnn_checkpoint(tmp_path):
     assert len(set(ros[0].actions)) > 1  # sampled, not a constant
 
 
+def test_run_equals_in_process_for_an_image_policy(tmp_path):
+    """An ESDF baseline (AtariNet + GRU, sampled actions, float16 weights as committed):
+    through ROS (policy_node on odom + esdf/crop, GRU state kept across steps and reset
+    on the second episode) the same episodes as in-process."""
+    import torch
+
+    from policy_node.atarinet import AtariNetGRUPolicy, VisuomotorConfig
+
+    torch.manual_seed(0)
+    ck = tmp_path / "esdf.pt"
+    save_checkpoint(
+        ck, AtariNetGRUPolicy(VisuomotorConfig(inputs="esdf")), ObservationConfig(), half=True
+    )
+    sim_params = {"max_steps": 120}
+    spec = RunSpec(
+        policy=str(ck),
+        scene="office-2",
+        episodes=2,
+        seed=7,
+        visual="esdf",
+        extra_params={"sim_node": sim_params},
+    )
+    ros = run_node_graph(spec)
+    env = EnvConfig(scenes=("office-2",), sim=SimConfig(sensors=(), max_steps=120), visual="esdf")
+    seeds = [episode_seed(7, i) for i in range(2)]
+    local = run_episodes(lambda: make_policy(str(ck)), "office-2", seeds, env, num_envs=1)
+    assert [r.actions for r in ros] == [r.actions for r in local]
+    assert [r.metrics for r in ros] == [r.metrics for r in local]
+    assert len(set(ros[0].actions)) > 1  # sampled, not a constant
+
+
 @pytest.mark.parametrize("victim", ["dsg_node", "launcher"])
 def test_killed_node_or_interrupted_launcher_leaves_no_orphans(tmp_path, victim):
     """SIGKILL of a node: the launcher names it and exits 1; SIGINT of the launcher: exit 130.

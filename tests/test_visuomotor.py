@@ -77,3 +77,97 @@ def test_one_recurrent_ppo_update_on_the_esdf_baseline() -> None:
     stats = ppo_update(agent, opt, buf, cfg, collate_visual, np.random.default_rng(0))
     assert np.isfinite(list(stats.values())).all()
     assert any(not torch.equal(a, b) for a, b in zip(before, agent.parameters(), strict=True))
+
+
+# ---- checkpoints, the image policy, the node's frame matching, image messages -------------
+
+
+def test_image_checkpoint_round_trip_in_float16_and_the_policy_keeps_its_state(tmp_path) -> None:
+    from dsg_node.observation import ObservationConfig
+    from policy_node.policies import ImagePolicy, load_checkpoint, make_policy, save_checkpoint
+
+    torch.manual_seed(0)
+    model = AtariNetGRUPolicy(VisuomotorConfig(inputs="esdf"))
+    save_checkpoint(tmp_path / "f32.pt", model, ObservationConfig())
+    save_checkpoint(tmp_path / "f16.pt", model, ObservationConfig(), half=True)
+    f32, f16 = (tmp_path / "f32.pt").stat().st_size, (tmp_path / "f16.pt").stat().st_size
+    assert f16 < 0.55 * f32
+    ck = load_checkpoint(tmp_path / "f16.pt")
+    assert ck.raw["model_kind"] == "visuomotor" and ck.model.config.inputs == "esdf"
+    for (name, a), b in zip(
+        model.state_dict().items(), ck.model.state_dict().values(), strict=True
+    ):
+        assert b.dtype == a.dtype, name  # loads as float32
+        torch.testing.assert_close(b, a.half().to(a.dtype), rtol=0, atol=0)
+    policy = make_policy(str(tmp_path / "f16.pt"))
+    assert isinstance(policy, ImagePolicy) and policy.visual == "esdf"
+    sim = OfficeSim(SimConfig(generator=2))
+    sim.reset("office-1", 0)
+    obs = pack_observation("esdf", sim.render(("esdf_crop",)), sim.pose)
+    rng = np.random.default_rng(0)
+    policy.reset(0)
+    policy.act(obs, rng)
+    after_one = policy.state.clone()
+    policy.act(obs, rng)
+    assert not torch.equal(policy.state, after_one)  # the GRU state moves with the episode
+    policy.reset(1)
+    assert not policy.state.any()
+
+
+def test_a_gcn_checkpoint_cannot_warm_start_an_image_run(tmp_path) -> None:
+    from dsg_node.observation import ObservationConfig
+    from dsgnav.config import ConfigError, replace
+    from dsgnav_lab.train import run_training
+    from dsgnav_lab.train_config import TrainConfig
+    from policy_node.model import GraphPolicy, ModelConfig
+    from policy_node.policies import save_checkpoint
+
+    save_checkpoint(tmp_path / "gcn.pt", GraphPolicy(ModelConfig()), ObservationConfig())
+    cfg = TrainConfig()
+    cfg = replace(cfg, env=replace(cfg.env, visual="esdf"))
+    with pytest.raises(ConfigError, match="seq_len"):
+        run_training(cfg, tmp_path / "a", quiet=True)
+    cfg = replace(cfg, ppo=replace(cfg.ppo, seq_len=16, total_steps=4096))
+    with pytest.raises(ConfigError, match="holds a gcn policy"):
+        run_training(cfg, tmp_path / "b", init_checkpoint=tmp_path / "gcn.pt", quiet=True)
+
+
+def test_frame_sync_answers_each_step_once_in_order_when_all_its_frames_are_here() -> None:
+    from policy_node.frames import FrameSync
+
+    sync = FrameSync(("esdf_crop",))
+    sync.add_status(100, 0, 0, False, False)
+    sync.add_frame(100, "pose", (0.0, 0.0, 0.0))
+    assert sync.drain() == []  # the crop is missing
+    sync.add_status(200, 0, 1, True, False)  # step 1 before step 0's crop: waits in order
+    sync.add_frame(200, "pose", (1.0, 0.0, 0.0))
+    sync.add_frame(200, "esdf_crop", "c1")
+    assert sync.drain() == []
+    sync.add_frame(100, "esdf_crop", "c0")
+    assert sync.drain(lambda ep: False) == []  # the episode's seed is not here yet
+    steps = sync.drain()
+    assert [(s.episode_id, s.step, s.collided, s.frames["esdf_crop"]) for s in steps] == [
+        (0, 0, False, "c0"),
+        (0, 1, True, "c1"),
+    ]
+    assert sync.drain() == [] and not sync.frames and not sync.statuses
+    sync.add_status(300, 0, 2, False, True)  # the last step of an episode needs no answer
+    sync.add_frame(300, "pose", (2.0, 0.0, 0.0))
+    assert sync.drain() == [] and not sync.statuses and not sync.frames
+
+
+def test_image_messages_decode_to_the_rendered_arrays() -> None:
+    from dsgnav.ros_convert import image_array
+    from sim_node.ros_convert import image_msg
+
+    sim = OfficeSim(SimConfig(generator=2))
+    sim.reset("office-3", 1)
+    images = sim.render(("rgb", "depth", "semantic", "esdf_crop"))
+    for sensor, image in images.items():
+        back = image_array(image_msg(sensor, image, 0))
+        assert back.dtype == image.dtype and back.shape == image.shape
+        np.testing.assert_array_equal(back, image)
+    msg = image_msg("semantic", images["semantic"], 0)
+    msg.encoding = "bgr8"
+    with pytest.raises(ValueError, match="bgr8"):
+        image_array(msg)

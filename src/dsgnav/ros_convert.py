@@ -34,6 +34,27 @@ def time_msg(ns: int) -> Time:
     return Time(sec=sec, nanosec=nsec)
 
 
+IMAGE_DTYPES = {"rgb8": (np.uint8, 3), "mono8": (np.uint8, 1), "32FC1": (np.float32, 1)}
+"""sensor_msgs/Image encodings the node graph publishes: numpy dtype, channels"""
+
+
+def image_array(msg: Any) -> np.ndarray:
+    """The pixels of a sensor_msgs/Image (rgb8 [H, W, 3] uint8, mono8 [H, W] uint8,
+    32FC1 [H, W] float32), honouring its row stride and byte order; ValueError for
+    another encoding or a short buffer."""
+    if msg.encoding not in IMAGE_DTYPES:
+        raise ValueError(f"image encoding {msg.encoding!r} is not one of {', '.join(IMAGE_DTYPES)}")
+    dtype, channels = IMAGE_DTYPES[msg.encoding]
+    dt = np.dtype(dtype).newbyteorder(">" if msg.is_bigendian else "<")
+    h, w, row = int(msg.height), int(msg.width), int(msg.step)
+    data = np.frombuffer(msg.data, np.uint8)  # bytes, array.array('B') or numpy: no copy
+    if row < w * channels * dt.itemsize or data.size < h * row:
+        raise ValueError(f"image {h} x {w} {msg.encoding}: {data.size} bytes, step {row}")
+    rows = data[: h * row].reshape(h, row)[:, : w * channels * dt.itemsize]
+    pixels = np.ascontiguousarray(rows).view(dt).astype(dtype, copy=False)
+    return pixels.reshape(h, w, channels) if channels > 1 else pixels.reshape(h, w)
+
+
 def dsg_update_msg(payload: bytes, stamp: int) -> DsgUpdate:
     """hydra_msgs/DsgUpdate carrying a spark_dsg binary as a full snapshot, map frame."""
     from hydra_msgs.msg import DsgUpdate

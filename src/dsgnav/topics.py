@@ -181,6 +181,14 @@ OCCUPANCY = Topic(
     "optional free-space source for a real robot (100 occupied, 0 free)",
 )
 
+SENSOR_TOPICS: dict[str, Topic] = {
+    "rgb": RGB,
+    "depth": DEPTH,
+    "semantic": SEMANTIC,
+    "esdf_crop": ESDF_CROP,
+}
+"""the image topic of each simulator sensor (`SimConfig.sensors`)"""
+
 ALL_TOPICS: tuple[Topic, ...] = (
     ODOM,
     IMU,

@@ -60,6 +60,7 @@ import numpy as np
 from dsgnav.config import ConfigError, from_dict, load_yaml, to_dict
 from dsgnav_lab import stats
 from dsgnav_lab.cli.options import OBS_FLAGS, OBS_VALUES
+from policy_node.atarinet import VisuomotorConfig
 from policy_node.policies import POLICY_NAMES, PRIVILEGED
 from sim_node.layout import GENERATOR_VERSION
 
@@ -74,6 +75,14 @@ DEFAULT_COST = {
     "eval:oracle": 0.8,
     "eval:sweeper": 1.5,
     "eval:gcn": 0.5,
+    # the image baselines (issue 13's budget: about 1 h RGB, 1.4 h RGB-D + Sem, 0.3 h ESDF
+    # per 5 x 10^5 steps on this machine)
+    "train:rgb": 1 / 140,
+    "train:rgbd_sem": 1 / 100,
+    "train:esdf": 1 / 460,
+    "eval:rgb": 2.0,
+    "eval:rgbd_sem": 2.5,
+    "eval:esdf": 1.0,
 }
 """CPU seconds per unit (a training step, an evaluation episode) until one was measured."""
 UNITS = {"train": "steps", "eval": "episodes"}
@@ -379,6 +388,9 @@ class Plan:
 NEUTRAL_FIELDS: dict[str, Any] = {
     "ppo.seq_len": 0,  # recurrent agents (issue 13); 0 = what the GCN always did
     "env.visual": "",  # image observations (issue 13); "" = graph observations
+    # the image network (issue 13): a graph run does not use it, so only its defaults
+    # are neutral (a changed image network is a new key even for a graph run)
+    "visuomotor": json.loads(json.dumps(to_dict(VisuomotorConfig()))),
 }
 """TrainConfig fields added after results were cached, with the value that does what the
 code did before the field existed: a config holding that value is keyed as if the field
@@ -511,7 +523,7 @@ def plan(name: str, runs_dir: str | Path = "runs") -> Plan:
                 key=key,
                 inputs=inputs,
                 work={},
-                cost="train:gcn",
+                cost=f"train:{cfg.env.visual or 'gcn'}",
                 units=cfg.ppo.total_steps,
                 command=f"dsgnav train {d / 'config.yaml'} --out {d}",
             )
@@ -550,7 +562,8 @@ def plan(name: str, runs_dir: str | Path = "runs") -> Plan:
             )
         for seed, train in targets:
             if train is not None:
-                policy, policy_key, cost = str(train.dir / "policy.pt"), f"run:{train.key}", "gcn"
+                policy, policy_key = str(train.dir / "policy.pt"), f"run:{train.key}"
+                cost = train.inputs["train_config"].get("env", {}).get("visual") or "gcn"
                 row.trains[seed] = train
             elif row.checkpoint is not None:
                 policy, cost = e.policy, "gcn"

@@ -65,18 +65,32 @@ class RunSpec:
     extra_params: dict[str, dict[str, Any]] = field(default_factory=dict)
     domain_id: int | None = None
     """ROS domain of the run; None takes a free one (`dsgnav_lab.domains`)"""
+    visual: str = ""
+    """the image input of an image policy (`rgb`, `rgbd_sem`, `esdf`): its sensors are
+    rendered and no dsg_node runs; "" for a graph policy"""
+
+    def policy_sensors(self) -> tuple[str, ...]:
+        """Sensors the policy reads (an image policy's input), none for a graph policy."""
+        if not self.visual:
+            return ()
+        from policy_node.atarinet import SENSORS
+
+        return SENSORS[self.visual]
 
     def sim_sensors(self) -> tuple[str, ...]:
         """Sensors sim_node renders: `sensors`, else those the record profile holds (images
-        cost most of a step, so none without --record)."""
+        cost most of a step, so none without --record), and always the policy's."""
+        need = self.policy_sensors()
         if self.sensors is not None:
-            return tuple(self.sensors)
-        if self.record is None:
-            return ()
-        from sim_node.ros_convert import IMAGE_TOPICS
+            chosen = tuple(self.sensors)
+        elif self.record is None:
+            chosen = ()
+        else:
+            from sim_node.ros_convert import IMAGE_TOPICS
 
-        wanted = topics.RECORD_PROFILES.get(self.record_profile, ())
-        return tuple(s for s in ALL_SENSORS if IMAGE_TOPICS[s][0] in wanted)
+            wanted = topics.RECORD_PROFILES.get(self.record_profile, ())
+            chosen = tuple(s for s in ALL_SENSORS if IMAGE_TOPICS[s][0] in wanted)
+        return tuple(s for s in ALL_SENSORS if s in chosen or s in need)
 
     def node_specs(self) -> list[NodeSpec]:
         obs = ros_parameters(self.observation, "observation.")
@@ -99,13 +113,14 @@ class RunSpec:
                     },
                 )
             )
-        specs.append(
-            NodeSpec(
-                "dsg_node",
-                "dsg_node.node",
-                {"source": self.dsg_source, **obs, **self.extra_params.get("dsg_node", {})},
+        if not self.visual:  # an image policy reads the simulator's images, no graph
+            specs.append(
+                NodeSpec(
+                    "dsg_node",
+                    "dsg_node.node",
+                    {"source": self.dsg_source, **obs, **self.extra_params.get("dsg_node", {})},
+                )
             )
-        )
         specs.append(
             NodeSpec(
                 "policy_node",
@@ -178,19 +193,18 @@ class _Driver:
     def wait_ready(self) -> None:
         n = self.node
         # Step 0's messages are volatile: every subscriber must be matched before a reset.
+        graph = not self.spec.visual
         subs = {  # topic -> subscribers expected besides the recorder
-            topics.ODOM: 1,  # dsg_node
-            topics.EPISODE_INFO: 2,  # dsg_node, policy_node
+            topics.ODOM: 1,  # dsg_node (an image policy: policy_node)
+            topics.EPISODE_INFO: 1 + graph,  # dsg_node, policy_node
             topics.EPISODE_STATUS: 2,  # policy_node, this launcher
-            topics.GRAPH_OBSERVATION: 1,  # policy_node
+            topics.GRAPH_OBSERVATION: int(graph),  # policy_node
             topics.COMMAND: 1,  # sim_node
             topics.IMU: 0,
         }
+        for sensor in self.spec.sim_sensors():
+            subs[topics.SENSOR_TOPICS[sensor]] = int(sensor in self.spec.policy_sensors())
         if self.spec.record is not None:  # the recorder takes its profile's topics
-            from sim_node.ros_convert import IMAGE_TOPICS
-
-            for sensor in self.spec.sim_sensors():
-                subs[IMAGE_TOPICS[sensor][0]] = 0
             profile = topics.RECORD_PROFILES.get(self.spec.record_profile, ())
             subs = {t: k + (t in profile) for t, k in subs.items()}
         subs = {t: k for t, k in subs.items() if k > 0}
@@ -201,6 +215,8 @@ class _Driver:
             ),
             "policy_node's command publisher": lambda: n.count_publishers(topics.COMMAND.name) >= 1,
         }
+        if not graph:
+            del ready["dsg_node's graph_observation publisher"]
         for t, k in subs.items():
             ready[f"{k} subscriber(s) of {t.name}"] = lambda t=t, k=k: (
                 n.count_subscribers(t.name) >= k

@@ -554,9 +554,13 @@ def train(
         for group in optimizer.param_groups:
             group["lr"] = lr
         agent.eval()
+        t0 = time.perf_counter()
         finished = collector.collect(buffer)
+        t1 = time.perf_counter()
         ent_coef = entropy_coef_at(config, update)
         stats = ppo_update(agent, optimizer, buffer, config, collate, rng, ent_coef)
+        stats["time/rollout_s"] = t1 - t0
+        stats["time/update_s"] = time.perf_counter() - t1
         stats["charts/learning_rate"] = lr
         stats["charts/ent_coef"] = ent_coef
         stats["charts/global_step"] = collector.global_step

@@ -21,9 +21,8 @@ import torch
 from dsgnav.config import ConfigError, load_yaml, save_yaml, to_dict
 from dsgnav_lab.env import ObjectSearchVectorEnv
 from dsgnav_lab.ppo import make_optimizer, train
-from dsgnav_lab.train_config import TrainConfig, model_config
-from policy_node.model import GraphPolicy
-from policy_node.policies import load_checkpoint, save_checkpoint
+from dsgnav_lab.train_config import TrainConfig, build_model
+from policy_node.policies import load_checkpoint, model_kind, save_checkpoint
 
 LOG_FIELDS = (
     "update",
@@ -122,7 +121,7 @@ def run_training(
     out = Path(out)
     ckpt_path = out / "checkpoint.pt"
     torch.set_num_threads(max(1, cfg.torch_threads))
-    model = GraphPolicy(model_config(cfg))
+    model = build_model(cfg)  # the GNN, or an image baseline when env.visual is set
     optimizer = make_optimizer(model, cfg.ppo.learning_rate, cfg.ppo.adam_eps)
     start_update, start_step = 0, 0
     if resume:
@@ -137,6 +136,11 @@ def run_training(
         start_update, start_step = int(ck.raw["update"]) + 1, int(ck.raw["global_step"])
     elif init_checkpoint is not None:
         ck = load_checkpoint(init_checkpoint)  # e.g. a behaviour-cloned warm start
+        if model_kind(ck.model) != model_kind(model):
+            raise ConfigError(
+                f"--init: {init_checkpoint} holds a {model_kind(ck.model)} policy, this config "
+                f"trains a {model_kind(model)} one"
+            )
         model.load_state_dict(ck.model.state_dict())
     out.mkdir(parents=True, exist_ok=True)
     save_yaml(cfg, out / "config.yaml")
@@ -184,7 +188,8 @@ def run_training(
     finally:
         if state["update"] >= start_update:
             checkpoint(state["update"], state["global_step"])
-            # weights + configs only (no optimizer state): small enough to commit
+            # weights + configs only (no optimizer state): small enough to commit; the
+            # image baselines' ~10 M weights in float16 (checkpoint.pt keeps float32)
             save_checkpoint(
                 out / "policy.pt",
                 model,
@@ -194,6 +199,7 @@ def run_training(
                     "train_config": to_dict(cfg),
                     "generator_version": cfg.env.sim.generator,
                 },
+                half=model_kind(model) == "visuomotor",
             )
         log.close()
     return {

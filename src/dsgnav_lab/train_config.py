@@ -10,9 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dsgnav.config import ConfigError, load_yaml
+from dsgnav.config import ConfigError, load_yaml, replace
 from dsgnav_lab.env import EnvConfig
 from dsgnav_lab.ppo import PPO_CONFIGS, PPOConfig
+from policy_node.atarinet import VisuomotorConfig
 from policy_node.model import ModelConfig
 
 
@@ -47,6 +48,9 @@ class TrainConfig:
     """PPO hyperparameters (presets: `paper`, `default`)."""
     model: ModelConfig = field(default_factory=ModelConfig)
     """The GNN (defaults: the paper's network)."""
+    visuomotor: VisuomotorConfig = field(default_factory=VisuomotorConfig)
+    """The image baselines' network, trained instead of the GNN when `env.visual` names
+    an input (`rgb`, `rgbd_sem`, `esdf`; `visuomotor.inputs` follows it)."""
     env: EnvConfig = field(default_factory=EnvConfig)
     """Training scenes (default office-1..4), task and observation."""
     checkpoint_every_steps: int = 100_000
@@ -64,6 +68,24 @@ def train_config(spec: str) -> TrainConfig:
     if not Path(spec).is_file():
         raise ConfigError(f"{spec}: neither a preset ({', '.join(PPO_CONFIGS)}) nor a config file")
     return load_yaml(TrainConfig, spec)
+
+
+def visuomotor_config(cfg: TrainConfig) -> VisuomotorConfig | None:
+    """The image network of a visuomotor run (inputs = `env.visual`), None for the GNN."""
+    if not cfg.env.visual:
+        return None
+    if not cfg.ppo.seq_len:
+        raise ConfigError("env.visual (a recurrent image policy) needs ppo.seq_len > 0")
+    return replace(cfg.visuomotor, inputs=cfg.env.visual)
+
+
+def build_model(cfg: TrainConfig):
+    """The network a run trains: `AtariNetGRUPolicy` when `env.visual`, else `GraphPolicy`."""
+    from policy_node.atarinet import AtariNetGRUPolicy
+    from policy_node.model import GraphPolicy
+
+    visual = visuomotor_config(cfg)
+    return AtariNetGRUPolicy(visual) if visual is not None else GraphPolicy(model_config(cfg))
 
 
 def model_config(cfg: TrainConfig) -> ModelConfig:

@@ -179,6 +179,11 @@ class AtariNetGRUPolicy(nn.Module):
         self.actor = layer_init(nn.Linear(cfg.gru, cfg.num_actions), std=0.01)
         self.critic = layer_init(nn.Linear(cfg.gru, 1), std=1.0)
 
+    @staticmethod
+    def collate(obs: list[dict[str, np.ndarray]]) -> VisualBatch:
+        """PPO's collate function (`collate_visual`)."""
+        return collate_visual(obs)
+
     def initial_state(self, num_envs: int) -> torch.Tensor:
         """The GRU state of new episodes: zeros [1, num_envs, gru]."""
         return torch.zeros(1, num_envs, self.config.gru)

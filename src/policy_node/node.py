@@ -11,6 +11,12 @@ sampling as `dsgnav eval`), following the lockstep protocol of docs/interfaces.m
 - without a simulator (Hydra, file sources) there is no EpisodeInfo nor status: the
   `seed` parameter seeds episode 0 and `wait_for_status:=false`.
 
+An image policy (a visuomotor baseline's checkpoint, `policies.ImagePolicy`) reads no
+graph: it subscribes to `odom` and the camera or ESDF image topics its input needs
+(`policy_node.atarinet.SENSORS`), matches them to the step named by `episode/status`
+(`policy_node.frames.FrameSync`: same stamps), keeps its GRU state across the steps of an
+episode and resets it on a new one; it needs the simulator's status (lockstep).
+
 Parameters: `policy` (checkpoint path | random | bump | explorer), `greedy`, `seed`,
 `strict_observation` and `observation.*` (the observation this node is configured to
 receive; a checkpoint trained on another one is refused with one line and exit 2),
@@ -97,7 +103,12 @@ class PolicyNode(Node):
 
         from dsg_node import ros_convert
         from dsgnav.config import declare_ros_parameters
-        from policy_node.policies import make_policy, policy_rng, required_observation
+        from policy_node.policies import (
+            make_policy,
+            policy_rng,
+            required_observation,
+            required_visual,
+        )
 
         self.conv = ros_convert
         self.cfg = declare_ros_parameters(self, PolicyNodeConfig())
@@ -118,6 +129,7 @@ class PolicyNode(Node):
         self.episode = -1
         self.rng = policy_rng(self.cfg.seed)
         self.answered: set[tuple[int, int]] = set()
+        self.visual = required_visual(self.policy)
         q = topics.qos
         self.pub = self.create_publisher(
             DiscreteCommand, topics.COMMAND.name, q(topics.COMMAND.qos)
@@ -128,12 +140,15 @@ class PolicyNode(Node):
             else None
         )
         self._twist_timer = None
-        self.create_subscription(
-            GraphObservation,
-            topics.GRAPH_OBSERVATION.name,
-            self.on_observation,
-            q(topics.GRAPH_OBSERVATION.qos),
-        )
+        if self.visual:
+            self._subscribe_images(q)
+        else:
+            self.create_subscription(
+                GraphObservation,
+                topics.GRAPH_OBSERVATION.name,
+                self.on_observation,
+                q(topics.GRAPH_OBSERVATION.qos),
+            )
         self.create_subscription(
             EpisodeInfo, topics.EPISODE_INFO.name, self.on_info, q(topics.EPISODE_INFO.qos)
         )
@@ -145,13 +160,65 @@ class PolicyNode(Node):
         )
         self.get_logger().info(f"policy {self.cfg.policy} ready")
 
+    def _subscribe_images(self, q) -> None:
+        """Image policy: odometry and the sensor images of its input, matched by stamp."""
+        from nav_msgs.msg import Odometry
+        from sensor_msgs.msg import Image
+
+        from dsgnav.ros_convert import image_array, stamp_ns
+        from policy_node.atarinet import SENSORS
+        from policy_node.frames import FrameSync
+
+        if not self.cfg.wait_for_status:
+            raise ParameterError(
+                f"policy {self.cfg.policy} is an image policy: it steps with the simulator's "
+                "episode/status (wait_for_status:=true)"
+            )
+        sensors = SENSORS[self.visual]
+        self.frames = FrameSync(sensors)
+
+        def on_odom(msg: Any) -> None:
+            stamp, x, y, yaw = self.conv.odometry_pose(msg)
+            self.frames.add_frame(stamp, "pose", (x, y, yaw))
+            self.drain_frames()
+
+        self.create_subscription(Odometry, topics.ODOM.name, on_odom, q(topics.ODOM.qos))
+        for sensor in sensors:
+            topic = topics.SENSOR_TOPICS[sensor]
+
+            def on_image(msg: Any, sensor: str = sensor) -> None:
+                self.frames.add_frame(stamp_ns(msg.header.stamp), sensor, image_array(msg))
+                self.drain_frames()
+
+            self.create_subscription(Image, topic.name, on_image, q(topic.qos))
+
+    def drain_frames(self) -> None:
+        from dsgnav.ros_convert import time_msg
+        from policy_node.atarinet import pack_observation
+
+        for f in self.frames.drain(lambda ep: ep in self.seeds):
+            images = {k: v for k, v in f.frames.items() if k != "pose"}
+            obs = pack_observation(self.visual, images, f.frames["pose"])
+            self.decide_step(f.episode_id, f.step, f.collided, time_msg(f.stamp_ns), obs=obs)
+
     # ---- inputs -------------------------------------------------------------------------
 
     def on_info(self, msg: Any) -> None:
         self.seeds[int(msg.episode_id)] = int(msg.seed)
-        self.drain()
+        if self.visual:
+            self.drain_frames()
+        else:
+            self.drain()
 
     def on_status(self, msg: Any) -> None:
+        if self.visual:
+            from dsgnav.ros_convert import stamp_ns
+
+            self.frames.add_status(
+                stamp_ns(msg.header.stamp), msg.episode_id, msg.step, msg.collision, msg.done
+            )
+            self.drain_frames()
+            return
         self.collided[(int(msg.episode_id), int(msg.step))] = bool(msg.collision)
         self.drain()
 
@@ -177,9 +244,17 @@ class PolicyNode(Node):
         self.pending = keep
 
     def decide(self, msg: Any) -> None:
+        ep, step = int(msg.episode_id), int(msg.step)
+        collided = bool(self.collided.get((ep, step), False)) if step > 0 else False
+        self.decide_step(ep, step, collided, msg.header.stamp, msg=msg)
+
+    def decide_step(
+        self, ep: int, step: int, collided: bool, stamp: Any, msg: Any = None, obs: Any = None
+    ) -> None:
+        """Answer step `step` of episode `ep` (stamped `stamp`) with one command: from the
+        graph observation in `msg`, or `obs` (an image policy's)."""
         from dsgnav_msgs.msg import DiscreteCommand
 
-        ep, step = int(msg.episode_id), int(msg.step)
         if (ep, step) in self.answered:
             return
         if ep != self.episode:
@@ -191,12 +266,12 @@ class PolicyNode(Node):
             self.episode = ep
             self.answered = {k for k in self.answered if k[0] == ep}
             self.collided = {k: v for k, v in self.collided.items() if k[0] >= ep}
-        obs = self.conv.observation_from_msg(msg)
-        collided = bool(self.collided.get((ep, step), False)) if step > 0 else False
+        if obs is None:
+            obs = self.conv.observation_from_msg(msg)
         action = int(self.policy.act(obs, self.rng, collided))
         self.answered.add((ep, step))
         out = DiscreteCommand()
-        out.header.stamp = msg.header.stamp
+        out.header.stamp = stamp
         out.header.frame_id = topics.BASE_FRAME
         out.episode_id, out.step, out.action = ep, step, action
         probs = getattr(self.policy, "last_probs", None)

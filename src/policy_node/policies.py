@@ -8,7 +8,11 @@ actions in both drivers.
 Checkpoints are plain dicts of tensors and built-in types, loaded with
 `torch.load(weights_only=True)` (no pickled code runs): the weights, the model config
 and the observation config the policy was trained with, the office generator version it
-was trained on (`generator_version`), and the training state for `--resume`.
+was trained on (`generator_version`), and the training state for `--resume`. Their
+`model_kind` is `gcn` (the paper's GNN, `GraphPolicy`; a checkpoint without the field is
+one) or `visuomotor` (an image baseline, `policy_node.atarinet.AtariNetGRUPolicy`, whose
+`model_config` is a `VisuomotorConfig`); weights may be stored in float16
+(`save_checkpoint(..., half=True)`: committed image baselines) and load as float32.
 `load_checkpoint` raises `CheckpointError` with one line for a corrupt file or a wrong
 format.
 """
@@ -29,6 +33,7 @@ import torch
 from dsg_node.observation import GraphObservation, ObservationConfig
 from dsgnav.config import ConfigError, from_dict, to_dict
 from dsgnav.files import give_umask_mode
+from policy_node.atarinet import AtariNetGRUPolicy, VisuomotorConfig, collate_visual
 from policy_node.baselines import BASELINES, Policy, make_baseline
 from policy_node.model import GraphPolicy, ModelConfig
 
@@ -54,18 +59,32 @@ def sample_action(probs: np.ndarray, rng: np.random.Generator) -> int:
 # ---- checkpoints ----------------------------------------------------------------------------
 
 
+MODEL_KINDS = ("gcn", "visuomotor")
+
+
+def model_kind(model: torch.nn.Module) -> str:
+    """`visuomotor` for an image baseline, `gcn` for the graph policy."""
+    return "visuomotor" if isinstance(model, AtariNetGRUPolicy) else "gcn"
+
+
 def save_checkpoint(
     path: str | Path,
-    model: GraphPolicy,
+    model: GraphPolicy | AtariNetGRUPolicy,
     observation: ObservationConfig,
     extra: dict[str, Any] | None = None,
+    half: bool = False,
 ) -> None:
-    """Write a checkpoint atomically (temp file + rename: never a half-written file)."""
+    """Write a checkpoint atomically (temp file + rename: never a half-written file);
+    `half` stores floating-point weights in float16 (half the bytes; they load as float32)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    state = model.state_dict()
+    if half:
+        state = {k: v.half() if v.is_floating_point() else v for k, v in state.items()}
     payload = {
         "format": CHECKPOINT_FORMAT,
-        "model_state": model.state_dict(),
+        "model_kind": model_kind(model),
+        "model_state": state,
         "model_config": to_dict(model.config),
         "observation_config": to_dict(observation),
         **(extra or {}),
@@ -83,7 +102,7 @@ def save_checkpoint(
 
 @dataclass
 class Checkpoint:
-    model: GraphPolicy
+    model: GraphPolicy | AtariNetGRUPolicy
     observation: ObservationConfig
     raw: dict[str, Any]
     generator: int = 1
@@ -104,9 +123,21 @@ def load_checkpoint(path: str | Path) -> Checkpoint:
         raise CheckpointError(f"{path}: not a readable checkpoint ({e.__class__.__name__})") from e
     if not isinstance(raw, dict) or raw.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(f"{path}: not a dsgnav checkpoint (format {CHECKPOINT_FORMAT})")
+    kind = raw.get("model_kind", "gcn")
+    if kind not in MODEL_KINDS:
+        raise CheckpointError(
+            f"{path}: unknown model_kind {kind!r} (known: {', '.join(MODEL_KINDS)})"
+        )
     try:
-        model = GraphPolicy(from_dict(ModelConfig, raw["model_config"]))
-        model.load_state_dict(raw["model_state"])
+        if kind == "visuomotor":
+            model = AtariNetGRUPolicy(from_dict(VisuomotorConfig, raw["model_config"]))
+        else:
+            model = GraphPolicy(from_dict(ModelConfig, raw["model_config"]))
+        state = {
+            k: v.float() if torch.is_tensor(v) and v.dtype == torch.float16 else v
+            for k, v in raw["model_state"].items()
+        }
+        model.load_state_dict(state)
         obs = from_dict(ObservationConfig, raw["observation_config"])
         generator = int(raw.get("generator_version", 1))
     except (ConfigError, KeyError, RuntimeError, TypeError, ValueError) as e:
@@ -184,6 +215,41 @@ class GnnPolicy:
         return self.act_batch([obs], [rng])[0]
 
 
+class ImagePolicy:
+    """A visuomotor baseline from a checkpoint (AtariNet + GRU): one per episode slot, as
+    it keeps the GRU state across the steps of its episode (zeroed by `reset`).
+
+    Its observations are `policy_node.atarinet.pack_observation` of the sensor images and
+    pose; `visual` names the input (`rgb`, `rgbd_sem`, `esdf`), so a driver knows what to
+    render or subscribe to.
+    """
+
+    name = "visuomotor"
+
+    def __init__(self, model: AtariNetGRUPolicy, greedy: bool = False) -> None:
+        self.model = model.eval()
+        self.visual = model.config.inputs
+        self.greedy = greedy
+        self.state = model.initial_state(1)
+        self.last_probs = np.full(3, np.nan, np.float32)
+        self.last_value = math.nan
+
+    def reset(self, seed: int) -> None:
+        self.state = self.model.initial_state(1)
+
+    @torch.inference_mode()
+    def act(
+        self, obs: dict[str, np.ndarray], rng: np.random.Generator, collided: bool = False
+    ) -> int:
+        x = collate_visual([obs])
+        hidden, self.state = self.model.memory(x, self.state, torch.zeros(1, dtype=torch.bool))
+        probs = torch.softmax(self.model.actor(hidden), dim=-1)[0].numpy()
+        self.last_probs, self.last_value = probs, float(self.model.critic(hidden)[0, 0])
+        if self.greedy:
+            return int(np.argmax(probs))
+        return sample_action(probs, rng)
+
+
 POLICY_NAMES = (*BASELINES, "explorer")
 PRIVILEGED = ("oracle", "sweeper")
 """Reference agents that read the simulator's ground truth (`dsgnav_lab.reference`): in-process
@@ -207,9 +273,17 @@ def make_policy(spec: str, greedy: bool = False) -> Policy:
         raise CheckpointError(
             f"{spec}: neither a policy name ({', '.join(POLICY_NAMES)}) nor a checkpoint file"
         )
-    return GnnPolicy.from_checkpoint(load_checkpoint(spec), greedy=greedy)
+    ck = load_checkpoint(spec)
+    if isinstance(ck.model, AtariNetGRUPolicy):
+        return ImagePolicy(ck.model, greedy=greedy)
+    return GnnPolicy.from_checkpoint(ck, greedy=greedy)
 
 
 def required_observation(policy: Policy) -> ObservationConfig | None:
     """The observation config a policy needs (a checkpoint's), or None for any."""
     return getattr(policy, "observation_config", None)
+
+
+def required_visual(policy: Policy) -> str:
+    """The image input a policy reads (`rgb`, `rgbd_sem`, `esdf`), "" for the graph."""
+    return getattr(policy, "visual", "")

@@ -1,4 +1,4 @@
-"""`dsgnav bench sim|dsg|policy|record|loop`: the speed goals, one JSON line last.
+"""`dsgnav bench sim|dsg|policy|record|loop|train`: the speed goals, one JSON line last.
 
 The measurements live in `dsgnav_lab.bench`; handlers import them lazily so that
 `dsgnav --help` stays fast."""
@@ -22,6 +22,7 @@ def register(root: Any) -> None:
     sub = bench.add_subparsers(title="benchmarks", metavar="BENCH")
     for add in (_register_sim, _register_dsg, _register_policy, _register_record, _register_loop):
         add(sub)
+    _register_train(sub)
 
 
 def _register_sim(bench: Any) -> None:
@@ -233,4 +234,58 @@ def _cmd_bench_loop(args: argparse.Namespace) -> int:
         args.policy, args.scene, args.episodes, args.steps, args.seed, args.out, args.logs
     )
     print(json.dumps(result))
+    return 0
+
+
+def _register_train(bench: Any) -> None:
+    from dsgnav_lab.bench.train import METHOD_CONFIGS
+
+    b = bench.add_parser(
+        "train",
+        help="training steps/s of the GCN and of each image baseline (committed configs)",
+        description="Trains each method from its committed config (gcn: "
+        "configs/dsgnav_gcn.yaml, rgb / rgbd_sem / esdf: configs/baselines/*.yaml) for "
+        "--updates PPO updates after one untimed warm-up update, and reports per method the "
+        "median rollout steps/s, learner update seconds per batch and end-to-end training "
+        "steps/s. Run from the repository root (the configs are read from there).",
+    )
+    b.add_argument("--json", action="store_true", help="print only the JSON line")
+    b.add_argument(
+        "--methods",
+        default=",".join(METHOD_CONFIGS),
+        help=f"comma-separated subset of {', '.join(METHOD_CONFIGS)} (all)",
+    )
+    b.add_argument("--updates", type=int, default=3, help="timed updates per method (3)")
+    b.set_defaults(func=_bench_train)
+
+
+def _bench_train(args: argparse.Namespace) -> int:
+    from dsgnav_lab.bench.train import METHOD_CONFIGS, run_train_bench
+
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    bad = [m for m in methods if m not in METHOD_CONFIGS]
+    if bad or not methods:
+        raise CliError(
+            f"--methods: {', '.join(bad) or 'none'} not among {', '.join(METHOD_CONFIGS)}"
+        )
+    if args.updates < 1:
+        raise CliError(f"--updates: must be >= 1, got {args.updates}")
+    missing = [METHOD_CONFIGS[m] for m in methods if not Path(METHOD_CONFIGS[m]).is_file()]
+    if missing:
+        raise CliError(f"{missing[0]}: not found (run dsgnav bench train from the repository root)")
+
+    def say(msg: str) -> None:
+        if not args.json:
+            print(f"bench train: {msg}", file=sys.stderr)
+
+    r = run_train_bench(methods, args.updates, progress=say)
+    if not args.json:
+        for name, m in r["methods"].items():
+            print(
+                f"{name:9s} {m['train_steps_per_s']:8.1f} training steps/s (rollout "
+                f"{m['rollout_steps_per_s']:.0f} steps/s, update {m['update_s_per_batch']:.2f} s "
+                f"per {m['batch_size']}-step batch): "
+                f"{m['hours_per_1e6_steps']:.2f} h per 10^6 steps"
+            )
+    print(json.dumps(r))
     return 0

@@ -13,6 +13,7 @@ from dsgnav_lab.cli.options import (
     add_observation_args,
     build_policy,
     checkpoint_generator,
+    checkpoint_visual,
     eval_report,
     note_generator,
     observation_overrides,
@@ -122,9 +123,18 @@ def evaluate(
     make, obs = build_policy(policy, greedy, overrides)
     trained_on = checkpoint_generator(policy)
     note_generator(trained_on, generator)
+    visual = checkpoint_visual(policy)  # an image baseline sees rendered images, no graph
+    if visual and overrides:
+        raise CliError(
+            f"observation options ({', '.join(overrides)}) change the graph observation; "
+            f"{policy} is an image policy ({visual})"
+        )
     base = EnvConfig()
     env_cfg = EnvConfig(
-        scenes=tuple(scenes), sim=replace(base.sim, generator=generator), observation=obs
+        scenes=tuple(scenes),
+        sim=replace(base.sim, generator=generator),
+        observation=obs,
+        visual=visual,
     )
     seeds = [episode_seed(seed, i) for i in range(episodes)]
     records = []

@@ -103,6 +103,19 @@ def checkpoint_generator(spec: str) -> int | None:
         raise CliError(str(e)) from e
 
 
+def checkpoint_visual(spec: str) -> str:
+    """The image input a checkpoint policy reads (`rgb`, `rgbd_sem`, `esdf`), "" for a
+    graph policy or a named one."""
+    from policy_node.policies import POLICY_NAMES, PRIVILEGED, CheckpointError, load_checkpoint
+
+    if spec in POLICY_NAMES or spec in PRIVILEGED:
+        return ""
+    try:
+        return getattr(load_checkpoint(spec).model.config, "inputs", "")
+    except CheckpointError as e:
+        raise CliError(str(e)) from e
+
+
 def note_generator(trained_on: int | None, generator: int) -> None:
     """One stderr note when a checkpoint meets offices of another generator version."""
     import sys

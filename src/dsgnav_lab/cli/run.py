@@ -105,6 +105,7 @@ def _run(args: argparse.Namespace) -> int:
     from dsgnav_lab.cli.options import (
         build_policy,
         checkpoint_generator,
+        checkpoint_visual,
         note_generator,
         observation_overrides,
         parse_generator,
@@ -134,6 +135,12 @@ def _run(args: argparse.Namespace) -> int:
     overrides = observation_overrides(args)
     refuse_missing_action_layer(args.policy, overrides)
     _, obs = build_policy(args.policy, args.greedy, overrides)
+    visual = checkpoint_visual(args.policy)
+    if visual and overrides:
+        raise CliError(
+            f"observation options ({', '.join(overrides)}) change the graph observation; "
+            f"{args.policy} is an image policy ({visual})"
+        )
     trained_on = checkpoint_generator(args.policy)
     note_generator(trained_on, generator)
     if args.record:
@@ -154,6 +161,7 @@ def _run(args: argparse.Namespace) -> int:
         log_dir=Path(args.logs) if args.logs else None,
         cmd_vel=args.cmd_vel,
         domain_id=domain_id,
+        visual=visual,
     )
     done = [0]
 
@@ -256,6 +264,7 @@ def _run_external_source(args: argparse.Namespace, domain_id: int | None) -> int
     from dsg_node.check import GraphFileError, load_graph_file
     from dsgnav_lab.cli.options import (
         build_policy,
+        checkpoint_visual,
         observation_overrides,
         refuse_missing_action_layer,
     )
@@ -273,6 +282,12 @@ def _run_external_source(args: argparse.Namespace, domain_id: int | None) -> int
         raise CliError(f"--duration: must be > 0 seconds, got {args.duration}")
     if args.sensors:
         raise CliError("--sensors with --dsg-source: there is no simulator to render them")
+    visual = checkpoint_visual(args.policy)
+    if visual:
+        raise CliError(
+            f"--policy {args.policy}: an image policy ({visual}) reads the simulator's "
+            "images, not a scene graph: run it without --dsg-source"
+        )
     if args.record:
         raise CliError("--record with --dsg-source: record with dsgnav-record beside it")
     try:

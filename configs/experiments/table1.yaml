@@ -1,0 +1,59 @@
+# dsgnav experiment table1: the paper's Table 1 on the calibrated task: the scene-graph
+# policy against the visuomotor baselines (RGB, RGB-D + Semantics, ESDF), each trained for
+# 5 x 10^5 steps, on the test offices (docs/results/table1.md). Issue 13.
+title: Table 1 (office-5..7, generator v2)
+description: |
+  The paper's Table 1: the proposed GCN policy and the three visuomotor baselines
+  (policy_node.atarinet: AtariNet CNN, linear 512, pose, GRU 256), every method trained for
+  5 x 10^5 environment steps on the proposed model's task (configs/dsgnav_gcn.yaml:
+  office-1..4 + gen-10000..gen-10999, generator v2). Proposed: 3 training seeds (the mean
+  over them [min, max of the per-seed means]); each image baseline: one seed (issue 13's
+  budget: about 1 h RGB, 1.4 h RGB-D + Sem, 0.3 h ESDF of CPU). The committed GCN
+  (models/dsgnav_gcn) is an extra row with its own budget. Every row: office-5..7 x 50
+  episodes, episode seed 0, stochastic actions.
+  Deviations from the paper: 4 SGD epochs per batch instead of 8 (compute); 5 x 10^5
+  steps for every method (the paper trained 10^6); our offices, renderer and ESDF crop,
+  not the paper's Unity scenes; the semantic image enters as one channel of class ids /
+  25 (the paper does not say how it encoded it); 16-step GRU training sequences replayed
+  from stored states.
+
+anchors:
+  office: &office {scenes: [office-5, office-6, office-7], episodes: 50, seed: 0, generator: 2}
+
+runs:
+  proposed:
+    config: configs/dsgnav_gcn.yaml
+    seeds: [0, 1, 2]
+    overrides: {ppo: {total_steps: 500000}}
+  rgbd_sem: {config: configs/baselines/rgbd_sem.yaml, seeds: [0]}
+  rgb: {config: configs/baselines/rgb.yaml, seeds: [0]}
+  esdf: {config: configs/baselines/esdf.yaml, seeds: [0]}
+
+evals:
+  - {<<: *office, name: proposed, policy: proposed, label: Proposed (GCN 5 x 10^5)}
+  - {<<: *office, name: rgbd_sem, policy: rgbd_sem, label: RGB-D + Sem.}
+  - {<<: *office, name: rgb, policy: rgb, label: RGB}
+  - {<<: *office, name: esdf, policy: esdf, label: ESDF}
+  - {<<: *office, name: gcn_committed, policy: models/dsgnav_gcn/policy.pt, label: GCN committed (models/dsgnav_gcn; its own budget)}
+  - {<<: *office, name: explorer, policy: explorer, label: explorer (scripted)}
+  - {<<: *office, name: bump, policy: bump, label: bump (scripted)}
+  - {<<: *office, name: random, policy: random, label: random}
+  - {<<: *office, name: sweeper, policy: sweeper, label: sweeper (privileged)}
+  - {<<: *office, name: oracle, policy: oracle, label: oracle (privileged)}
+
+table:
+  kind: metrics
+  columns: [targets_found_pct, collisions, area_explored, path_length]
+  diagnostics: true
+  paper:
+    # Ravichandran et al. (ICRA 2022), Table 1, on their offices
+    proposed: {targets_found_pct: [44.2, 42.7, 45.7], collisions: [90.0, 84.3, 95.6], area_explored: [59.1, 57.7, 60.5]}
+    rgbd_sem: {targets_found_pct: [39.7, 38.4, 40.8], collisions: [45.3, 41.7, 48.8], area_explored: [53.3, 52.4, 54.3]}
+    rgb: {targets_found_pct: [38.4, 37.4, 39.4], collisions: [82.4, 78.2, 86.3], area_explored: [50.0, 48.9, 51.1]}
+    esdf: {targets_found_pct: [31.6, 30.3, 32.9], collisions: [197.5, 190.7, 204.2], area_explored: [38.6, 37.3, 39.8]}
+  note: |
+    "paper": the paper's agents on its own offices (not these), for the ordering
+    (proposed > RGB-D + Sem. > RGB > ESDF).
+
+figures:
+  - {kind: curves, spread: true, runs: [proposed, rgbd_sem, rgb, esdf], out: table1_curves.png}
