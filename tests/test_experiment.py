@@ -267,6 +267,24 @@ def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
         assert f"{jobs} jobs, {jobs} to run" in out and "estimated CPU time" in out
 
 
+def test_evaluations_run_as_soon_as_their_trainings_are_done(tmp_path: Path, monkeypatch) -> None:
+    from dsgnav_lab.experiment import _results_first, plan
+
+    monkeypatch.chdir(REPO)
+    jobs = plan("ablations", tmp_path).jobs
+    order = [f"{j.kind} {j.name}" for j in _results_first(jobs)]
+    assert sorted(order) == sorted(f"{j.kind} {j.name}" for j in jobs)
+    assert order[:2] == ["eval explorer", "eval sweeper"]  # need no training
+    assert order[2:6] == [
+        "train proposed-seed0",
+        "eval proposed-seed0",
+        "train proposed-seed1",
+        "eval proposed-seed1",
+    ]
+    trains = [o for o in order if o.startswith("train")]
+    assert trains == [f"train {j.name}" for j in jobs if j.kind == "train"]  # order kept
+
+
 @pytest.mark.slow
 def test_parallel_jobs_stop_on_ctrl_c_and_resume(tmp_path: Path) -> None:
     """--jobs 2: both runs train side by side in child processes; SIGINT stops them with

@@ -80,3 +80,28 @@ def test_ppo_learns_to_read_the_action_nodes(one_torch_thread) -> None:
     accuracy = float(np.mean(greedy == np.array([t for _, t in env.pool])))
     assert np.mean(history[:2]) < 0.6
     assert np.mean(history[-3:]) > 0.75 and accuracy >= 0.8  # chance: 1/3
+
+
+def test_a_training_run_is_its_seed(tmp_path, one_torch_thread) -> None:
+    """`dsgnav train` twice from one config: the same weights (the initial ones included:
+    they were once drawn before the seed was set, so each run started elsewhere); another
+    seed, other weights."""
+    from dsgnav.config import replace
+    from dsgnav_lab.train import run_training
+    from dsgnav_lab.train_config import TrainConfig
+
+    cfg = TrainConfig()
+    cfg = replace(
+        cfg,
+        ppo=replace(cfg.ppo, total_steps=512, num_envs=2, batch_size=256, minibatch_size=128),
+        torch_threads=1,
+    )
+    other = replace(cfg, ppo=replace(cfg.ppo, seed=1))
+    weights = []
+    for i, c in enumerate((cfg, cfg, other)):
+        run_training(c, tmp_path / str(i), quiet=True)
+        weights.append(
+            torch.load(tmp_path / str(i) / "policy.pt", weights_only=True)["model_state"]
+        )
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+    assert not all(torch.equal(weights[0][k], weights[2][k]) for k in weights[0])

@@ -915,7 +915,7 @@ def run(p: Plan, jobs: int = 1, quiet: bool = False) -> list[Job]:
     """Do every job that is not done (trainings before the evaluations that need them);
     returns the jobs that failed (--jobs > 1) or were skipped because a dependency failed."""
     states = {j.name + j.kind: job_state(j, p.name) for j in p.jobs}
-    todo = [j for j in p.jobs if not states[j.name + j.kind].done]
+    todo = _results_first([j for j in p.jobs if not states[j.name + j.kind].done])
     in_main = hasattr(signal, "SIGTERM") and _is_main_thread()
     old = signal.signal(signal.SIGTERM, _interrupt) if in_main else None
     try:
@@ -933,6 +933,28 @@ def run(p: Plan, jobs: int = 1, quiet: bool = False) -> list[Job]:
     finally:
         if old is not None:
             signal.signal(signal.SIGTERM, old)
+
+
+def _results_first(todo: list[Job]) -> list[Job]:
+    """`todo` with each evaluation moved up to just after the last training it needs (the
+    trainings keep their order; one that needs none goes first), so a row's result comes
+    as soon as it can."""
+    todo_ids = {id(j) for j in todo}
+    evals = [j for j in todo if j.kind == "eval"]
+    out: list[Job] = []
+
+    def add_ready() -> None:
+        nonlocal evals
+        placed = {id(j) for j in out}
+        ready = [e for e in evals if all(id(d) in placed or id(d) not in todo_ids for d in e.deps)]
+        out.extend(ready)
+        evals = [e for e in evals if e not in ready]
+
+    add_ready()
+    for t in (j for j in todo if j.kind != "eval"):
+        out.append(t)
+        add_ready()
+    return out + evals
 
 
 def _is_main_thread() -> bool:
@@ -956,7 +978,9 @@ def _run_parallel(p: Plan, todo: list[Job], n: int, quiet: bool) -> list[Job]:
 
     try:
         while waiting or running:
-            for job in list(waiting):
+            # an evaluation whose trainings are done goes before any training: its row
+            # (minutes) is on the page hours before the last training ends
+            for job in sorted(waiting, key=lambda j: j.kind != "eval"):
                 if any(d in failed for d in job.deps):
                     waiting.remove(job)
                     failed.append(job)

@@ -20,7 +20,7 @@ import torch
 
 from dsgnav.config import ConfigError, load_yaml, save_yaml, to_dict
 from dsgnav_lab.env import ObjectSearchVectorEnv
-from dsgnav_lab.ppo import make_optimizer, train
+from dsgnav_lab.ppo import make_optimizer, seed_everything, train
 from dsgnav_lab.train_config import TrainConfig, build_model
 from policy_node.policies import load_checkpoint, model_kind, save_checkpoint
 
@@ -121,6 +121,7 @@ def run_training(
     out = Path(out)
     ckpt_path = out / "checkpoint.pt"
     torch.set_num_threads(max(1, cfg.torch_threads))
+    seed_everything(cfg.ppo.seed)  # the initial weights are the seed's (not the process's)
     model = build_model(cfg)  # the GNN, or an image baseline when env.visual is set
     optimizer = make_optimizer(model, cfg.ppo.learning_rate, cfg.ppo.adam_eps)
     start_update, start_step = 0, 0
