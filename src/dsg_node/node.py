@@ -32,8 +32,10 @@ import sys
 from rclpy.node import Node
 
 from dsg_node.lockstep import Lockstep, Pose, Start, Step
+from dsgnav import steptime
 from dsgnav.ros_convert import stamp_ns
 from dsgnav.rosnode import ParameterError, refuse_parameter_changes, run_node
+from dsgnav.steptime import phase
 
 PROG = "dsgnav-dsg"
 FREE_SPACES = ("auto", "esdf", "occupancy", "place_balls")
@@ -315,11 +317,16 @@ class DsgNode(Node):
     def observe(
         self, episode_id: int, step: int, stamp: int, x: float, y: float, yaw: float
     ) -> None:
-        obs = self.builder.observe(x, y, yaw)
+        with phase("observe"):
+            obs = self.builder.observe(x, y, yaw)
         obs.step = int(step)
-        self.obs_pub.publish(self.conv.observation_to_msg(obs, episode_id, stamp, self.config.hops))
+        with phase("convert"):
+            msg = self.conv.observation_to_msg(obs, episode_id, stamp, self.config.hops)
+        with phase("publish"):
+            self.obs_pub.publish(msg)
         self.last_obs, self.last_pose, self.last_stamp = obs, (x, y, yaw), stamp
         self.dirty = True
+        steptime.step()
 
     # ---- throttled outputs --------------------------------------------------------------
 

@@ -99,6 +99,9 @@ def run_node(
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        from dsgnav import steptime
+
+        steptime.dump(node.get_name())  # `dsgnav bench loop`'s breakdown, when asked for
         node.destroy_node()
         rclpy.try_shutdown()
     return 0

@@ -65,6 +65,8 @@ class RunSpec:
     extra_params: dict[str, dict[str, Any]] = field(default_factory=dict)
     domain_id: int | None = None
     """ROS domain of the run; None takes a free one (`dsgnav_lab.domains`)"""
+    env: dict[str, str] = field(default_factory=dict)
+    """environment variables set for every node (`dsgnav bench loop`'s step timing)"""
 
     def sim_sensors(self) -> tuple[str, ...]:
         """Sensors sim_node renders: `sensors`, else those the record profile holds (images
@@ -146,8 +148,11 @@ class _Driver:
         from dsgnav_msgs.msg import EpisodeStatus
         from dsgnav_msgs.srv import ResetEpisode
 
+        from dsgnav.steptime import ENV, StepTimes
+
         self.rclpy = rclpy
         self.launch, self.spec = launch, spec
+        self.times = StepTimes(spec.env.get(ENV))  # `dsgnav bench loop`'s breakdown
         self.node = rclpy.create_node("dsgnav_run")
         self.reset = self.node.create_client(ResetEpisode, topics.RESET_EPISODE.name)
         self.statuses: dict[int, list[Any]] = {}
@@ -164,6 +169,7 @@ class _Driver:
     def _on_status(self, msg: Any) -> None:
         self.statuses.setdefault(int(msg.episode_id), []).append(msg)
         self.last_progress = time.monotonic()
+        self.times.step()
         if self.on_step is not None:
             self.on_step(msg)
 
@@ -260,6 +266,7 @@ class _Driver:
         )
 
     def close(self) -> None:
+        self.times.dump("launcher")
         self.node.destroy_node()
 
 
@@ -273,7 +280,8 @@ def run_node_graph(
     import rclpy
 
     lock = acquire_domain(spec.domain_id)
-    launch = Launch(spec.node_specs(), spec.log_dir, env={DOMAIN_ENV: str(lock.domain_id)})
+    env = {**spec.env, DOMAIN_ENV: str(lock.domain_id)}
+    launch = Launch(spec.node_specs(), spec.log_dir, env=env)
     records: list[EpisodeRecord] = []
     from dsgnav.dds import ensure_profile
 

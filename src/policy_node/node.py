@@ -30,7 +30,7 @@ import numpy as np
 from rclpy.node import Node
 
 from dsg_node.observation import ObservationConfig
-from dsgnav import topics
+from dsgnav import steptime, topics
 from dsgnav.config import to_dict
 from dsgnav.rosnode import ParameterError, refuse_parameter_changes, run_node
 
@@ -191,9 +191,11 @@ class PolicyNode(Node):
             self.episode = ep
             self.answered = {k for k in self.answered if k[0] == ep}
             self.collided = {k: v for k, v in self.collided.items() if k[0] >= ep}
-        obs = self.conv.observation_from_msg(msg)
+        with steptime.phase("convert"):
+            obs = self.conv.observation_from_msg(msg)
         collided = bool(self.collided.get((ep, step), False)) if step > 0 else False
-        action = int(self.policy.act(obs, self.rng, collided))
+        with steptime.phase("policy"):
+            action = int(self.policy.act(obs, self.rng, collided))
         self.answered.add((ep, step))
         out = DiscreteCommand()
         out.header.stamp = msg.header.stamp
@@ -204,7 +206,9 @@ class PolicyNode(Node):
             np.asarray(probs, np.float32) if probs is not None else np.zeros(0, np.float32)
         )
         out.value = float(getattr(self.policy, "last_value", math.nan))
-        self.pub.publish(out)
+        with steptime.phase("publish"):
+            self.pub.publish(out)
+        steptime.step()
         if self.twist_pub is not None:
             self.start_primitive(action)
 

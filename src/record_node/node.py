@@ -27,6 +27,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dsgnav import steptime
 from dsgnav import topics as T
 from record_node.bag import BagError, default_bag_name
 from record_node.definitions import qos_profiles
@@ -105,7 +106,7 @@ class Recorder:
             resolved: list[str] = []  # filled once the subscription exists (before spinning)
             deep = dataclasses.replace(spec, depth=max(spec.depth, RECORD_DEPTH))
             sub = node.create_subscription(
-                _message_class(typ), name, self._callback(resolved), qos(deep), raw=True
+                _message_class(typ), name, self._callback(resolved, name), qos(deep), raw=True
             )
             resolved.append(sub.topic_name)  # the fully qualified name, as rosbag2 records
             self.bag.add_topic(sub.topic_name, typ, qos_profiles(spec))
@@ -113,8 +114,10 @@ class Recorder:
         self._writer = threading.Thread(target=self._write_loop, name="bag-writer", daemon=True)
         self._writer.start()
 
-    def _callback(self, resolved: list[str]):
+    def _callback(self, resolved: list[str], name: str):
         put = self._queue.put
+        # one lockstep step per status, for `dsgnav bench loop`'s breakdown
+        mark = steptime.step if name.lstrip("/") == T.EPISODE_STATUS.name else None
 
         def on_message(data: bytes, info) -> None:
             recv = int(info.get("received_timestamp", 0)) or time.time_ns()
@@ -123,6 +126,8 @@ class Recorder:
                 return
             put((resolved[0], data, recv, int(info.get("source_timestamp", 0))))
             self.received += 1
+            if mark is not None:
+                mark()
 
         return on_message
 
@@ -202,6 +207,7 @@ def run(args: list[str] | None = None) -> int:
     for s in rec._subs:
         node.destroy_subscription(s)
     counts = rec.close()
+    steptime.dump("recorder")
     secs = time.monotonic() - t0
     total = sum(counts.values())
     lines = [f"  {n}: {c}" for n, c in counts.items()]

@@ -25,8 +25,10 @@ import sys
 
 from rclpy.node import Node
 
+from dsgnav import steptime
 from dsgnav.ros_convert import dsg_update_msg, esdf_slice_msg
 from dsgnav.rosnode import ParameterError, refuse_parameter_changes, run_node
+from dsgnav.steptime import phase
 
 PROG = "dsgnav-sim"
 MODES = ("lockstep", "realtime")
@@ -159,13 +161,22 @@ class SimNode(Node):
         metrics = self.sim.metrics
         stamp = self.stamp_ns(metrics.steps)
         self.last_stamp_ns = stamp
-        self.odom_pub.publish(conv.odometry_msg(self.sim.odometry(), stamp))
-        self.imu_pub.publish(conv.imu_msg(self.sim.imu(), self.sim.pose[2], stamp))
+        with phase("convert"):
+            odom = conv.odometry_msg(self.sim.odometry(), stamp)
+            imu = conv.imu_msg(self.sim.imu(), self.sim.pose[2], stamp)
+        with phase("publish"):
+            self.odom_pub.publish(odom)
+            self.imu_pub.publish(imu)
         if self.image_pubs:
-            for sensor, image in self.sim.render(tuple(self.image_pubs)).items():
-                self.image_pubs[sensor].publish(conv.image_msg(sensor, image, stamp))
-        self.status_pub.publish(
-            conv.episode_status_msg(
+            with phase("render"):
+                images = self.sim.render(tuple(self.image_pubs))
+            for sensor, image in images.items():
+                with phase("convert"):
+                    msg = conv.image_msg(sensor, image, stamp)
+                with phase("publish"):
+                    self.image_pubs[sensor].publish(msg)
+        with phase("convert"):
+            status = conv.episode_status_msg(
                 self.episode_id,
                 action,
                 reward,
@@ -175,12 +186,15 @@ class SimNode(Node):
                 metrics,
                 stamp,
             )
-        )
+        with phase("publish"):
+            self.status_pub.publish(status)
 
     def step(self, action: int) -> None:
-        result = self.sim.step(action)
+        with phase("sim"):
+            result = self.sim.step(action)
         self.episode_return += result.reward
         self.publish_step(action, result.reward, result.collision, result.done)
+        steptime.step()
 
     # ---- callbacks ----------------------------------------------------------------------
 

@@ -23,6 +23,8 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+from dsgnav.steptime import ENV, read_breakdown
+
 WARMUP_STEPS = 10
 # Every per-step stream of the default record profile; all lead with a std_msgs/Header.
 PER_STEP_TOPICS = (
@@ -88,6 +90,40 @@ def count_bag(bag: Path, steps: list[int], step_dt_s: float) -> dict[str, Any]:
     }
 
 
+def _relay_spec(spec: Any, messages: Path, bag: Path, times: Path) -> Any:
+    """`spec` with the relay's three roles in place of sim_node, dsg_node and policy_node
+    (the same names, steps and step length; the same recorder, into `bag`)."""
+    import dataclasses
+
+    from dsgnav_lab.launch import NodeSpec
+    from dsgnav_lab.node_graph import RunSpec
+    from sim_node.sim import SimConfig
+
+    relay_params = {
+        "messages": str(messages),
+        "max_steps": int(spec.extra_params["sim_node"]["max_steps"]),
+        "step_dt_s": float(SimConfig().step_dt_s),
+    }
+
+    class RelaySpec(RunSpec):
+        def node_specs(self) -> list[NodeSpec]:
+            out = []
+            for node in super().node_specs():
+                if node.name in ("sim_node", "dsg_node", "policy_node"):
+                    module = "dsgnav_lab.bench.relay"
+                    node = NodeSpec(node.name, module, dict(relay_params), [node.name])
+                out.append(node)
+            return out
+
+    fields = {f.name: getattr(spec, f.name) for f in dataclasses.fields(spec)}
+    fields.update(record=bag, env={**spec.env, ENV: str(times)})
+    return RelaySpec(**fields)
+
+
+def _rate(c: dict[str, Any]) -> float:
+    return round(c["steady_steps"] / c["steady_s"], 1) if c["steady_s"] else 0.0
+
+
 def run_bench_loop(
     policy: str = "random",
     scene: str = "office-5",
@@ -96,17 +132,22 @@ def run_bench_loop(
     seed: int = 0,
     out: str | None = None,
     logs: str | None = None,
+    ceiling: bool = True,
 ) -> dict[str, Any]:
-    """One recorded node-graph run; the numbers of `dsgnav bench loop`."""
+    """One recorded node-graph run, then (`ceiling`) the relay of the same traffic; the
+    numbers of `dsgnav bench loop`, with each role's ms per step."""
     from tqdm import tqdm
 
+    from dsgnav_lab.bench.relay import pick_messages
     from dsgnav_lab.cli.options import build_policy
     from dsgnav_lab.node_graph import RunSpec, run_node_graph
+    from record_node.reader import read_raw
     from sim_node.sim import SimConfig
 
     _, obs = build_policy(policy, False, {})
     tmp = tempfile.TemporaryDirectory(prefix="dsgnav_bench_loop_")
-    bag = Path(out) if out else Path(tmp.name) / "bag"
+    work = Path(tmp.name)
+    bag = Path(out) if out else work / "bag"
     spec = RunSpec(
         policy=policy,
         scene=scene,
@@ -116,17 +157,30 @@ def run_bench_loop(
         record=bag,
         log_dir=Path(logs) if logs else None,
         extra_params={"sim_node": {"max_steps": steps}},
+        env={ENV: str(work / "times")},
     )
-    bar = tqdm(total=episodes, unit="episode", disable=not sys.stderr.isatty())
+    bar = tqdm(
+        total=episodes * (2 if ceiling else 1), unit="episode", disable=not sys.stderr.isatty()
+    )
     t0 = time.monotonic()
     try:
         records = run_node_graph(spec, on_episode=lambda r: bar.update())
+        wall = time.monotonic() - t0
+        ran = [len(r.actions) for r in records]
+        dt = SimConfig().step_dt_s
+        c = count_bag(bag, ran, dt)
+        relay = None
+        if ceiling:
+            sizes = pick_messages(read_raw(bag), work / "messages")
+            rspec = _relay_spec(spec, work / "messages", work / "relay_bag", work / "relay_times")
+            if rspec.log_dir is not None:
+                rspec.log_dir = rspec.log_dir / "relay"
+            relayed = run_node_graph(rspec, on_episode=lambda r: bar.update())
+            relay = count_bag(work / "relay_bag", [len(r.actions) for r in relayed], dt)
     finally:
         bar.close()
-    wall = time.monotonic() - t0
-    ran = [len(r.actions) for r in records]
-    c = count_bag(bag, ran, SimConfig().step_dt_s)
     size = sum(f.stat().st_size for f in bag.glob("*.mcap"))
+    rate = _rate(c)
     result = {
         "bench": "loop",
         "policy": policy,
@@ -134,13 +188,23 @@ def run_bench_loop(
         "episodes": episodes,
         "steps": sum(ran),
         "profile": "default",
-        "steps_per_s": round(c["steady_steps"] / c["steady_s"], 1) if c["steady_s"] else 0.0,
+        "steps_per_s": rate,
         "wall_steps_per_s": round(sum(ran) / wall, 1),
         "wall_s": round(wall, 1),
         "dropped": c["dropped"],
         "dropped_per_topic": c["dropped_per_topic"],
         "recorded": sum(c["counts"].values()),
         "bag_mb_per_episode": round(size / max(1, episodes) / 1e6, 2),
+        "breakdown_ms_per_step": read_breakdown(work / "times"),
     }
+    if relay is not None:
+        ceil = _rate(relay)
+        result.update(
+            ceiling_steps_per_s=ceil,
+            ratio_to_ceiling=round(rate / ceil, 3) if ceil else 0.0,
+            ceiling_dropped=relay["dropped"],
+            ceiling_message_bytes=sizes,
+            ceiling_breakdown_ms_per_step=read_breakdown(work / "relay_times"),
+        )
     tmp.cleanup()
     return result

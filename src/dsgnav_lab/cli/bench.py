@@ -204,8 +204,10 @@ def _register_loop(bench: Any) -> None:
         "loop",
         help="lockstep steps/s through ROS while recording; messages dropped",
         description="Runs the node graph (sim, dsg, policy, recorder: default profile) for "
-        "a few episodes and prints steady-state lockstep steps/s and the messages the "
-        "publishers sent that are missing from the bag (one JSON line last).",
+        "a few episodes and prints steady-state lockstep steps/s, the messages the "
+        "publishers sent that are missing from the bag and each role's ms per step; then "
+        "the same processes, topics, QoS and message sizes with no work (a relay of "
+        "pre-built messages): ceiling_steps_per_s and ratio_to_ceiling (one JSON line last).",
     )
     p.add_argument("--policy", default="random", help="random | bump | explorer | checkpoint")
     p.add_argument("--scene", default="office-5")
@@ -214,6 +216,11 @@ def _register_loop(bench: Any) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default=None, help="keep the bag here (default: a temp dir)")
     p.add_argument("--logs", default=None, help="keep each node's output in DIR/NAME.log")
+    p.add_argument(
+        "--no-ceiling",
+        action="store_true",
+        help="skip the relay (the same processes and traffic, no work) run after the loop",
+    )
     p.add_argument("--json", action="store_true", help="(the JSON line is always printed)")
     p.set_defaults(func=_cmd_bench_loop)
 
@@ -230,7 +237,14 @@ def _cmd_bench_loop(args: argparse.Namespace) -> int:
 
     refuse_privileged(args.policy)
     result = run_bench_loop(
-        args.policy, args.scene, args.episodes, args.steps, args.seed, args.out, args.logs
+        args.policy,
+        args.scene,
+        args.episodes,
+        args.steps,
+        args.seed,
+        args.out,
+        args.logs,
+        ceiling=not args.no_ceiling,
     )
     print(json.dumps(result))
     return 0

@@ -1,0 +1,137 @@
+"""Where a node's lockstep step goes: `dsgnav bench loop`'s per-role breakdown.
+
+Off unless the environment names a folder in `DSGNAV_STEP_TIMES` (the bench sets it for
+the processes it launches); then a node process
+
+- times named phases of its callbacks in main-thread CPU (`phase("publish")`, ...);
+- calls `step()` when it has handled one lockstep step: the totals are kept from the
+  first step to the last only (start-up and the idle tail after the run stay out);
+- at shutdown `dump(role)` writes `DIR/ROLE.json`: per phase its total, `other` (the
+  main thread's CPU outside the phases: the executor, taking and deserialising messages,
+  callback glue), `wait` (wall minus main-thread CPU: blocked on the others, or on a core),
+  `process_cpu` (every thread: DDS, a writer thread) and the step count.
+
+Main-thread CPU (`time.thread_time_ns`) rather than wall time inside the phases, so that
+the parts add up to the wall time exactly even on a loaded machine (being preempted
+counts as waiting). Disabled, `phase` is a shared no-op context and `step` returns at
+once, so nodes keep the calls in their hot paths. Nothing here imports rclpy.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections import defaultdict
+from contextlib import AbstractContextManager, nullcontext
+from pathlib import Path
+from typing import Any
+
+ENV = "DSGNAV_STEP_TIMES"
+_NULL = nullcontext()
+
+
+class _Phase(AbstractContextManager):
+    """Adds the main-thread CPU of its body to one phase's pending total."""
+
+    __slots__ = ("times", "name", "t0")
+
+    def __init__(self, times: StepTimes, name: str) -> None:
+        self.times, self.name, self.t0 = times, name, 0
+
+    def __enter__(self) -> _Phase:
+        self.t0 = time.thread_time_ns()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.times.pending[self.name] += time.thread_time_ns() - self.t0
+
+
+class StepTimes:
+    """Per-phase totals of one process, committed at each `step()`."""
+
+    def __init__(self, out_dir: str | None) -> None:
+        self.out_dir = Path(out_dir) if out_dir else None
+        self.pending: dict[str, int] = defaultdict(int)
+        self.totals: dict[str, int] = defaultdict(int)
+        self.steps = 0
+        self.first: tuple[int, int, int] | None = None  # (wall, thread cpu, process cpu)
+        self.last: tuple[int, int, int] | None = None
+
+    @property
+    def enabled(self) -> bool:
+        return self.out_dir is not None
+
+    def phase(self, name: str) -> AbstractContextManager:
+        """A context timing its body as phase `name` (a no-op when disabled)."""
+        return _Phase(self, name) if self.out_dir is not None else _NULL
+
+    def step(self) -> None:
+        """One lockstep step handled: commit what was timed since the previous one."""
+        if self.out_dir is None:
+            return
+        now = (time.perf_counter_ns(), time.thread_time_ns(), time.process_time_ns())
+        if self.first is None:
+            self.first = now  # the window opens here: what came before is start-up
+        else:
+            self.steps += 1
+            for k, v in self.pending.items():
+                self.totals[k] += v
+        self.pending.clear()
+        self.last = now
+
+    def summary(self) -> dict[str, Any]:
+        """Totals in ms over the window and per step (what `dump` writes)."""
+        out: dict[str, Any] = {"steps": self.steps}
+        if self.first is None or self.last is None or self.steps == 0:
+            return out
+        wall, cpu, proc = (b - a for a, b in zip(self.first, self.last, strict=True))
+        phases = dict(self.totals)
+        phases["other"] = max(0, cpu - sum(self.totals.values()))
+        phases["wait"] = max(0, wall - cpu)
+        out["wall_ms"] = wall / 1e6
+        out["process_cpu_ms"] = proc / 1e6
+        out["phases_ms"] = {k: v / 1e6 for k, v in phases.items()}
+        return out
+
+    def dump(self, role: str) -> None:
+        """Write DIR/ROLE.json (nothing when disabled)."""
+        if self.out_dir is None:
+            return
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        (self.out_dir / f"{role}.json").write_text(json.dumps(self.summary()))
+
+
+TIMES = StepTimes(os.environ.get(ENV) or None)
+"""This process's timer, from the environment at import."""
+
+
+def phase(name: str) -> AbstractContextManager:
+    """`TIMES.phase(name)`."""
+    return TIMES.phase(name)
+
+
+def step() -> None:
+    """`TIMES.step()`."""
+    TIMES.step()
+
+
+def dump(role: str) -> None:
+    """`TIMES.dump(role)`."""
+    TIMES.dump(role)
+
+
+def read_breakdown(out_dir: Path) -> dict[str, dict[str, Any]]:
+    """Per role (file name) its ms per step: each phase, `other`, `wait`, `total` (the
+    wall time per step) and `process_cpu` (every thread of the process)."""
+    roles: dict[str, dict[str, Any]] = {}
+    for path in sorted(Path(out_dir).glob("*.json")):
+        s = json.loads(path.read_text())
+        n = s.get("steps", 0)
+        if not n or "phases_ms" not in s:
+            continue
+        per = {k: round(v / n, 4) for k, v in s["phases_ms"].items()}
+        per["total"] = round(s["wall_ms"] / n, 4)
+        per["process_cpu"] = round(s["process_cpu_ms"] / n, 4)
+        roles[path.stem] = per
+    return roles
