@@ -53,6 +53,21 @@ def refuse_parameter_changes(node: Any, prog: str) -> None:
     node.add_on_set_parameters_callback(on_set_parameters)
 
 
+def make_executor() -> Any:
+    """The executor every dsgnav node spins in: rclpy's events executor (callbacks
+    dispatched from C++ as events arrive) where this rclpy has it, else the
+    single-threaded one. The single-threaded executor rebuilds its wait set in Python on
+    every wake-up, about as much CPU per lockstep step as a node's own work on a 2-core
+    machine (`dsgnav bench loop`); callbacks still run one at a time, in one thread."""
+    try:
+        from rclpy.experimental import EventsExecutor
+    except ImportError:
+        from rclpy.executors import SingleThreadedExecutor
+
+        return SingleThreadedExecutor()
+    return EventsExecutor()
+
+
 def run_node(
     prog: str, description: str, make_node: Callable[[], Any], args: list[str] | None = None
 ) -> int:
@@ -94,11 +109,15 @@ def run_node(
         print(f"{prog}: error: {e}", file=sys.stderr)
         rclpy.try_shutdown()
         return EXIT_BAD_INPUT
+    executor = make_executor()
     try:
-        rclpy.spin(node)
+        executor.add_node(node)
+        while rclpy.ok():  # spin_once: this rclpy's EventsExecutor.spin() misses services
+            executor.spin_once(timeout_sec=1.0)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()
         from dsgnav import steptime
 
         steptime.dump(node.get_name())  # `dsgnav bench loop`'s breakdown, when asked for

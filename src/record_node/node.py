@@ -189,6 +189,8 @@ def run(args: list[str] | None = None) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
         return EXIT_BAD_CONFIG
+    # not dsgnav.rosnode.make_executor()'s events executor: this rclpy's fails on callbacks
+    # that take the message info, where the bag's times come from
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     log.info(f"recording {len(rec.bag.topics)} topics to {rec.path}")
