@@ -6,7 +6,8 @@ docs/interfaces.md: every message of one step carries the same simulated stamp
 
 - `reset_episode` (and the start-up reset from the `scene` / `seed` parameters) resets the
   simulator and publishes, in this order: `esdf/slice` when the scene changed,
-  `dsg/ground_truth`, `episode/info`, the step-0 sensors and `episode/status` (step 0).
+  `dsg/ground_truth`, `episode/info`, then step 0: odometry, IMU, `episode/status`, and
+  last the images (the recorder's alone, so their rendering overlaps the other nodes).
 - lockstep mode: one step per `command` whose (episode_id, step) is the current one;
   stale or duplicate commands are ignored.
 - realtime mode: a timer steps at `rate` Hz with the latest command; stamps still follow
@@ -156,7 +157,9 @@ class SimNode(Node):
         return info
 
     def publish_step(self, action: int, reward: float, collision: bool, done: bool) -> None:
-        """Sensors of the current pose, then the status, all with the step's stamp."""
+        """Odometry, IMU and the status first (what dsg_node and policy_node wait on), then
+        the images, all with the step's stamp: rendering and publishing the images, which
+        only the recorder reads, overlap the other nodes' work on this step."""
         conv = self.conv
         metrics = self.sim.metrics
         stamp = self.stamp_ns(metrics.steps)
@@ -164,18 +167,6 @@ class SimNode(Node):
         with phase("convert"):
             odom = conv.odometry_msg(self.sim.odometry(), stamp)
             imu = conv.imu_msg(self.sim.imu(), self.sim.pose[2], stamp)
-        with phase("publish"):
-            self.odom_pub.publish(odom)
-            self.imu_pub.publish(imu)
-        if self.image_pubs:
-            with phase("render"):
-                images = self.sim.render(tuple(self.image_pubs))
-            for sensor, image in images.items():
-                with phase("convert"):
-                    msg = conv.image_msg(sensor, image, stamp)
-                with phase("publish"):
-                    self.image_pubs[sensor].publish(msg)
-        with phase("convert"):
             status = conv.episode_status_msg(
                 self.episode_id,
                 action,
@@ -187,7 +178,17 @@ class SimNode(Node):
                 stamp,
             )
         with phase("publish"):
+            self.odom_pub.publish(odom)
+            self.imu_pub.publish(imu)
             self.status_pub.publish(status)
+        if self.image_pubs:
+            with phase("render"):
+                images = self.sim.render(tuple(self.image_pubs))
+            for sensor, image in images.items():
+                with phase("convert"):
+                    msg = conv.image_msg(sensor, image, stamp)
+                with phase("publish"):
+                    self.image_pubs[sensor].publish(msg)
 
     def step(self, action: int) -> None:
         with phase("sim"):

@@ -104,15 +104,15 @@ class _Relay:
         )
 
 
-# sim_node's per-step order: odometry, IMU, images, then the status
+# sim_node's per-step order: odometry, IMU, the status, then the images
 SIM_STEP_TOPICS = (
     topics.ODOM,
     topics.IMU,
+    topics.EPISODE_STATUS,
     topics.RGB,
     topics.DEPTH,
     topics.SEMANTIC,
     topics.ESDF_CROP,
-    topics.EPISODE_STATUS,
 )
 
 
