@@ -27,7 +27,7 @@ from dsg_node.observation import GraphObservation
 from dsg_node.prune import gcn_coefficients
 from dsgnav import topics
 from dsgnav.layers import OBJECTS, PLACES, ROOMS
-from dsgnav.ros_convert import dsg_update_msg, stamp_ns, time_msg
+from dsgnav.ros_convert import dsg_update_msg, packed, stamp_ns, time_msg
 
 
 def as_array(values: Any, dtype) -> np.ndarray:
@@ -86,12 +86,12 @@ def observation_to_msg(
     msg.num_nodes = n
     msg.num_features = int(obs.features.shape[1])
     msg.num_action_nodes = int(obs.num_action_nodes)
-    msg.features = np.ascontiguousarray(obs.features, dtype=np.float32).ravel()
-    msg.node_layer = np.ascontiguousarray(obs.node_layer, dtype=np.uint8).tobytes()
-    msg.node_ids = np.ascontiguousarray(obs.node_ids, dtype=np.uint64)
+    msg.features = packed(obs.features, "f", np.float32)
+    msg.node_layer = packed(obs.node_layer, "B", np.uint8)
+    msg.node_ids = packed(obs.node_ids, "Q", np.uint64)
     msg.num_edges = e
-    msg.edge_index = np.ascontiguousarray(obs.edge_index, dtype=np.uint32).ravel()
-    msg.edge_weight = np.ascontiguousarray(obs.edge_weight, dtype=np.float32)
+    msg.edge_index = packed(obs.edge_index, "I", np.uint32)
+    msg.edge_weight = packed(obs.edge_weight, "f", np.float32)
     msg.pruned = bool(obs.pruned)
     msg.receptive_hops = int(hops) if obs.pruned else 0
     if full_num_nodes is None:

@@ -9,6 +9,7 @@ without the interface packages (offline bag tools).
 
 from __future__ import annotations
 
+import array
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -19,6 +20,18 @@ if TYPE_CHECKING:
     from builtin_interfaces.msg import Time
     from dsgnav_msgs.msg import EsdfSlice
     from hydra_msgs.msg import DsgUpdate
+
+
+def packed(values: Any, typecode: str, dtype: Any) -> array.array:
+    """A message array field (`array.array` of `typecode`) holding `values` as `dtype`,
+    in one copy. Assigning a numpy array to a field converts it element by element
+    (`array.array(code, ndarray)`), the larger part of building a graph observation."""
+    a = np.ascontiguousarray(values, dtype=dtype)
+    out = array.array(typecode)
+    out.frombytes(memoryview(a.reshape(-1)).cast("B"))
+    if out.itemsize != a.itemsize:
+        raise ValueError(f"array typecode {typecode!r} does not hold {a.dtype}")
+    return out
 
 
 def stamp_ns(stamp: Any) -> int:

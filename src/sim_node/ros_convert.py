@@ -19,7 +19,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Image, Imu
 
 from dsgnav import topics
-from dsgnav.ros_convert import time_msg
+from dsgnav.ros_convert import packed, time_msg
 from sim_node.metrics import EpisodeMetrics
 from sim_node.sim import EpisodeStart, ImuSample, SimConfig
 from sim_node.sim import Odometry as SimOdometry
@@ -82,7 +82,6 @@ def image_msg(sensor: str, image: np.ndarray, stamp_ns: int) -> Image:
     ESDF crop), row-major from the top-left pixel, little endian."""
     _, encoding, bpp, frame = IMAGE_TOPICS[sensor]
     dtype = np.float32 if encoding == "32FC1" else np.uint8
-    image = np.ascontiguousarray(image, dtype=dtype)
     msg = Image()
     msg.header.stamp = time_msg(stamp_ns)
     msg.header.frame_id = frame
@@ -90,7 +89,7 @@ def image_msg(sensor: str, image: np.ndarray, stamp_ns: int) -> Image:
     msg.encoding = encoding
     msg.is_bigendian = 0
     msg.step = msg.width * bpp
-    msg.data = image.tobytes()
+    msg.data = packed(np.ascontiguousarray(image, dtype=dtype).view(np.uint8), "B", np.uint8)
     return msg
 
 
