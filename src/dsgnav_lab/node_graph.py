@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,10 @@ MATCH_SETTLE_S = 1.5
 STEP0_TIMEOUT_S = 15.0
 STEP0_RETRIES = 3
 ALL_SENSORS = ("rgb", "depth", "semantic", "esdf_crop")
+# The launcher's queue of statuses: lockstep never waits for the launcher, so on a busy
+# machine its Python thread may fall behind the nodes by more than the step topics' depth
+# of 100 (DDS then overwrites statuses not taken yet), as the recorder may (its depth 1000).
+STATUS_DEPTH = 1000
 WAIT_NOTE_S = 5.0  # how often a real-source run says what it still waits for
 
 
@@ -162,7 +166,7 @@ class _Driver:
             EpisodeStatus,
             topics.EPISODE_STATUS.name,
             self._on_status,
-            topics.qos(topics.EPISODE_STATUS.qos),
+            topics.qos(replace(topics.EPISODE_STATUS.qos, depth=STATUS_DEPTH)),
         )
         self.ResetEpisode = ResetEpisode
 
