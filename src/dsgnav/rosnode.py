@@ -21,6 +21,7 @@ from typing import Any
 
 EXIT_BAD_INPUT = 2
 DOMAIN_ENV = "ROS_DOMAIN_ID"
+EXECUTOR_ENV = "DSGNAV_EXECUTOR"  # "single": the single-threaded executor (make_executor)
 MAX_DOMAIN_ID = 232  # the largest id whose DDS ports fit in 16 bits (ROS 2 docs)
 
 
@@ -58,8 +59,12 @@ def make_executor() -> Any:
     dispatched from C++ as events arrive) where this rclpy has it, else the
     single-threaded one. The single-threaded executor rebuilds its wait set in Python on
     every wake-up, about as much CPU per lockstep step as a node's own work on a 2-core
-    machine (`dsgnav bench loop`); callbacks still run one at a time, in one thread."""
+    machine (`dsgnav bench loop`); callbacks still run one at a time, in one thread.
+    `DSGNAV_EXECUTOR=single` picks the single-threaded one (this rclpy's events executor
+    cannot call subscription callbacks that take the message info)."""
     try:
+        if os.environ.get(EXECUTOR_ENV, "events") == "single":
+            raise ImportError(EXECUTOR_ENV)
         from rclpy.experimental import EventsExecutor
     except ImportError:
         from rclpy.executors import SingleThreadedExecutor
