@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +36,10 @@ MATCH_SETTLE_S = 1.5
 STEP0_TIMEOUT_S = 15.0
 STEP0_RETRIES = 3
 ALL_SENSORS = ("rgb", "depth", "semantic", "esdf_crop")
+# The launcher's queue of statuses: lockstep never waits for the launcher, so on a busy
+# machine its Python thread may fall behind the nodes by more than the step topics' depth
+# of 100 (DDS then overwrites statuses not taken yet), as the recorder may (its depth 1000).
+STATUS_DEPTH = 1000
 WAIT_NOTE_S = 5.0  # how often a real-source run says what it still waits for
 
 
@@ -65,6 +69,8 @@ class RunSpec:
     extra_params: dict[str, dict[str, Any]] = field(default_factory=dict)
     domain_id: int | None = None
     """ROS domain of the run; None takes a free one (`dsgnav_lab.domains`)"""
+    env: dict[str, str] = field(default_factory=dict)
+    """environment variables set for every node (`dsgnav bench loop`'s step timing)"""
     visual: str = ""
     """the image input of an image policy (`rgb`, `rgbd_sem`, `esdf`): its sensors are
     rendered and no dsg_node runs; "" for a graph policy"""
@@ -161,8 +167,11 @@ class _Driver:
         from dsgnav_msgs.msg import EpisodeStatus
         from dsgnav_msgs.srv import ResetEpisode
 
+        from dsgnav.steptime import ENV, StepTimes
+
         self.rclpy = rclpy
         self.launch, self.spec = launch, spec
+        self.times = StepTimes(spec.env.get(ENV))  # `dsgnav bench loop`'s breakdown
         self.node = rclpy.create_node("dsgnav_run")
         self.reset = self.node.create_client(ResetEpisode, topics.RESET_EPISODE.name)
         self.statuses: dict[int, list[Any]] = {}
@@ -172,13 +181,14 @@ class _Driver:
             EpisodeStatus,
             topics.EPISODE_STATUS.name,
             self._on_status,
-            topics.qos(topics.EPISODE_STATUS.qos),
+            topics.qos(replace(topics.EPISODE_STATUS.qos, depth=STATUS_DEPTH)),
         )
         self.ResetEpisode = ResetEpisode
 
     def _on_status(self, msg: Any) -> None:
         self.statuses.setdefault(int(msg.episode_id), []).append(msg)
         self.last_progress = time.monotonic()
+        self.times.step()
         if self.on_step is not None:
             self.on_step(msg)
 
@@ -276,6 +286,7 @@ class _Driver:
         )
 
     def close(self) -> None:
+        self.times.dump("launcher")
         self.node.destroy_node()
 
 
@@ -289,7 +300,8 @@ def run_node_graph(
     import rclpy
 
     lock = acquire_domain(spec.domain_id)
-    launch = Launch(spec.node_specs(), spec.log_dir, env={DOMAIN_ENV: str(lock.domain_id)})
+    env = {**spec.env, DOMAIN_ENV: str(lock.domain_id)}
+    launch = Launch(spec.node_specs(), spec.log_dir, env=env)
     records: list[EpisodeRecord] = []
     from dsgnav.dds import ensure_profile
 

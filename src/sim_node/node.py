@@ -6,7 +6,8 @@ docs/interfaces.md: every message of one step carries the same simulated stamp
 
 - `reset_episode` (and the start-up reset from the `scene` / `seed` parameters) resets the
   simulator and publishes, in this order: `esdf/slice` when the scene changed,
-  `dsg/ground_truth`, `episode/info`, the step-0 sensors and `episode/status` (step 0).
+  `dsg/ground_truth`, `episode/info`, then step 0: odometry, IMU, `episode/status`, and
+  last the images (the recorder's alone, so their rendering overlaps the other nodes).
 - lockstep mode: one step per `command` whose (episode_id, step) is the current one;
   stale or duplicate commands are ignored.
 - realtime mode: a timer steps at `rate` Hz with the latest command; stamps still follow
@@ -25,8 +26,10 @@ import sys
 
 from rclpy.node import Node
 
+from dsgnav import steptime
 from dsgnav.ros_convert import dsg_update_msg, esdf_slice_msg
 from dsgnav.rosnode import ParameterError, refuse_parameter_changes, run_node
+from dsgnav.steptime import phase
 
 PROG = "dsgnav-sim"
 MODES = ("lockstep", "realtime")
@@ -154,18 +157,17 @@ class SimNode(Node):
         return info
 
     def publish_step(self, action: int, reward: float, collision: bool, done: bool) -> None:
-        """Sensors of the current pose, then the status, all with the step's stamp."""
+        """Odometry, IMU and the status first (what dsg_node and policy_node wait on), then
+        the images, all with the step's stamp: rendering and publishing the images, which
+        only the recorder reads, overlap the other nodes' work on this step."""
         conv = self.conv
         metrics = self.sim.metrics
         stamp = self.stamp_ns(metrics.steps)
         self.last_stamp_ns = stamp
-        self.odom_pub.publish(conv.odometry_msg(self.sim.odometry(), stamp))
-        self.imu_pub.publish(conv.imu_msg(self.sim.imu(), self.sim.pose[2], stamp))
-        if self.image_pubs:
-            for sensor, image in self.sim.render(tuple(self.image_pubs)).items():
-                self.image_pubs[sensor].publish(conv.image_msg(sensor, image, stamp))
-        self.status_pub.publish(
-            conv.episode_status_msg(
+        with phase("convert"):
+            odom = conv.odometry_msg(self.sim.odometry(), stamp)
+            imu = conv.imu_msg(self.sim.imu(), self.sim.pose[2], stamp)
+            status = conv.episode_status_msg(
                 self.episode_id,
                 action,
                 reward,
@@ -175,12 +177,25 @@ class SimNode(Node):
                 metrics,
                 stamp,
             )
-        )
+        with phase("publish"):
+            self.odom_pub.publish(odom)
+            self.imu_pub.publish(imu)
+            self.status_pub.publish(status)
+        if self.image_pubs:
+            with phase("render"):
+                images = self.sim.render(tuple(self.image_pubs))
+            for sensor, image in images.items():
+                with phase("convert"):
+                    msg = conv.image_msg(sensor, image, stamp)
+                with phase("publish"):
+                    self.image_pubs[sensor].publish(msg)
 
     def step(self, action: int) -> None:
-        result = self.sim.step(action)
+        with phase("sim"):
+            result = self.sim.step(action)
         self.episode_return += result.reward
         self.publish_step(action, result.reward, result.collision, result.done)
+        steptime.step()
 
     # ---- callbacks ----------------------------------------------------------------------
 
