@@ -258,7 +258,7 @@ def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
         ("calibration", 24),
         ("study", 22),
         ("noise", 10),
-        ("ablations", 32),
+        ("ablations", 35),
         ("table1", 18),
     )
     for name, jobs in specs:
@@ -275,11 +275,13 @@ def test_evaluations_run_as_soon_as_their_trainings_are_done(tmp_path: Path, mon
     order = [f"{j.kind} {j.name}" for j in _results_first(jobs)]
     assert sorted(order) == sorted(f"{j.kind} {j.name}" for j in jobs)
     assert order[:2] == ["eval explorer", "eval sweeper"]  # need no training
-    assert order[2:6] == [
+    assert order[2:8] == [
         "train proposed-seed0",
         "eval proposed-seed0",
+        "eval proposed_val-seed0",
         "train proposed-seed1",
         "eval proposed-seed1",
+        "eval proposed_val-seed1",
     ]
     trains = [o for o in order if o.startswith("train")]
     assert trains == [f"train {j.name}" for j in jobs if j.kind == "train"]  # order kept

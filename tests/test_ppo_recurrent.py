@@ -149,22 +149,39 @@ def one_torch_thread():
     torch.set_num_threads(before)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("seed", [0, 1])
-def test_gru_balances_masked_cartpole_where_feed_forward_cannot(seed, one_torch_thread) -> None:
-    """Within 2 x 10^5 steps the GRU policy's mean return (50 episodes) reaches 150; the
-    feed-forward one, same settings and budget, stays below 80."""
+def _masked_run(job: tuple[str, int]) -> tuple[str, int, float, int, float]:
+    """One training of `train_masked` in a worker process: (agent, seed, best mean return,
+    step it was reached, seconds)."""
+    kind, seed = job
+    torch.set_num_threads(1)
+    torch.manual_seed(seed)
     t0 = time.perf_counter()
-    torch.manual_seed(seed)
-    gru, gru_step = train_masked(GRUAgent(), seed, stop_at=GRU_GOAL)
-    t1 = time.perf_counter()
-    torch.manual_seed(seed)
-    ff, ff_step = train_masked(FFAgent(), seed)
-    print(
-        f"seed {seed}: GRU {gru:.1f} at {gru_step} steps ({t1 - t0:.0f} s), feed-forward "
-        f"best {ff:.1f} at {ff_step} ({time.perf_counter() - t1:.0f} s)"
-    )
-    assert gru >= GRU_GOAL and ff < FF_CEILING
+    if kind == "gru":
+        best, step = train_masked(GRUAgent(), seed, stop_at=GRU_GOAL)
+    else:
+        best, step = train_masked(FFAgent(), seed)
+    return kind, seed, best, step, time.perf_counter() - t0
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)  # 5 min on a quiet machine; more under load
+def test_gru_balances_masked_cartpole_where_feed_forward_cannot() -> None:
+    """Within 2 x 10^5 steps the GRU policy's mean return (50 episodes) reaches 150 for
+    seeds 0 and 1; the feed-forward one, same settings and budget, stays below 80. The
+    four trainings run two at a time (one per core: about 4.5 min on a quiet machine)."""
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    jobs = [("ff", 0), ("ff", 1), ("gru", 0), ("gru", 1)]  # the longest first
+    with ProcessPoolExecutor(max_workers=2, mp_context=mp.get_context("fork")) as pool:
+        results = list(pool.map(_masked_run, jobs))
+    for kind, seed, best, step, secs in results:
+        print(f"{kind} seed {seed}: best 50-episode mean {best:.1f} at {step} steps ({secs:.0f} s)")
+    for kind, seed, best, _, _ in results:
+        if kind == "gru":
+            assert best >= GRU_GOAL, f"GRU seed {seed}: {best:.1f} < {GRU_GOAL}"
+        else:
+            assert best < FF_CEILING, f"feed-forward seed {seed}: {best:.1f} >= {FF_CEILING}"
 
 
 def test_gru_unroll_equals_a_step_by_step_unroll_with_resets() -> None:

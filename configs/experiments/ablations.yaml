@@ -13,6 +13,13 @@ description: |
 
 anchors:
   office: &office {scenes: [office-5, office-6, office-7], episodes: 50, seed: 0, generator: 2}
+  # the validation offices of the learner study: which training seed is committed
+  val: &val
+    group: validation
+    scenes: [gen-3000, gen-3001, gen-3002, gen-3003, gen-3004, gen-3005, gen-3006, gen-3007, gen-3008, gen-3009]
+    episodes: 10
+    seed: 0
+    generator: 2
 
 runs:
   proposed: {config: configs/dsgnav_gcn.yaml, seeds: [0, 1, 2]}
@@ -35,6 +42,7 @@ runs:
 
 evals:
   - {<<: *office, name: proposed, policy: proposed, label: Proposed}
+  - {<<: *val, name: proposed_val, policy: proposed, label: "Proposed, validation offices (selects the committed seed)"}
   - {<<: *office, name: no_hierarchy, policy: no_hierarchy, label: No Hierarchy}
   - {<<: *office, name: no_memory, policy: no_memory, label: No Memory}
   - {<<: *office, name: no_occlusion_check, policy: no_occlusion_check, label: No Occ. Check}
