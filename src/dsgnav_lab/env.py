@@ -153,20 +153,24 @@ class ObjectSearchVectorEnv(gym.vector.VectorEnv):
     Observations come back as a list (graphs differ in size). After a finished episode
     the returned observation is the next episode's first; `infos["final_obs"][i]` holds
     the last one and `infos["episode_metrics"][i]` its metrics (None elsewhere).
-    Episode seeds and scenes are drawn from per-env RNGs seeded from `reset(seed=S)`.
+    Episode seeds and scenes are drawn from per-env RNGs seeded from `reset(seed=S)`:
+    environment i's from (S, first_env + i), so a Ray worker that steps environments
+    4..7 of 8 (`first_env=4`) plays exactly their episodes. `infos["episode_seed"]`
+    (reset and step) holds the seed of each returned observation's episode.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
-    def __init__(self, num_envs: int, config: EnvConfig | None = None) -> None:
+    def __init__(self, num_envs: int, config: EnvConfig | None = None, first_env: int = 0) -> None:
         self.config = config or EnvConfig()
         self.num_envs = int(num_envs)
+        self.first_env = int(first_env)
         self.envs = [ObjectSearchEnv(self.config) for _ in range(self.num_envs)]
         self.single_action_space = self.envs[0].action_space
         self.single_observation_space = self.envs[0].observation_space
         self.action_space = gym.spaces.MultiDiscrete([NUM_ACTIONS] * self.num_envs)
         self.observation_space = self.single_observation_space
-        self._rngs = [np.random.default_rng(i) for i in range(self.num_envs)]
+        self._rngs = [np.random.default_rng(self.first_env + i) for i in range(self.num_envs)]
         self._scene = [""] * self.num_envs
         self._played = [0] * self.num_envs
 
@@ -183,10 +187,14 @@ class ObjectSearchVectorEnv(gym.vector.VectorEnv):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[list[GraphObservation], dict[str, Any]]:
         if seed is not None:
-            self._rngs = [np.random.default_rng([int(seed), i]) for i in range(self.num_envs)]
+            ids = range(self.first_env, self.first_env + self.num_envs)
+            self._rngs = [np.random.default_rng([int(seed), i]) for i in ids]
         self._played = [0] * self.num_envs
         obs = [self._next_episode(i)[0] for i in range(self.num_envs)]
-        return obs, {}
+        return obs, {"episode_seed": self._episode_seeds()}
+
+    def _episode_seeds(self) -> np.ndarray:
+        return np.array([env.episode_seed for env in self.envs], np.int64)
 
     def step(
         self, actions: np.ndarray
@@ -207,7 +215,12 @@ class ObjectSearchVectorEnv(gym.vector.VectorEnv):
                 final_obs[i], metrics[i] = o, info["episode_metrics"]
                 o, _ = self._next_episode(i)
             obs[i] = o
-        infos = {"collision": collision, "final_obs": final_obs, "episode_metrics": metrics}
+        infos = {
+            "collision": collision,
+            "final_obs": final_obs,
+            "episode_metrics": metrics,
+            "episode_seed": self._episode_seeds(),
+        }
         return obs, rewards, terminated, truncated, infos
 
 

@@ -17,13 +17,22 @@ The agent exposes CleanRL's API: `get_value(x) -> [B, 1]` and
 The vectorized environment follows gymnasium's `VectorEnv` API with same-step autoreset
 (`autoreset_mode=AutoresetMode.SAME_STEP`: the observation after a finished episode is
 the next episode's first, and `infos["final_obs"]` holds the last one).
+
+Action sampling draws from one generator per environment (`ActionSampler`), seeded from
+(seed, environment index), not from torch's global RNG: so the batch does not depend on
+how the environments are split across collectors (`dsgnav_lab.distributed` steps shares
+of them on Ray workers and merges their buffers with `merge_buffers`). This changed the
+in-process draws too (issue 14): a run trained before it is not replayed step for step.
 """
 
 from __future__ import annotations
 
 import random
+import signal
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
@@ -151,6 +160,45 @@ def hyperparameter_table(config: PPOConfig) -> str:
     return "|param|value|\n|-|-|\n" + rows
 
 
+def update_seed(seed: int, update: int) -> int:
+    """The seed of a run that (re)starts at update `update`: resume (`train`'s
+    `start_update`) and a restarted Ray worker both re-seed from it, so neither replays
+    the draws of update 0."""
+    return seed * 1_000_003 + update
+
+
+ACTION_STREAM = 0xAC7
+"""Third word of an action generator's seed, so that environment i's action draws are
+not the stream its episode seeds come from (`ObjectSearchVectorEnv` seeds from
+(seed, i))."""
+
+
+class ActionSampler:
+    """One numpy generator per environment, seeded from (seed, environment index).
+
+    Sampling row i of a logits batch with environment `env_ids[i]`'s generator makes an
+    action depend on that environment's history only, not on which other environments
+    share the batch, so one collector over 8 environments and two over 4 each draw the
+    same actions. Inverse-CDF sampling in float64 (one uniform per row): the rows'
+    logits agree to ~1e-7 across batch compositions, far from flipping a draw.
+    """
+
+    def __init__(self, seed: int, env_ids: Sequence[int]) -> None:
+        self.env_ids = list(env_ids)
+        self.rngs = [np.random.default_rng([int(seed), int(i), ACTION_STREAM]) for i in env_ids]
+
+    def __call__(self, logits: torch.Tensor) -> torch.Tensor:
+        if logits.shape[0] != len(self.rngs):
+            raise ValueError(
+                f"ActionSampler: {logits.shape[0]} rows for {len(self.rngs)} environments"
+            )
+        probs = torch.softmax(logits.detach().to(torch.float64), dim=-1).numpy()
+        cdf = np.cumsum(probs, axis=1)
+        u = np.array([rng.random() for rng in self.rngs]) * cdf[:, -1]
+        action = np.minimum((cdf <= u[:, None]).sum(axis=1), probs.shape[1] - 1)
+        return torch.from_numpy(action.astype(np.int64))
+
+
 def seed_everything(seed: int) -> None:
     """Seed python, numpy and torch in one place."""
     random.seed(seed)
@@ -185,6 +233,9 @@ class RolloutBuffer:
     advantages: np.ndarray | None = None
     returns: np.ndarray | None = None
     states: torch.Tensor | None = None
+    episode_seeds: np.ndarray | None = None
+    """`[T, N]` seed of the episode each step belongs to, when the environment reports it
+    (`infos["episode_seed"]`; a record for checks, the learner ignores it)."""
 
     def __post_init__(self) -> None:
         shape = (self.num_steps, self.num_envs)
@@ -199,6 +250,7 @@ class RolloutBuffer:
     def clear(self) -> None:
         self.obs = []
         self.advantages = self.returns = None
+        self.episode_seeds = None
 
     def add(
         self,
@@ -234,6 +286,27 @@ class RolloutBuffer:
     def flat_obs(self) -> list[Any]:
         """Observations in flat index order `t * N + e` (matches `.reshape(-1)`)."""
         return [o for step in self.obs for o in step]
+
+
+def merge_buffers(buffer: RolloutBuffer, parts: Sequence[RolloutBuffer]) -> RolloutBuffer:
+    """Fill `buffer` with `parts` side by side along the environment axis (part k's
+    environments after part k-1's), as if one collector had stepped them all; advantages
+    are left to `compute_advantages` (they are per environment, so the same either way)."""
+    if sum(p.num_envs for p in parts) != buffer.num_envs or any(
+        p.num_steps != buffer.num_steps for p in parts
+    ):
+        raise ValueError("merge_buffers: the parts do not tile the buffer's [T, N]")
+    buffer.clear()
+    buffer.obs = [[o for p in parts for o in p.obs[t]] for t in range(buffer.num_steps)]
+    for name in ("actions", "logprobs", "rewards", "episode_starts", "values"):
+        setattr(buffer, name, np.concatenate([getattr(p, name) for p in parts], axis=1))
+    buffer.next_value = np.concatenate([p.next_value for p in parts])
+    buffer.next_episode_start = np.concatenate([p.next_episode_start for p in parts])
+    if parts[0].states is not None:  # [T, layers, n, hidden]
+        buffer.states = torch.cat([p.states for p in parts], dim=2)
+    if all(p.episode_seeds is not None for p in parts):
+        buffer.episode_seeds = np.concatenate([p.episode_seeds for p in parts], axis=1)
+    return buffer
 
 
 def compute_gae(
@@ -277,6 +350,19 @@ class Agent(Protocol):
     ) -> tuple[torch.Tensor, ...]: ...
 
 
+def _takes_sample(agent: Any) -> bool:
+    """Whether `agent.get_action_and_value` accepts `sample=` (a logits -> actions
+    function); one that does not samples from torch's global RNG, which ties its draws
+    to the batch composition."""
+    import inspect
+
+    try:
+        params = inspect.signature(agent.get_action_and_value).parameters
+    except (TypeError, ValueError):
+        return False
+    return "sample" in params or any(p.kind is p.VAR_KEYWORD for p in params.values())
+
+
 class RolloutCollector:
     """Steps a vectorized environment with the current policy and fills `RolloutBuffer`s.
 
@@ -285,22 +371,39 @@ class RolloutCollector:
     it provides one).
     """
 
-    def __init__(self, envs: Any, agent: Agent, collate: Collate, config: PPOConfig) -> None:
+    def __init__(
+        self, envs: Any, agent: Agent, collate: Collate, config: PPOConfig, first_env: int = 0
+    ) -> None:
         mode = getattr(envs, "metadata", {}).get("autoreset_mode")
         if mode is not None and getattr(mode, "name", str(mode)) != "SAME_STEP":
             raise ValueError(
                 "RolloutCollector needs a vector env with same-step autoreset "
                 f"(autoreset_mode=AutoresetMode.SAME_STEP), got {mode}"
             )
+        if getattr(envs, "first_env", first_env) != first_env:
+            raise ValueError(
+                f"RolloutCollector: first_env {first_env} but the envs start at {envs.first_env}"
+            )
         self.envs, self.agent, self.collate, self.config = envs, agent, collate, config
+        self.num_envs = int(envs.num_envs)  # a share of config.num_envs on a Ray worker
+        self.first_env = first_env  # global index of envs[0]: seeds its action generator
         self.recurrent = bool(getattr(agent, "recurrent", False))
-        self.state = agent.initial_state(config.num_envs) if self.recurrent else None
-        obs, _ = envs.reset(seed=config.seed)
-        self.next_obs = list(obs)
-        self.next_episode_start = np.ones(config.num_envs, bool)
-        self.episode_return = np.zeros(config.num_envs)
-        self.episode_length = np.zeros(config.num_envs, np.int64)
+        self.takes_sample = _takes_sample(agent)
         self.global_step = 0
+        self.reset(config.seed)
+
+    def reset(self, seed: int) -> None:
+        """Start every environment afresh from `seed` (episodes, action generators,
+        recurrent state); the constructor's reset, and a restarted worker's re-seed."""
+        env_ids = range(self.first_env, self.first_env + self.num_envs)
+        self.sampler = ActionSampler(seed, env_ids)
+        self.state = self.agent.initial_state(self.num_envs) if self.recurrent else None
+        obs, infos = self.envs.reset(seed=seed)
+        self.next_obs = list(obs)
+        self.next_seeds = _episode_seeds(infos)
+        self.next_episode_start = np.ones(self.num_envs, bool)
+        self.episode_return = np.zeros(self.num_envs)
+        self.episode_length = np.zeros(self.num_envs, np.int64)
 
     def _value(self, obs: list[Any], rows: np.ndarray | None = None) -> np.ndarray:
         """V(obs) for the environments `rows` (all by default); a recurrent agent reads
@@ -312,22 +415,30 @@ class RolloutCollector:
         return self.agent.get_value(self.collate(obs), state, start).reshape(-1).numpy()
 
     @torch.inference_mode()
-    def collect(self, buffer: RolloutBuffer) -> list[dict[str, Any]]:
-        """Fill `buffer` with `buffer.num_steps` steps of every environment."""
+    def collect(self, buffer: RolloutBuffer, advantages: bool = True) -> list[dict[str, Any]]:
+        """Fill `buffer` with `buffer.num_steps` steps of every environment (and its
+        advantages, unless a merge computes them: `merge_buffers`)."""
         cfg, finished = self.config, []
         buffer.clear()
+        sample = {"sample": self.sampler} if self.takes_sample else {}
         if self.recurrent:
             buffer.states = torch.zeros((buffer.num_steps, *self.state.shape))
+        if self.next_seeds is not None:
+            buffer.episode_seeds = np.zeros((buffer.num_steps, self.num_envs), np.int64)
         for t in range(buffer.num_steps):
             obs = self.next_obs
             if self.recurrent:
                 buffer.states[t] = self.state
                 start = torch.from_numpy(self.next_episode_start)
                 action, logprob, _, value, self.state = self.agent.get_action_and_value(
-                    self.collate(obs), state=self.state, episode_start=start
+                    self.collate(obs), state=self.state, episode_start=start, **sample
                 )
             else:
-                action, logprob, _, value = self.agent.get_action_and_value(self.collate(obs))
+                action, logprob, _, value = self.agent.get_action_and_value(
+                    self.collate(obs), **sample
+                )
+            if buffer.episode_seeds is not None:
+                buffer.episode_seeds[t] = self.next_seeds
             action_np = action.numpy()
             next_obs, reward, terminated, truncated, infos = self.envs.step(action_np)
             reward = np.asarray(reward, np.float32)
@@ -353,8 +464,10 @@ class RolloutCollector:
                 ep = {
                     "return": float(self.episode_return[i]),
                     "length": int(self.episode_length[i]),
-                    "env": int(i),
+                    "env": self.first_env + int(i),
                 }
+                if self.next_seeds is not None:
+                    ep["seed"] = int(self.next_seeds[i])
                 metrics = infos.get("episode_metrics") if isinstance(infos, dict) else None
                 if metrics is not None and metrics[i] is not None:
                     ep["metrics"] = metrics[i]
@@ -362,8 +475,9 @@ class RolloutCollector:
             self.episode_return[done] = 0.0
             self.episode_length[done] = 0
             self.next_obs = list(next_obs)
+            self.next_seeds = _episode_seeds(infos)
             self.next_episode_start = done
-            self.global_step += cfg.num_envs
+            self.global_step += self.num_envs
         if self.recurrent:
             start = torch.from_numpy(self.next_episode_start)
             x = self.collate(self.next_obs)
@@ -371,8 +485,15 @@ class RolloutCollector:
         else:
             buffer.next_value = self._value(self.next_obs)
         buffer.next_episode_start = self.next_episode_start.copy()
-        buffer.compute_advantages(cfg.gamma, cfg.gae_lambda)
+        if advantages:
+            buffer.compute_advantages(cfg.gamma, cfg.gae_lambda)
         return finished
+
+
+def _episode_seeds(infos: Any) -> np.ndarray | None:
+    """The environments' current episode seeds, where the vector env reports them."""
+    seeds = infos.get("episode_seed") if isinstance(infos, dict) else None
+    return None if seeds is None else np.asarray(seeds, np.int64).copy()
 
 
 # ---- learner ------------------------------------------------------------------------------
@@ -526,6 +647,7 @@ def train(
     on_update: Callable[[int, dict[str, float], Sequence[dict]], bool | None] | None = None,
     start_update: int = 0,
     start_step: int = 0,
+    make_collector: Callable[[PPOConfig, int], Any] | None = None,
 ) -> dict[str, float]:
     """Collect, learn, repeat for `config.num_updates` updates; returns the last stats.
 
@@ -535,15 +657,22 @@ def train(
     `start_update` / `start_step` continue a run (resume): the environments and the
     minibatch order are then seeded from (seed, start_update), not replayed from 0.
     The writer also gets the config as the text `hyperparameters` (as given, before that
-    reseeding).
+    reseeding). `make_collector(config, start_update)` replaces the in-process
+    `RolloutCollector` over `envs` by anything with its `collect(buffer)` and
+    `global_step` (`dsgnav_lab.distributed.RayCollector`: workers step the envs).
+    A Ctrl-C during an update is held until the update and `on_update` are done, so
+    the weights a checkpoint then writes are those of the last finished update.
     """
     if writer is not None and hasattr(writer, "add_text"):
         writer.add_text("hyperparameters", hyperparameter_table(config))
     if start_update:
-        config = replace(config, seed=config.seed * 1_000_003 + start_update)
+        config = replace(config, seed=update_seed(config.seed, start_update))
     seed_everything(config.seed)
     optimizer = optimizer or make_optimizer(agent, config.learning_rate, config.adam_eps)
-    collector = RolloutCollector(envs, agent, collate, config)
+    if make_collector is None:
+        collector = RolloutCollector(envs, agent, collate, config)
+    else:
+        collector = make_collector(config, start_update)
     collector.global_step = start_step
     buffer = RolloutBuffer(config.rollout_steps, config.num_envs)
     rng = np.random.default_rng(config.seed)
@@ -558,19 +687,42 @@ def train(
         finished = collector.collect(buffer)
         t1 = time.perf_counter()
         ent_coef = entropy_coef_at(config, update)
-        stats = ppo_update(agent, optimizer, buffer, config, collate, rng, ent_coef)
-        stats["time/rollout_s"] = t1 - t0
-        stats["time/update_s"] = time.perf_counter() - t1
-        stats["charts/learning_rate"] = lr
-        stats["charts/ent_coef"] = ent_coef
-        stats["charts/global_step"] = collector.global_step
-        stats["charts/SPS"] = (collector.global_step - start_step) / (time.perf_counter() - t_start)
-        if finished:
-            stats["charts/episodic_return"] = float(np.mean([e["return"] for e in finished]))
-            stats["charts/episodic_length"] = float(np.mean([e["length"] for e in finished]))
-        if writer is not None:
-            for k, v in stats.items():
-                writer.add_scalar(k, v, collector.global_step)
-        if on_update is not None and on_update(update, stats, finished):
-            break
+        with _interrupts_held():  # an update, its stats and its checkpoint go together
+            stats = ppo_update(agent, optimizer, buffer, config, collate, rng, ent_coef)
+            stats["time/rollout_s"] = t1 - t0
+            stats["time/update_s"] = time.perf_counter() - t1
+            stats["charts/learning_rate"] = lr
+            stats["charts/ent_coef"] = ent_coef
+            stats["charts/global_step"] = collector.global_step
+            elapsed = time.perf_counter() - t_start
+            stats["charts/SPS"] = (collector.global_step - start_step) / elapsed
+            if finished:
+                stats["charts/episodic_return"] = float(np.mean([e["return"] for e in finished]))
+                stats["charts/episodic_length"] = float(np.mean([e["length"] for e in finished]))
+            if writer is not None:
+                for k, v in stats.items():
+                    writer.add_scalar(k, v, collector.global_step)
+            if on_update is not None and on_update(update, stats, finished):
+                break
     return stats
+
+
+@contextmanager
+def _interrupts_held() -> Iterator[None]:
+    """Hold SIGINT (Ctrl-C) until the block ends, then deliver it: a learner update
+    interrupted halfway would leave weights that belong to no update, and the
+    checkpoint written on the way out would label them with the last finished one.
+    Only the main thread can install a handler; elsewhere the block runs as is."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: pending.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if pending and previous is not signal.SIG_IGN:
+        if callable(previous):
+            previous(signal.SIGINT, None)
+        raise KeyboardInterrupt

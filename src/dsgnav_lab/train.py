@@ -5,15 +5,17 @@ A run directory holds `config.yaml` (the full `TrainConfig` it ran with),
 losses), TensorBoard events under `tb/`, and `checkpoint.pt` (latest; written
 atomically every `checkpoint_every_steps` and at the end), which `--resume` continues
 from. The learning algorithm is `dsgnav_lab.ppo`; this module only wires it to the
-environment, the GNN and the files.
+environment, the GNN and the files; with `ray=RayOptions(...)` the rollouts run on Ray
+workers (`dsgnav_lab.distributed`) and the learner stays here.
 """
 
 from __future__ import annotations
 
 import csv
 import time
+from contextlib import ExitStack
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -23,6 +25,9 @@ from dsgnav_lab.env import ObjectSearchVectorEnv
 from dsgnav_lab.ppo import make_optimizer, seed_everything, train
 from dsgnav_lab.train_config import TrainConfig, build_model
 from policy_node.policies import load_checkpoint, model_kind, save_checkpoint
+
+if TYPE_CHECKING:
+    from dsgnav_lab.distributed import RayOptions
 
 LOG_FIELDS = (
     "update",
@@ -116,8 +121,13 @@ def run_training(
     resume: bool = False,
     init_checkpoint: str | Path | None = None,
     quiet: bool = False,
+    ray: RayOptions | None = None,
 ) -> dict[str, Any]:
-    """Train with PPO into run directory `out`; returns a summary of the run."""
+    """Train with PPO into run directory `out`; returns a summary of the run.
+
+    `ray`: collect the rollouts on Ray workers (an embedded instance, or the cluster at
+    `ray.address`), shut down when the run ends, Ctrl-C included; the checkpoints are
+    the same files."""
     out = Path(out)
     ckpt_path = out / "checkpoint.pt"
     torch.set_num_threads(max(1, cfg.torch_threads))
@@ -146,7 +156,6 @@ def run_training(
     out.mkdir(parents=True, exist_ok=True)
     save_yaml(cfg, out / "config.yaml")
 
-    envs = ObjectSearchVectorEnv(cfg.ppo.num_envs, cfg.env)
     log = _RunLog(out, cfg.ppo.total_steps, start_step, quiet)
     state = {"last_ckpt": start_step, "global_step": start_step, "update": start_update - 1}
 
@@ -174,7 +183,16 @@ def run_training(
         return False
 
     t0 = time.perf_counter()
+    stack = ExitStack()  # Ray (when used) shuts down last, after the checkpoint
     try:
+        envs, make_collector = None, None
+        if ray is None:
+            envs = ObjectSearchVectorEnv(cfg.ppo.num_envs, cfg.env)
+        else:
+            from dsgnav_lab.distributed import ray_session, train_collector
+
+            stack.enter_context(ray_session(ray))
+            make_collector = train_collector(cfg, model, ray)
         train(
             cfg.ppo,
             envs,
@@ -185,6 +203,7 @@ def run_training(
             on_update=on_update,
             start_update=start_update,
             start_step=start_step,
+            make_collector=make_collector,
         )
     finally:
         if state["update"] >= start_update:
@@ -203,6 +222,7 @@ def run_training(
                 half=model_kind(model) == "visuomotor",
             )
         log.close()
+        stack.close()
     return {
         "out": str(out),
         "global_step": state["global_step"],

@@ -35,7 +35,7 @@ from torch import nn
 from torch.distributions import Categorical
 
 from dsgnav.labels import OBJECT_CLASSES, ROOM_CLASSES
-from policy_node.model import layer_init
+from policy_node.model import Sampler, layer_init, sample_action
 
 VisualInputs = Literal["rgb", "rgbd_sem", "esdf"]
 CHANNELS: dict[str, int] = {"rgb": 3, "rgbd_sem": 5, "esdf": 1}
@@ -216,9 +216,11 @@ class AtariNetGRUPolicy(nn.Module):
         action: torch.Tensor | None = None,
         state: torch.Tensor | None = None,
         episode_start: torch.Tensor | None = None,
+        sample: Sampler | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """(action, log_prob, entropy, value, next state); without a state, every row
-        starts an episode (one step of len(x) new episodes)."""
+        starts an episode (one step of len(x) new episodes). `sample`: see
+        `policy_node.model.sample_action`."""
         if state is None:
             state = self.initial_state(len(x))
         if episode_start is None:
@@ -226,7 +228,7 @@ class AtariNetGRUPolicy(nn.Module):
         hidden, state = self.memory(x, state, episode_start)
         dist = Categorical(logits=self.actor(hidden), validate_args=False)
         if action is None:
-            action = dist.sample()
+            action = sample_action(dist, sample)
         return action, dist.log_prob(action), dist.entropy(), self.critic(hidden), state
 
     def num_parameters(self) -> int:

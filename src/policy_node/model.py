@@ -11,6 +11,7 @@ The agent follows CleanRL's API (`get_value`, `get_action_and_value`) over a col
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
@@ -93,14 +94,28 @@ def layer_init(layer: nn.Linear, std: float = float(np.sqrt(2)), bias: float = 0
     return layer
 
 
+Sampler = Callable[[torch.Tensor], torch.Tensor]
+"""logits [B, A] -> actions [B]: PPO's per-environment generators (`dsgnav_lab.ppo.
+ActionSampler`), so a draw does not depend on the other rows of the batch."""
+
+
+def sample_action(dist: Categorical, sample: Sampler | None) -> torch.Tensor:
+    """An action per row: from `sample(logits)` when given, else torch's global RNG."""
+    return dist.sample() if sample is None else sample(dist.logits)
+
+
 def actor_critic_heads(
-    actor: nn.Module, critic: nn.Module, hidden: torch.Tensor, action: torch.Tensor | None = None
+    actor: nn.Module,
+    critic: nn.Module,
+    hidden: torch.Tensor,
+    action: torch.Tensor | None = None,
+    sample: Sampler | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """(action, log_prob, entropy, value) from the backbone output; argument checks off
     (hot path: one call per PPO minibatch)."""
     dist = Categorical(logits=actor(hidden), validate_args=False)
     if action is None:
-        action = dist.sample()
+        action = sample_action(dist, sample)
     return action, dist.log_prob(action), dist.entropy(), critic(hidden)
 
 
@@ -202,15 +217,18 @@ class GraphPolicy(nn.Module):
         return self.critic(self.hidden(x))
 
     def get_action_and_value(
-        self, x: GraphBatch, action: torch.Tensor | None = None
+        self, x: GraphBatch, action: torch.Tensor | None = None, sample: Sampler | None = None
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """Sample (or score) actions: (action, log_prob, entropy, value[B, 1])."""
-        return self.heads(self.hidden(x), action)
+        return self.heads(self.hidden(x), action, sample)
 
     def heads(
-        self, hidden: torch.Tensor, action: torch.Tensor | None = None
+        self,
+        hidden: torch.Tensor,
+        action: torch.Tensor | None = None,
+        sample: Sampler | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        return actor_critic_heads(self.actor, self.critic, hidden, action)
+        return actor_critic_heads(self.actor, self.critic, hidden, action, sample)
 
     def logits(self, x: GraphBatch) -> torch.Tensor:
         """Action logits float[B, num_actions] (greedy evaluation, inference node)."""

@@ -52,8 +52,41 @@ def _register_train(root: Any) -> None:
         help="behaviour cloning on a `dsgnav dataset` file instead of PPO (CONFIG's "
         "bc: section); the checkpoint is an --init for PPO",
     )
+    p.add_argument(
+        "--ray",
+        action="store_true",
+        help="collect the rollouts on Ray workers (an embedded local instance unless "
+        "--ray-address); the learner stays in this process (docs/scaling.md)",
+    )
+    p.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="with --ray: join this running cluster (`ray start --head` prints it)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="with --ray: rollout actors, each stepping num_envs / N environments (default 2)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_train)
+
+
+def ray_options(args: argparse.Namespace, num_envs: int) -> Any:
+    """--ray / --ray-address / --workers as `RayOptions` (None without --ray); one line
+    for a flag given without --ray or a worker count the environments cannot fill."""
+    if not args.ray:
+        for flag, v in (("--ray-address", args.ray_address), ("--workers", args.workers)):
+            if v is not None:
+                raise CliError(f"{flag}: only with --ray")
+        return None
+    from dsgnav_lab.distributed import RayOptions
+
+    workers = 2 if args.workers is None else args.workers
+    if not 1 <= workers <= num_envs:
+        raise CliError(f"--workers: must be in 1..num_envs ({num_envs}), got {workers}")
+    return RayOptions(workers=workers, address=args.ray_address)
 
 
 def existing_run(out: str | Path) -> list[str]:
@@ -104,9 +137,12 @@ def _train(args: argparse.Namespace) -> int:
         raise CliError(f"ppo.total_steps: must be >= 1, got {cfg.ppo.total_steps}")
     if args.resume and args.init:
         raise CliError("--resume and --init exclude each other")
+    ray = ray_options(args, cfg.ppo.num_envs)
     if args.offline:
         from dsgnav_lab.offline import DatasetError, run_behaviour_cloning
 
+        if ray is not None:
+            raise CliError("--offline and --ray exclude each other")
         if args.resume:
             raise CliError("--offline and --resume exclude each other")
         try:
@@ -123,7 +159,7 @@ def _train(args: argparse.Namespace) -> int:
         )
     try:
         summary = run_training(
-            cfg, args.out, resume=args.resume, init_checkpoint=args.init, quiet=args.quiet
+            cfg, args.out, resume=args.resume, init_checkpoint=args.init, quiet=args.quiet, ray=ray
         )
     except CheckpointError as e:  # --init / --resume: raised before any training
         flag = "--resume" if args.resume else "--init"
