@@ -30,6 +30,7 @@ import functools
 import logging
 import os
 import sys
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -193,6 +194,7 @@ class RayCollector:
                         f"{where} died in update {self.update} ({type(e).__name__}); Ray "
                         "restarts it, its environments are re-seeded and its rollout redone"
                     )
+                    self._wait_restarted(k, where)
                     ref = self.actors[k].collect.remote(weights, self.update)
             parts.append(part)
             finished += episodes
@@ -201,6 +203,23 @@ class RayCollector:
         self.global_step += buffer.num_steps * buffer.num_envs
         self.update += 1
         return finished
+
+    def _wait_restarted(self, k: int, where: str, timeout_s: float = 600.0) -> None:
+        """Block until Ray has restarted actor k: calls to an actor that is restarting
+        fail at once (`ActorUnavailableError`) instead of queueing, so ping it."""
+        import ray
+
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                ray.get(self.actors[k].pid.remote())
+                return
+            except ray.exceptions.ActorUnavailableError:
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"{where}: not restarted within {timeout_s:.0f} s") from None
+                time.sleep(0.2)
+            except ray.exceptions.RayActorError as e:  # out of restarts: dead for good
+                raise RuntimeError(f"{where} died and was not restarted: {e}") from None
 
     def close(self) -> None:
         """Stop the actors (their processes exit; the Ray instance stays up)."""
