@@ -385,7 +385,8 @@ class RolloutCollector:
                 f"RolloutCollector: first_env {first_env} but the envs start at {envs.first_env}"
             )
         self.envs, self.agent, self.collate, self.config = envs, agent, collate, config
-        self.num_envs = int(envs.num_envs)  # a share of config.num_envs on a Ray worker
+        # a share of config.num_envs on a Ray worker
+        self.num_envs = int(getattr(envs, "num_envs", config.num_envs))
         self.first_env = first_env  # global index of envs[0]: seeds its action generator
         self.recurrent = bool(getattr(agent, "recurrent", False))
         self.takes_sample = _takes_sample(agent)
