@@ -378,3 +378,47 @@ def test_ctrl_c_shuts_ray_down_and_leaves_the_last_finished_checkpoint(tmp_path)
     assert ck.raw["update"] == int(rows[-1].split(",")[0])
     assert ck.raw["global_step"] == int(rows[-1].split(",")[1])
     assert json.loads(json.dumps(ck.raw["train_config"]))["ppo"]["num_envs"] == 4
+
+
+TWO_RUNS = """\
+title: two runs
+runs:
+  a:
+    overrides: &small
+      ppo: {total_steps: 256, num_envs: 2, batch_size: 128, minibatch_size: 64, update_epochs: 1}
+      model: {gcn_channels: 16, mlp_hidden: [64]}
+      env: {scenes: [office-1]}
+      torch_threads: 1
+  b:
+    overrides: {<<: *small, model: {gcn_channels: 32, mlp_hidden: [64]}}
+    seeds: [1]
+evals:
+  - {name: a, policy: a, scenes: [office-5], episodes: 1, num_envs: 1}
+  - {name: b, policy: b, scenes: [office-5], episodes: 1, num_envs: 1}
+"""
+
+
+@pytest.mark.slow
+def test_experiment_on_ray_makes_the_same_results_table(tmp_path, monkeypatch, capsys) -> None:
+    from dsgnav_lab.cli import main
+
+    spec = tmp_path / "two.yaml"
+    spec.write_text(TWO_RUNS)
+    monkeypatch.chdir(REPO)
+    pages = {}
+    for how, extra in (("local", []), ("ray", ["--ray"])):
+        runs, results = tmp_path / how / "runs", tmp_path / how / "results"
+        args = ["experiment", str(spec), "--runs", str(runs), "--results", str(results)]
+        assert main([*args, "--quiet", *extra]) == 0
+        pages[how] = json.loads((results / "two.json").read_text())
+        for row in pages[how]["rows"]:  # how it was made differs: paths, wall time
+            for k in ("jobs", "commands", "wall_s"):
+                row.pop(k, None)
+        md = (results / "two.md").read_text()
+        rows = [line.split("|") for line in md.splitlines() if line.startswith("|")]
+        # "How each row was made" (6 columns): all but its wall time must agree
+        pages[how + "_table"] = [r[:5] + r[6:] if len(r) == 8 else r for r in rows]
+        if how == "ray":  # the in-process path names each job as it starts it; Ray's not
+            assert "experiment: [1/" not in capsys.readouterr().err
+    assert pages["ray_table"] == pages["local_table"] and pages["local_table"]
+    assert pages["ray"]["rows"] == pages["local"]["rows"]

@@ -911,14 +911,18 @@ def _start(job: Job, experiment: str) -> None:
     _write_json(job.dir / "job.json", meta)
 
 
-def run(p: Plan, jobs: int = 1, quiet: bool = False) -> list[Job]:
+def run(p: Plan, jobs: int = 1, quiet: bool = False, ray: Any = None) -> list[Job]:
     """Do every job that is not done (trainings before the evaluations that need them);
-    returns the jobs that failed (--jobs > 1) or were skipped because a dependency failed."""
+    returns the jobs that failed (--jobs > 1, --ray) or were skipped because a dependency
+    failed. `ray` (`dsgnav_lab.distributed.RayOptions`): every job a Ray task instead
+    (`_run_ray`)."""
     states = {j.name + j.kind: job_state(j, p.name) for j in p.jobs}
     todo = _results_first([j for j in p.jobs if not states[j.name + j.kind].done])
     in_main = hasattr(signal, "SIGTERM") and _is_main_thread()
     old = signal.signal(signal.SIGTERM, _interrupt) if in_main else None
     try:
+        if ray is not None:
+            return _run_ray(p, todo, ray, quiet)
         if jobs <= 1:
             for i, job in enumerate(todo, 1):
                 st = states[job.name + job.kind]
@@ -1024,6 +1028,82 @@ def _run_parallel(p: Plan, todo: list[Job], n: int, quiet: bool) -> list[Job]:
         raise
     finally:
         bar.close()
+    return failed
+
+
+def job_cpus(job: Job) -> int:
+    """The CPUs a job asks Ray for: a training its `torch_threads`, an evaluation one."""
+    if job.kind == "train":
+        return max(1, int(job.inputs["train_config"].get("torch_threads", 1)))
+    return 1
+
+
+def _ray_job(job_dir: str, cwd: str) -> None:
+    """A job as a Ray task: `run_job` in the driver's working directory (relative paths
+    in specs and configs; on a cluster every machine needs the checkout and the runs
+    directory at the same path, e.g. a shared file system)."""
+    os.chdir(cwd)
+    run_job(Path(job_dir), quiet=True)
+
+
+def _run_ray(p: Plan, todo: list[Job], options: Any, quiet: bool) -> list[Job]:
+    """Each job a Ray task with its CPU request (`job_cpus`), as many at once as the
+    cluster (or the embedded instance: this machine's cores) has CPUs for; the same
+    order, caching and files as `_run_parallel`. Ctrl-C cancels the running tasks (a
+    training gets KeyboardInterrupt and writes its checkpoint) and shuts Ray down."""
+    from tqdm import tqdm
+
+    from dsgnav_lab.distributed import ray_session
+
+    waiting, failed = list(todo), []
+    bar = tqdm(total=len(todo), unit="job", desc=p.name, disable=quiet, file=sys.stderr)
+    cwd = str(Path.cwd())
+
+    def finished(job: Job) -> bool:
+        return (job.dir / "done.json").is_file()
+
+    with ray_session(options) as ray:
+        task = ray.remote(max_retries=0)(_ray_job)
+        running: dict[Any, Job] = {}
+        try:
+            while waiting or running:
+                for job in sorted(waiting, key=lambda j: j.kind != "eval"):
+                    if any(d in failed for d in job.deps):
+                        waiting.remove(job)
+                        failed.append(job)
+                        bar.update(1)
+                    elif all(finished(d) for d in job.deps):
+                        waiting.remove(job)
+                        _start(job, p.name)
+                        ref = task.options(num_cpus=job_cpus(job)).remote(
+                            str(job.dir.resolve()), cwd
+                        )
+                        running[ref] = job
+                if not running:
+                    continue
+                done, _ = ray.wait(list(running), num_returns=1, timeout=1.0)
+                for ref in done:
+                    job = running.pop(ref)
+                    bar.update(1)
+                    try:
+                        ray.get(ref)
+                    except ray.exceptions.RayError as e:
+                        failed.append(job)
+                        first = str(e).strip().splitlines()[-1] if str(e).strip() else ""
+                        bar.write(
+                            f"experiment: {job.kind} {job.name} failed on Ray: {first}",
+                            file=sys.stderr,
+                        )
+                        continue
+                    _record_throughput(p.runs_dir, job)
+                    _print_export(job)
+        except KeyboardInterrupt:
+            for ref in running:
+                ray.cancel(ref)  # KeyboardInterrupt in the task: checkpoint, then exit
+            ray.wait(list(running), num_returns=len(running), timeout=60)
+            raise
+        finally:
+            bar.close()
     return failed
 
 

@@ -64,6 +64,18 @@ def register(root: Any) -> None:
         help="run up to N independent jobs as parallel processes (1: one after another, "
         "in this process)",
     )
+    p.add_argument(
+        "--ray",
+        action="store_true",
+        help="run the jobs as Ray tasks, each with its CPU request (a training: its "
+        "torch_threads), on an embedded local instance unless --ray-address",
+    )
+    p.add_argument(
+        "--ray-address",
+        metavar="ADDR",
+        help="with --ray: a running cluster (its machines need this checkout and --runs "
+        "at the same paths)",
+    )
     p.add_argument("--runs", default="runs", metavar="DIR", help="the job cache (runs)")
     p.add_argument(
         "--adopt",
@@ -84,6 +96,10 @@ def register(root: Any) -> None:
 def _experiment(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise CliError("--jobs must be >= 1")
+    if args.ray_address and not args.ray:
+        raise CliError("--ray-address: only with --ray")
+    if args.ray and args.jobs != 1:
+        raise CliError("--ray and --jobs exclude each other (Ray runs as many jobs as it has CPUs)")
     from dsgnav_lab import experiment
 
     plan = experiment.plan(args.name, args.runs)
@@ -97,7 +113,12 @@ def _experiment(args: argparse.Namespace) -> int:
         return 0
     for path in experiment.export(plan):  # done before, e.g. adopted just now
         print(f"experiment: exported {path}", file=sys.stderr)
-    failed = experiment.run(plan, args.jobs, args.quiet)
+    ray = None
+    if args.ray:
+        from dsgnav_lab.distributed import RayOptions
+
+        ray = RayOptions(workers=1, address=args.ray_address)
+    failed = experiment.run(plan, args.jobs, args.quiet, ray=ray)
     if failed:
         names = ", ".join(f"{j.kind} {j.name}" for j in failed)
         print(f"dsgnav experiment: not done: {names}; no page written", file=sys.stderr)
