@@ -418,7 +418,7 @@ def test_experiment_on_ray_makes_the_same_results_table(tmp_path, monkeypatch, c
         rows = [line.split("|") for line in md.splitlines() if line.startswith("|")]
         # "How each row was made" (6 columns): all but its wall time must agree
         pages[how + "_table"] = [r[:5] + r[6:] if len(r) == 8 else r for r in rows]
-        if how == "ray":  # the in-process path names each job as it starts it; Ray's not
-            assert "experiment: [1/" not in capsys.readouterr().err
+        # the in-process path names each job as it starts it, Ray's does not
+        assert ("experiment: [1/" in capsys.readouterr().err) == (how == "local")
     assert pages["ray_table"] == pages["local_table"] and pages["local_table"]
     assert pages["ray"]["rows"] == pages["local"]["rows"]
