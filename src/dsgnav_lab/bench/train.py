@@ -5,12 +5,17 @@ image baselines: configs/baselines/*.yaml) for a few PPO updates in a temporary 
 The first update is a warm-up (scene building, numba kernels, allocator) and is not
 timed; of the rest we report the median per update of the rollout (collecting one batch:
 environment steps, rendering, policy forward) and of the learner update (SGD on the
-batch), and the end-to-end steps/s they make. The Ray issue adds its distributed
-collectors to the same report.
+batch), and the end-to-end steps/s they make.
+
+`--ray` adds `ray`: the GCN config (8 environments in all) trained in one invocation
+in-process, on Ray with 1 worker of 8 environments and with 2 workers of 4, the same
+warm-up and medians (`bench_ray_scaling`); the learner stays in the driver in every mode.
 """
 
 from __future__ import annotations
 
+import os
+import pickle
 import statistics
 import tempfile
 import time
@@ -71,13 +76,138 @@ def bench_method(config_path: str | Path, updates: int = 3) -> dict[str, Any]:
 
 
 def run_train_bench(
-    methods: list[str], updates: int = 3, progress: Callable[[str], None] = lambda m: None
+    methods: list[str],
+    updates: int = 3,
+    progress: Callable[[str], None] = lambda m: None,
+    ray: bool = False,
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
-    """`bench_method` for each method by name; hours per 10^6 steps alongside."""
+    """`bench_method` for each method by name; hours per 10^6 steps alongside; with
+    `ray`, `bench_ray_scaling` of the GCN config as `ray`."""
     out: dict[str, Any] = {"updates_timed": updates, "methods": {}}
+    if ray:
+        out["ray"] = bench_ray_scaling(updates=updates, address=ray_address, progress=progress)
     for name in methods:
         progress(f"{name} ({METHOD_CONFIGS[name]})")
         r = bench_method(METHOD_CONFIGS[name], updates)
         r["hours_per_1e6_steps"] = round(1e6 / r["train_steps_per_s"] / 3600, 2)
         out["methods"][name] = r
     return out
+
+
+def _timed_training(cfg: Any, updates: int, make_collector: Any = None) -> dict[str, Any]:
+    """`updates` + 1 PPO updates of `cfg` (fresh network, seed 0); medians of the timed
+    rollouts and learner updates (the first, warm-up update untimed), and the last batch."""
+    from dsgnav_lab.env import ObjectSearchVectorEnv
+    from dsgnav_lab.ppo import seed_everything, train
+    from dsgnav_lab.train_config import build_model
+
+    seed_everything(cfg.ppo.seed)
+    model = build_model(cfg)
+    envs = None if make_collector else ObjectSearchVectorEnv(cfg.ppo.num_envs, cfg.env)
+    rollout: list[float] = []
+    learn: list[float] = []
+
+    def on_update(update: int, stats: dict[str, float], finished: list) -> bool:
+        if update > 0:
+            rollout.append(stats["time/rollout_s"])
+            learn.append(stats["time/update_s"])
+        return False
+
+    made: list[Any] = []
+
+    def collector(config: Any, start: int) -> Any:
+        made.append(make_collector(model)(config, start))
+        return made[0]
+
+    try:
+        train(cfg.ppo, envs, model, model.collate, on_update=on_update,
+              make_collector=collector if make_collector else None)  # fmt: skip
+        extra: dict[str, Any] = {}
+        if made:
+            extra["weights_bytes_out"] = made[0].weights_bytes
+            extra["restarts"] = made[0].restarts
+    finally:
+        for c in made:
+            c.close()
+    r, u = statistics.median(rollout), statistics.median(learn)
+    batch = cfg.ppo.batch_size
+    return {
+        "rollout_s": r,
+        "update_s": u,
+        "rollout_steps_per_s": round(batch / r, 1),
+        "train_steps_per_s": round(batch / (r + u), 1),
+        "timed_updates": len(rollout),
+        **extra,
+    }
+
+
+def _batch_bytes(cfg: Any) -> int:
+    """Bytes of one batch as the workers send it back (pickled buffers; the observations
+    dominate), measured on one in-process rollout of the config."""
+    from dsgnav_lab.env import ObjectSearchVectorEnv
+    from dsgnav_lab.ppo import RolloutBuffer, RolloutCollector
+    from dsgnav_lab.train_config import build_model
+
+    model = build_model(cfg)
+    envs = ObjectSearchVectorEnv(cfg.ppo.num_envs, cfg.env)
+    buffer = RolloutBuffer(cfg.ppo.rollout_steps, cfg.ppo.num_envs)
+    RolloutCollector(envs, model, model.collate, cfg.ppo).collect(buffer, advantages=False)
+    return len(pickle.dumps(buffer, protocol=pickle.HIGHEST_PROTOCOL))
+
+
+def bench_ray_scaling(
+    config_path: str | Path = METHOD_CONFIGS["gcn"],
+    updates: int = 3,
+    address: str | None = None,
+    progress: Callable[[str], None] = lambda m: None,
+) -> dict[str, Any]:
+    """In-process vs Ray 1 worker x all environments vs Ray 2 workers x half, in one
+    invocation (one embedded Ray, `num_cpus=2`, or the cluster at `address`)."""
+    from dsgnav_lab.distributed import RayOptions, ray_session, train_collector
+    from dsgnav_lab.train_config import train_config
+
+    cfg = train_config(str(config_path))
+    batch, n = cfg.ppo.batch_size, cfg.ppo.num_envs
+    cfg = replace(cfg, ppo=replace(cfg.ppo, total_steps=batch * (updates + 1)))
+    torch.set_num_threads(max(1, cfg.torch_threads))
+    load = os.getloadavg()
+    progress(f"in-process ({n} environments)")
+    modes = {"inprocess": _timed_training(cfg, updates)}
+    with ray_session(RayOptions(workers=2, address=address, num_cpus=2)):
+        for workers in (1, 2):
+            progress(f"Ray {workers} worker(s) x {n // workers} environments")
+            opts = RayOptions(workers=workers, address=address)
+
+            def make(model: Any, opts: RayOptions = opts) -> Any:
+                return train_collector(cfg, model, opts)
+
+            modes[f"ray_{workers}"] = _timed_training(cfg, updates, make)
+    rollout = {k: m["rollout_steps_per_s"] for k, m in modes.items()}
+    e2e = {k: m["train_steps_per_s"] for k, m in modes.items()}
+
+    def ratios(d: dict[str, float]) -> dict[str, float]:
+        return {
+            "ray_1_vs_inprocess": round(d["ray_1"] / d["inprocess"], 3),
+            "ray_2_vs_inprocess": round(d["ray_2"] / d["inprocess"], 3),
+            "ray_2_vs_ray_1": round(d["ray_2"] / d["ray_1"], 3),
+        }
+
+    return {
+        "config": str(config_path),
+        "batch_size": batch,
+        "num_envs": n,
+        "timed_updates": updates,
+        "rollout_steps_per_s": rollout,
+        "rollout_ratios": ratios(rollout),
+        "scaling_2_vs_1": round(rollout["ray_2"] / rollout["ray_1"], 3),
+        "update_s_per_batch": {k: round(m["update_s"], 3) for k, m in modes.items()},
+        "train_steps_per_s": e2e,
+        "train_ratios": ratios(e2e),
+        "weights_bytes_out": modes["ray_1"]["weights_bytes_out"],
+        "batch_bytes_back": _batch_bytes(cfg),
+        "restarts": modes["ray_1"]["restarts"] + modes["ray_2"]["restarts"],
+        "loadavg_1_5_15_before": [round(x, 2) for x in load],
+        "loadavg_1_5_15_after": [round(x, 2) for x in os.getloadavg()],
+        "cpus": os.cpu_count(),
+    }

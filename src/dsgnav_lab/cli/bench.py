@@ -261,14 +261,19 @@ def _register_train(bench: Any) -> None:
         "configs/dsgnav_gcn.yaml, rgb / rgbd_sem / esdf: configs/baselines/*.yaml) for "
         "--updates PPO updates after one untimed warm-up update, and reports per method the "
         "median rollout steps/s, learner update seconds per batch and end-to-end training "
-        "steps/s. Run from the repository root (the configs are read from there).",
+        "steps/s. Run from the repository root (the configs are read from there). --ray "
+        "adds `ray`: the GCN config in-process, on Ray with 1 worker x 8 environments and "
+        "2 workers x 4 (rollout and end-to-end steps/s, learner seconds, their ratios, "
+        "scaling_2_vs_1, bytes per update; docs/scaling.md).",
     )
     b.add_argument("--json", action="store_true", help="print only the JSON line")
     b.add_argument(
         "--methods",
         default=",".join(METHOD_CONFIGS),
-        help=f"comma-separated subset of {', '.join(METHOD_CONFIGS)} (all)",
+        help=f"comma-separated subset of {', '.join(METHOD_CONFIGS)} (all), or none",
     )
+    b.add_argument("--ray", action="store_true", help="add the Ray scaling section (GCN config)")
+    b.add_argument("--ray-address", metavar="ADDR", help="with --ray: a running cluster")
     b.add_argument("--updates", type=int, default=3, help="timed updates per method (3)")
     b.set_defaults(func=_bench_train)
 
@@ -277,14 +282,19 @@ def _bench_train(args: argparse.Namespace) -> int:
     from dsgnav_lab.bench.train import METHOD_CONFIGS, run_train_bench
 
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    if methods == ["none"] and args.ray:
+        methods = []
     bad = [m for m in methods if m not in METHOD_CONFIGS]
-    if bad or not methods:
+    if args.ray_address and not args.ray:
+        raise CliError("--ray-address: only with --ray")
+    if bad or not (methods or args.ray):
         raise CliError(
             f"--methods: {', '.join(bad) or 'none'} not among {', '.join(METHOD_CONFIGS)}"
         )
     if args.updates < 1:
         raise CliError(f"--updates: must be >= 1, got {args.updates}")
-    missing = [METHOD_CONFIGS[m] for m in methods if not Path(METHOD_CONFIGS[m]).is_file()]
+    needed = methods + (["gcn"] if args.ray else [])
+    missing = [METHOD_CONFIGS[m] for m in needed if not Path(METHOD_CONFIGS[m]).is_file()]
     if missing:
         raise CliError(f"{missing[0]}: not found (run dsgnav bench train from the repository root)")
 
@@ -292,7 +302,16 @@ def _bench_train(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"bench train: {msg}", file=sys.stderr)
 
-    r = run_train_bench(methods, args.updates, progress=say)
+    r = run_train_bench(methods, args.updates, say, args.ray, args.ray_address)
+    if not args.json and "ray" in r:
+        g = r["ray"]
+        for mode in ("inprocess", "ray_1", "ray_2"):
+            print(
+                f"{mode:9s} rollout {g['rollout_steps_per_s'][mode]:7.1f} steps/s, update "
+                f"{g['update_s_per_batch'][mode]:.2f} s, end-to-end "
+                f"{g['train_steps_per_s'][mode]:.1f} steps/s"
+            )
+        print(f"scaling 2 vs 1 worker: {g['scaling_2_vs_1']:.2f}")
     if not args.json:
         for name, m in r["methods"].items():
             print(
