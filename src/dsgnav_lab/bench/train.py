@@ -23,6 +23,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 
 from dsgnav.config import replace
@@ -95,51 +96,58 @@ def run_train_bench(
     return out
 
 
-def _timed_training(cfg: Any, updates: int, make_collector: Any = None) -> dict[str, Any]:
-    """`updates` + 1 PPO updates of `cfg` (fresh network, seed 0); medians of the timed
-    rollouts and learner updates (the first, warm-up update untimed), and the last batch."""
-    from dsgnav_lab.env import ObjectSearchVectorEnv
-    from dsgnav_lab.ppo import seed_everything, train
-    from dsgnav_lab.train_config import build_model
+class _Trainer:
+    """One mode of the scaling bench: a network, its optimiser and a collector; `step()`
+    is one PPO update (rollout, then learner) and returns the two times."""
 
-    seed_everything(cfg.ppo.seed)
-    model = build_model(cfg)
-    envs = None if make_collector else ObjectSearchVectorEnv(cfg.ppo.num_envs, cfg.env)
-    rollout: list[float] = []
-    learn: list[float] = []
+    def __init__(self, cfg: Any, make_collector: Any = None) -> None:
+        from dsgnav_lab.env import ObjectSearchVectorEnv
+        from dsgnav_lab.ppo import RolloutBuffer, RolloutCollector, make_optimizer, seed_everything
+        from dsgnav_lab.train_config import build_model
 
-    def on_update(update: int, stats: dict[str, float], finished: list) -> bool:
-        if update > 0:
-            rollout.append(stats["time/rollout_s"])
-            learn.append(stats["time/update_s"])
-        return False
+        seed_everything(cfg.ppo.seed)
+        self.cfg = cfg
+        self.model = build_model(cfg)
+        self.optimizer = make_optimizer(self.model, cfg.ppo.learning_rate, cfg.ppo.adam_eps)
+        if make_collector is None:
+            envs = ObjectSearchVectorEnv(cfg.ppo.num_envs, cfg.env)
+            self.collector = RolloutCollector(envs, self.model, self.model.collate, cfg.ppo)
+        else:
+            self.collector = make_collector(self.model)(cfg.ppo, 0)
+        self.buffer = RolloutBuffer(cfg.ppo.rollout_steps, cfg.ppo.num_envs)
+        self.rng = np.random.default_rng(cfg.ppo.seed)
+        self.rollout: list[float] = []
+        self.learn: list[float] = []
 
-    made: list[Any] = []
+    def step(self, timed: bool) -> None:
+        from dsgnav_lab.ppo import ppo_update
 
-    def collector(config: Any, start: int) -> Any:
-        made.append(make_collector(model)(config, start))
-        return made[0]
+        self.model.eval()
+        t0 = time.perf_counter()
+        self.collector.collect(self.buffer)
+        t1 = time.perf_counter()
+        ppo_update(self.model, self.optimizer, self.buffer, self.cfg.ppo, self.model.collate,
+                   self.rng)  # fmt: skip
+        t2 = time.perf_counter()
+        if timed:
+            self.rollout.append(t1 - t0)
+            self.learn.append(t2 - t1)
 
-    try:
-        train(cfg.ppo, envs, model, model.collate, on_update=on_update,
-              make_collector=collector if make_collector else None)  # fmt: skip
-        extra: dict[str, Any] = {}
-        if made:
-            extra["weights_bytes_out"] = made[0].weights_bytes
-            extra["restarts"] = made[0].restarts
-    finally:
-        for c in made:
-            c.close()
-    r, u = statistics.median(rollout), statistics.median(learn)
-    batch = cfg.ppo.batch_size
-    return {
-        "rollout_s": r,
-        "update_s": u,
-        "rollout_steps_per_s": round(batch / r, 1),
-        "train_steps_per_s": round(batch / (r + u), 1),
-        "timed_updates": len(rollout),
-        **extra,
-    }
+    def result(self) -> dict[str, Any]:
+        r, u = statistics.median(self.rollout), statistics.median(self.learn)
+        batch = self.cfg.ppo.batch_size
+        out = {
+            "rollout_s": r,
+            "update_s": u,
+            "rollout_steps_per_s": round(batch / r, 1),
+            "train_steps_per_s": round(batch / (r + u), 1),
+            "rollout_s_all": [round(x, 2) for x in self.rollout],
+            "update_s_all": [round(x, 2) for x in self.learn],
+        }
+        if hasattr(self.collector, "weights_bytes"):
+            out["weights_bytes_out"] = self.collector.weights_bytes
+            out["restarts"] = self.collector.restarts
+        return out
 
 
 def _batch_bytes(cfg: Any) -> int:
@@ -163,26 +171,39 @@ def bench_ray_scaling(
     progress: Callable[[str], None] = lambda m: None,
 ) -> dict[str, Any]:
     """In-process vs Ray 1 worker x all environments vs Ray 2 workers x half, in one
-    invocation (one embedded Ray, `num_cpus=2`, or the cluster at `address`)."""
+    invocation (one embedded Ray, or the cluster at `address`): `updates` timed PPO
+    updates of each mode after a warm-up one, the modes taking turns; medians."""
     from dsgnav_lab.distributed import RayOptions, ray_session, train_collector
     from dsgnav_lab.train_config import train_config
 
     cfg = train_config(str(config_path))
     batch, n = cfg.ppo.batch_size, cfg.ppo.num_envs
-    cfg = replace(cfg, ppo=replace(cfg.ppo, total_steps=batch * (updates + 1)))
     torch.set_num_threads(max(1, cfg.torch_threads))
     load = os.getloadavg()
-    progress(f"in-process ({n} environments)")
-    modes = {"inprocess": _timed_training(cfg, updates)}
-    with ray_session(RayOptions(workers=2, address=address, num_cpus=2)):
+    # 3 logical CPUs: the 1-worker and the 2-worker collectors' actors all exist at once
+    # (one mode runs at a time, so at most 2 are busy), so the modes can take turns
+    with ray_session(RayOptions(workers=3, address=address, num_cpus=3)):
+        progress(f"building: in-process ({n} environments), Ray 1 x {n}, Ray 2 x {n // 2}")
+        trainers = {"inprocess": _Trainer(cfg)}
         for workers in (1, 2):
-            progress(f"Ray {workers} worker(s) x {n // workers} environments")
             opts = RayOptions(workers=workers, address=address)
 
             def make(model: Any, opts: RayOptions = opts) -> Any:
                 return train_collector(cfg, model, opts)
 
-            modes[f"ray_{workers}"] = _timed_training(cfg, updates, make)
+            trainers[f"ray_{workers}"] = _Trainer(cfg, make)
+        try:
+            # round-robin, so a change of the machine's load hits every mode alike;
+            # round 0 is the warm-up (actor start, scene building, numba, allocator)
+            for rnd in range(updates + 1):
+                for name, t in trainers.items():
+                    progress(f"round {rnd}/{updates}: {name}")
+                    t.step(timed=rnd > 0)
+            modes = {k: t.result() for k, t in trainers.items()}
+        finally:
+            for t in trainers.values():
+                if hasattr(t.collector, "close"):
+                    t.collector.close()
     rollout = {k: m["rollout_steps_per_s"] for k, m in modes.items()}
     e2e = {k: m["train_steps_per_s"] for k, m in modes.items()}
 
@@ -198,6 +219,7 @@ def bench_ray_scaling(
         "batch_size": batch,
         "num_envs": n,
         "timed_updates": updates,
+        "order": "round-robin: in-process, ray_1, ray_2 per round; round 0 untimed",
         "rollout_steps_per_s": rollout,
         "rollout_ratios": ratios(rollout),
         "scaling_2_vs_1": round(rollout["ray_2"] / rollout["ray_1"], 3),
@@ -207,6 +229,8 @@ def bench_ray_scaling(
         "weights_bytes_out": modes["ray_1"]["weights_bytes_out"],
         "batch_bytes_back": _batch_bytes(cfg),
         "restarts": modes["ray_1"]["restarts"] + modes["ray_2"]["restarts"],
+        "rollout_s_each": {k: m["rollout_s_all"] for k, m in modes.items()},
+        "update_s_each": {k: m["update_s_all"] for k, m in modes.items()},
         "loadavg_1_5_15_before": [round(x, 2) for x in load],
         "loadavg_1_5_15_after": [round(x, 2) for x in os.getloadavg()],
         "cpus": os.cpu_count(),
