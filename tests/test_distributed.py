@@ -10,6 +10,7 @@ import dataclasses
 import functools
 import json
 import os
+import pickle
 import signal
 import subprocess
 import sys
@@ -145,6 +146,8 @@ def test_gcn_batch_of_two_in_process_workers_equals_one_collector() -> None:
     merged = merge_buffers(RolloutBuffer(ref.num_steps, ref.num_envs), parts)
     merged.compute_advantages(cfg.ppo.gamma, cfg.ppo.gae_lambda)
     assert_same_batch(ref, merged, ref_eps, eps)
+    # as Ray ships it: pickled with the observations packed into flat arrays
+    assert_same_batch(ref, pickle.loads(pickle.dumps(merged)), ref_eps, eps)
 
 
 def test_a_fresh_worker_asked_for_a_later_update_reseeds_from_seed_and_update() -> None:

@@ -27,6 +27,7 @@ in-process draws too (issue 14): a run trained before it is not replayed step fo
 
 from __future__ import annotations
 
+import dataclasses
 import random
 import signal
 import threading
@@ -286,6 +287,65 @@ class RolloutBuffer:
     def flat_obs(self) -> list[Any]:
         """Observations in flat index order `t * N + e` (matches `.reshape(-1)`)."""
         return [o for step in self.obs for o in step]
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Pickled (a Ray worker's buffer on its way to the learner) with the observations
+        packed field by field into a few flat arrays: 4,096 graph observations of 5
+        arrays each pickle ~10x faster as 5 arrays than as 20,480 (`pack_observations`)."""
+        state = self.__dict__.copy()
+        state["obs"] = pack_observations(self.flat_obs())
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        flat = unpack_observations(state["obs"])
+        n = state["num_envs"]
+        state["obs"] = [flat[i : i + n] for i in range(0, len(flat), n)]
+        self.__dict__.update(state)
+
+
+def pack_observations(obs: list[Any]) -> tuple[Any, ...]:
+    """A list of like observations (dataclasses or dicts of numpy arrays, e.g.
+    `GraphObservation`, the image policies' dicts) as one flat array plus the shapes per
+    array field, the rest as lists; `unpack_observations` inverts it exactly (the arrays
+    come back as views of the flat one). Anything else stays a list."""
+    first = obs[0] if obs else None
+    if dataclasses.is_dataclass(first) and not isinstance(first, type):
+        kind: Any = type(first)
+        rows = [vars(o) for o in obs]
+    elif isinstance(first, dict):
+        kind, rows = dict, obs
+    else:
+        return ("list", list(obs))
+    fields: dict[str, tuple[Any, ...]] = {}
+    for key in rows[0]:
+        vals = [r[key] for r in rows]
+        arrays = all(isinstance(v, np.ndarray) for v in vals)
+        if arrays and len({(v.dtype, v.ndim) for v in vals}) == 1:
+            shapes = np.array([v.shape for v in vals], np.int64).reshape(len(vals), -1)
+            fields[key] = ("array", np.concatenate([v.ravel() for v in vals]), shapes)
+        else:
+            fields[key] = ("list", vals)
+    return ("packed", kind, len(obs), fields)
+
+
+def unpack_observations(packed: tuple[Any, ...]) -> list[Any]:
+    """The observations `pack_observations` packed, in order."""
+    if packed[0] == "list":
+        return list(packed[1])
+    _, kind, count, fields = packed
+    columns: dict[str, list[Any]] = {}
+    for key, field_ in fields.items():
+        if field_[0] == "list":
+            columns[key] = field_[1]
+            continue
+        _, flat, shapes = field_
+        ends = np.cumsum(np.prod(shapes, axis=1))
+        starts = ends - np.prod(shapes, axis=1)
+        columns[key] = [
+            flat[a:b].reshape(tuple(shape))
+            for a, b, shape in zip(starts, ends, shapes.tolist(), strict=True)
+        ]
+    return [kind(**{k: v[i] for k, v in columns.items()}) for i in range(count)]
 
 
 def merge_buffers(buffer: RolloutBuffer, parts: Sequence[RolloutBuffer]) -> RolloutBuffer:

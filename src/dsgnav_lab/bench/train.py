@@ -150,9 +150,10 @@ class _Trainer:
         return out
 
 
-def _batch_bytes(cfg: Any) -> int:
+def _batch_transfer(cfg: Any) -> dict[str, float]:
     """Bytes of one batch as the workers send it back (pickled buffers; the observations
-    dominate), measured on one in-process rollout of the config."""
+    dominate) and the seconds to pickle and unpickle it here (what Ray adds per update
+    besides the transfer), on one in-process rollout of the config."""
     from dsgnav_lab.env import ObjectSearchVectorEnv
     from dsgnav_lab.ppo import RolloutBuffer, RolloutCollector
     from dsgnav_lab.train_config import build_model
@@ -161,7 +162,16 @@ def _batch_bytes(cfg: Any) -> int:
     envs = ObjectSearchVectorEnv(cfg.ppo.num_envs, cfg.env)
     buffer = RolloutBuffer(cfg.ppo.rollout_steps, cfg.ppo.num_envs)
     RolloutCollector(envs, model, model.collate, cfg.ppo).collect(buffer, advantages=False)
-    return len(pickle.dumps(buffer, protocol=pickle.HIGHEST_PROTOCOL))
+    t0 = time.perf_counter()
+    data = pickle.dumps(buffer, protocol=pickle.HIGHEST_PROTOCOL)
+    t1 = time.perf_counter()
+    pickle.loads(data)
+    t2 = time.perf_counter()
+    return {
+        "batch_bytes_back": len(data),
+        "batch_pickle_s": round(t1 - t0, 3),
+        "batch_unpickle_s": round(t2 - t1, 3),
+    }
 
 
 def bench_ray_scaling(
@@ -227,7 +237,7 @@ def bench_ray_scaling(
         "train_steps_per_s": e2e,
         "train_ratios": ratios(e2e),
         "weights_bytes_out": modes["ray_1"]["weights_bytes_out"],
-        "batch_bytes_back": _batch_bytes(cfg),
+        **_batch_transfer(cfg),
         "restarts": modes["ray_1"]["restarts"] + modes["ray_2"]["restarts"],
         "rollout_s_each": {k: m["rollout_s_all"] for k, m in modes.items()},
         "update_s_each": {k: m["update_s_all"] for k, m in modes.items()},
