@@ -425,3 +425,41 @@ def test_experiment_on_ray_makes_the_same_results_table(tmp_path, monkeypatch, c
         assert ("experiment: [1/" in capsys.readouterr().err) == (how == "local")
     assert pages["ray_table"] == pages["local_table"] and pages["local_table"]
     assert pages["ray"]["rows"] == pages["local"]["rows"]
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--ray-address", "10.0.0.1:6379"], "--ray-address: only with --ray"),
+        (["--methods", "none"], "--methods: none not among"),
+    ],
+)
+def test_bench_train_refuses_bad_ray_flags_in_one_line(args, message, capsys, monkeypatch):
+    from dsgnav_lab.cli import main
+
+    monkeypatch.chdir(REPO)
+    assert main(["bench", "train", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_bench_ray_scaling_reports_every_mode_and_its_ratios(tmp_path) -> None:
+    from dsgnav_lab.bench.train import bench_ray_scaling
+
+    (tmp_path / "tiny.yaml").write_text(TINY_YAML)
+    r = bench_ray_scaling(tmp_path / "tiny.yaml", updates=1)
+    modes = ["inprocess", "ray_1", "ray_2"]
+    assert list(r["rollout_steps_per_s"]) == list(r["train_steps_per_s"]) == modes
+    assert list(r["update_s_per_batch"]) == modes
+    rs = r["rollout_steps_per_s"]
+    assert r["scaling_2_vs_1"] == pytest.approx(rs["ray_2"] / rs["ray_1"], abs=1e-3)
+    assert r["rollout_ratios"]["ray_1_vs_inprocess"] == pytest.approx(
+        rs["ray_1"] / rs["inprocess"], abs=1e-3
+    )
+    for m in modes:  # end-to-end = one batch over rollout + learner time
+        rollout_s = r["batch_size"] / rs[m]
+        expect = r["batch_size"] / (rollout_s + r["update_s_per_batch"][m])
+        assert r["train_steps_per_s"][m] == pytest.approx(expect, rel=0.02)
+    assert r["weights_bytes_out"] > 10_000 and r["batch_bytes_back"] > r["weights_bytes_out"]
+    assert r["restarts"] == 0 and len(r["loadavg_1_5_15_before"]) == 3
