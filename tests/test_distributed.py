@@ -463,3 +463,15 @@ def test_bench_ray_scaling_reports_every_mode_and_its_ratios(tmp_path) -> None:
         assert r["train_steps_per_s"][m] == pytest.approx(expect, rel=0.02)
     assert r["weights_bytes_out"] > 10_000 and r["batch_bytes_back"] > r["weights_bytes_out"]
     assert r["restarts"] == 0 and len(r["loadavg_1_5_15_before"]) == 3
+
+
+@pytest.mark.slow
+def test_more_workers_than_the_cluster_has_cpus_is_one_error_not_a_hang(local_ray) -> None:
+    from dsgnav.config import ConfigError
+    from dsgnav_lab.distributed import RayCollector
+
+    cfg = gcn_config()
+    model = build_model(cfg)
+    make_envs = functools.partial(object_search_envs, cfg.env)
+    with pytest.raises(ConfigError, match=r"--workers: 3 x 1 CPUs do not fit the Ray cluster's 2"):
+        RayCollector(model, make_envs, functools.partial(build_model, cfg), cfg.ppo, 3)

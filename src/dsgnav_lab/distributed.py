@@ -38,6 +38,7 @@ from typing import Any
 
 import torch
 
+from dsgnav.config import ConfigError
 from dsgnav_lab.ppo import PPOConfig, RolloutBuffer, RolloutCollector, merge_buffers, update_seed
 
 
@@ -55,7 +56,9 @@ class RayOptions:
     max_restarts: int = 3
     """Restarts Ray grants each worker actor (and rollouts the driver redoes per update)."""
     worker_threads: int = 1
-    """torch threads of each worker (one core per actor: it requests num_cpus=1)."""
+    """torch threads of each worker."""
+    actor_cpus: float = 1.0
+    """CPUs each worker actor requests from Ray (one core for one torch thread)."""
 
     def __post_init__(self) -> None:
         if self.workers < 1:
@@ -152,13 +155,22 @@ class RayCollector:
         max_restarts: int = 3,
         worker_threads: int = 1,
         say: Callable[[str], None] = _say,
+        actor_cpus: float = 1.0,
     ) -> None:
         import ray
 
         self.agent, self.config, self.say = agent, config, say
         self.max_restarts = max_restarts
         self.shares = split_envs(config.num_envs, workers)
-        actor = ray.remote(num_cpus=1, max_restarts=max_restarts, max_task_retries=0)(RolloutWorker)
+        # an actor that asks for more CPUs than the cluster has waits forever: say so
+        cpus = ray.cluster_resources().get("CPU", 0)
+        if workers * actor_cpus > cpus:
+            raise ConfigError(
+                f"--workers: {workers} x {actor_cpus:g} CPUs do not fit the Ray cluster's {cpus:g}"
+            )
+        actor = ray.remote(num_cpus=actor_cpus, max_restarts=max_restarts, max_task_retries=0)(
+            RolloutWorker
+        )
         self.actors = [
             actor.remote(make_envs, make_agent, config, first, n, start_update, worker_threads)
             for first, n in self.shares
@@ -276,6 +288,7 @@ def train_collector(
             start_update,
             options.max_restarts,
             options.worker_threads,
+            actor_cpus=options.actor_cpus,
         )
 
     return make

@@ -190,13 +190,14 @@ def bench_ray_scaling(
     batch, n = cfg.ppo.batch_size, cfg.ppo.num_envs
     torch.set_num_threads(max(1, cfg.torch_threads))
     load = os.getloadavg()
-    # 3 logical CPUs: the 1-worker and the 2-worker collectors' actors all exist at once
-    # (one mode runs at a time, so at most 2 are busy), so the modes can take turns
-    with ray_session(RayOptions(workers=3, address=address, num_cpus=3)):
+    # the 1-worker and the 2-worker collectors' 3 actors exist at once so that the modes
+    # can take turns; one mode runs at a time (at most 2 actors busy), so each asks for
+    # half a logical CPU and all fit an embedded ray.init(num_cpus=2)
+    with ray_session(RayOptions(workers=2, address=address, num_cpus=2)):
         progress(f"building: in-process ({n} environments), Ray 1 x {n}, Ray 2 x {n // 2}")
         trainers = {"inprocess": _Trainer(cfg)}
         for workers in (1, 2):
-            opts = RayOptions(workers=workers, address=address)
+            opts = RayOptions(workers=workers, address=address, actor_cpus=0.5)
 
             def make(model: Any, opts: RayOptions = opts) -> Any:
                 return train_collector(cfg, model, opts)
