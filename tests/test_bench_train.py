@@ -36,3 +36,18 @@ def test_bench_train_refuses_bad_arguments_in_one_line(args, message, capsys, mo
     assert main(["bench", "train", *args]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
+
+
+def test_the_command_line_starts_without_torch() -> None:
+    """Registering `bench train` (and every command) imports no torch: `dsgnav --help`
+    and a Ctrl-C right after start stay fast (a replay stopped in torch's import once)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from dsgnav_lab.cli import build_parser; build_parser(); "
+        "print('torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == "False"

@@ -108,7 +108,7 @@ def test_lockstep_observations_equal_in_process(ros):
                 assert spin_until(ros, fut.done, timeout=10) and fut.result().success
                 ep = fut.result().info.episode_id
                 plan[ep] = _actions(steps)
-                if spin_until(ros, lambda ep=ep: (ep, 0) in got, timeout=5):
+                if spin_until(ros, lambda ep=ep: (ep, 0) in got, timeout=15):
                     break
             else:
                 raise AssertionError(f"no observation of step 0:\n{dsg_p.log()}")

@@ -18,8 +18,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import torch
-
 from dsgnav.config import replace
 
 METHOD_CONFIGS: dict[str, str] = {
@@ -32,6 +30,8 @@ METHOD_CONFIGS: dict[str, str] = {
 
 def bench_method(config_path: str | Path, updates: int = 3) -> dict[str, Any]:
     """Train `updates` + 1 PPO updates of a config; timings of the last `updates`."""
+    import torch
+
     from dsgnav_lab.env import ObjectSearchVectorEnv
     from dsgnav_lab.ppo import train
     from dsgnav_lab.train_config import build_model, train_config
