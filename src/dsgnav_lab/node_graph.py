@@ -25,6 +25,7 @@ from dsg_node.observation import ObservationConfig
 from dsgnav import topics
 from dsgnav.config import ros_parameters
 from dsgnav.rosnode import DOMAIN_ENV
+from dsgnav.spin import TakeLoop
 from dsgnav_lab.domains import DomainBusy, acquire_domain
 from dsgnav_lab.evaluate import EpisodeRecord, episode_seed
 from dsgnav_lab.launch import Launch, NodeDied, NodeSpec
@@ -40,6 +41,9 @@ ALL_SENSORS = ("rgb", "depth", "semantic", "esdf_crop")
 # machine its Python thread may fall behind the nodes by more than the step topics' depth
 # of 100 (DDS then overwrites statuses not taken yet), as the recorder may (its depth 1000).
 STATUS_DEPTH = 1000
+# the launcher takes its messages at most this often (dsgnav.spin.TakeLoop): a few statuses
+# per wake-up, not one (its status queue, STATUS_DEPTH, holds far more)
+TAKE_PERIOD_S = 0.005
 WAIT_NOTE_S = 5.0  # how often a real-source run says what it still waits for
 
 
@@ -184,6 +188,8 @@ class _Driver:
             topics.qos(replace(topics.EPISODE_STATUS.qos, depth=STATUS_DEPTH)),
         )
         self.ResetEpisode = ResetEpisode
+        # off the lockstep's critical path: take the statuses a few at a time
+        self.spin = TakeLoop(self.node, take_period_s=TAKE_PERIOD_S)
 
     def _on_status(self, msg: Any) -> None:
         self.statuses.setdefault(int(msg.episode_id), []).append(msg)
@@ -198,7 +204,7 @@ class _Driver:
             self.launch.check()
             if time.monotonic() > deadline:
                 raise NodeGraphError(f"timed out after {timeout:.0f} s waiting for {what}")
-            self.rclpy.spin_once(self.node, timeout_sec=0.02)
+            self.spin.spin_once(0.02)
 
     def wait_ready(self) -> None:
         n = self.node

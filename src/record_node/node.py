@@ -4,10 +4,12 @@ Subscriptions are raw (`raw=True`): the CDR bytes DDS hands over go into the bag
 are, never deserialised and re-serialised. Each topic is subscribed with its QoS from
 `dsgnav.topics` (transient local for latched topics, so a recorder that starts late still
 gets the last EpisodeInfo, ground-truth DSG, ...), with a deeper local queue
-(`RECORD_DEPTH`) than a live consumer needs. The executor thread only queues the
-bytes; a writer thread appends them to the bag, so chunk compression never holds up DDS.
+(`RECORD_DEPTH`) than a live consumer needs. The main thread only takes the bytes
+(`dsgnav.spin.TakeLoop`, at most every `take_period_s`, rather than rclpy's executor) and
+queues each wake-up's messages; a writer thread appends them to the bag, so chunk
+compression never holds up DDS.
 
-Stopping: SIGINT (Ctrl-C) and SIGTERM stop the executor, take what DDS has already
+Stopping: SIGINT (Ctrl-C) and SIGTERM stop the spin, take what DDS has already
 received, write it, then close the bag (MCAP summary, rosbag2 metadata record,
 metadata.yaml) and log per-topic counts. SIGKILL cannot be handled: every chunk closed
 before it is on disk (a chunk is closed when it holds `chunk_size` bytes or every
@@ -29,6 +31,7 @@ from pathlib import Path
 
 from dsgnav import steptime
 from dsgnav import topics as T
+from dsgnav.spin import TakeLoop
 from record_node.bag import BagError, default_bag_name
 from record_node.definitions import qos_profiles
 from record_node.writer import DEFAULT_CHUNK_SIZE, BagWriter
@@ -54,6 +57,9 @@ class RecorderConfig:
     topics: list[str] = field(default_factory=list)
     chunk_size: int = DEFAULT_CHUNK_SIZE  # bytes of messages per zstd chunk
     flush_period_s: float = 1.0  # close the open chunk at least this often (SIGKILL loss)
+    # take messages at most this often: DDS keeps them (RECORD_DEPTH) stamped on arrival, and
+    # one wake-up taking a step's messages costs less CPU than one wake-up per message
+    take_period_s: float = 0.005
 
 
 def resolve_topics(cfg: RecorderConfig) -> list[tuple[str, str, T.QosSpec]]:
@@ -96,7 +102,8 @@ class Recorder:
         self.path = Path(cfg.output or default_bag_name())
         wanted = resolve_topics(cfg)
         self.bag = BagWriter(self.path, chunk_size=cfg.chunk_size)
-        self._queue: queue.SimpleQueue = queue.SimpleQueue()
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()  # lists of messages, None: end
+        self._batch: list[tuple[str, bytes, int, int]] = []  # taken, not queued yet
         self.received = 0  # messages DDS delivered before the stop (all go into the bag)
         self.late = 0  # delivered after the stop: not recorded
         self.stop_ns = 2**63  # time.time_ns() of the stop signal
@@ -111,37 +118,47 @@ class Recorder:
             resolved.append(sub.topic_name)  # the fully qualified name, as rosbag2 records
             self.bag.add_topic(sub.topic_name, typ, qos_profiles(spec))
             self._subs.append(sub)
+        self._loop = TakeLoop(node, cfg.take_period_s)
         self._writer = threading.Thread(target=self._write_loop, name="bag-writer", daemon=True)
         self._writer.start()
 
     def _callback(self, resolved: list[str], name: str):
-        put = self._queue.put
+        batch = self._batch
         # one lockstep step per status, for `dsgnav bench loop`'s breakdown
         mark = steptime.step if name.lstrip("/") == T.EPISODE_STATUS.name else None
 
         def on_message(data: bytes, info) -> None:
-            recv = int(info.get("received_timestamp", 0)) or time.time_ns()
+            recv = info.get("received_timestamp") or time.time_ns()
             if recv > self.stop_ns:  # reached this process after the stop signal
                 self.late += 1
                 return
-            put((resolved[0], data, recv, int(info.get("source_timestamp", 0))))
+            batch.append((resolved[0], data, recv, info.get("source_timestamp") or 0))
             self.received += 1
             if mark is not None:
                 mark()
 
         return on_message
 
+    def spin_once(self, timeout_s: float) -> int:
+        """Take what is ready (waiting up to `timeout_s`), queue it for the writer as one
+        batch; messages taken."""
+        taken = self._loop.spin_once(timeout_s)
+        if self._batch:
+            self._queue.put(self._batch[:])
+            self._batch.clear()
+        return taken
+
     def _write_loop(self) -> None:
         last_flush = time.monotonic()
         while True:
             try:
-                item = self._queue.get(timeout=self.cfg.flush_period_s)
+                batch = self._queue.get(timeout=self.cfg.flush_period_s)
             except queue.Empty:
-                item = ()
-            if item is None:
+                batch = ()
+            if batch is None:
                 return
             try:
-                if item:
+                for item in batch:
                     self.bag.write(*item)
                 if time.monotonic() - last_flush >= self.cfg.flush_period_s:
                     self.bag.flush()
@@ -161,7 +178,6 @@ class Recorder:
 def run(args: list[str] | None = None) -> int:
     """Record until SIGINT / SIGTERM; return the exit status."""
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
     from dsgnav.config import ConfigError, declare_ros_parameters
@@ -189,22 +205,18 @@ def run(args: list[str] | None = None) -> int:
         node.destroy_node()
         rclpy.try_shutdown()
         return EXIT_BAD_CONFIG
-    # not dsgnav.rosnode.make_executor()'s events executor: this rclpy's fails on callbacks
-    # that take the message info, where the bag's times come from
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
     log.info(f"recording {len(rec.bag.topics)} topics to {rec.path}")
     print(f"RECORDING {rec.path}", flush=True)
     t0 = time.monotonic()
     while not stop.is_set() and rec.error is None:
-        executor.spin_once(timeout_sec=0.1)
+        rec.spin_once(0.1)
     rec.stop_ns = min(rec.stop_ns, time.time_ns())
     # take what DDS received before the stop and still holds: until three polls in a row
     # bring nothing from before the stop (at most 2 s)
     deadline, idle = time.monotonic() + 2.0, 0
     while time.monotonic() < deadline and idle < 3:
         before = rec.received
-        executor.spin_once(timeout_sec=0.005)
+        rec.spin_once(0.005)
         idle = 0 if rec.received != before else idle + 1
     for s in rec._subs:
         node.destroy_subscription(s)
@@ -221,7 +233,6 @@ def run(args: list[str] | None = None) -> int:
     if rec.error is not None:
         log.error(f"recording stopped: {rec.error}")
         status = 1
-    executor.shutdown()
     node.destroy_node()
     rclpy.try_shutdown()
     return status
