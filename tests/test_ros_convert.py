@@ -248,6 +248,69 @@ def test_episode_info_and_status(episode):
     assert conv.metrics_from_status(_plain(st)) == r.metrics
 
 
+def _same_message(cdr: bytes, msg, cls) -> None:
+    """`cdr` is `msg` as rclpy serialises it: same length, and the same message read back
+    (rclpy leaves its alignment padding uninitialised, so the bytes may differ there)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    ref = serialize_message(msg)
+    assert len(cdr) == len(ref) and cdr[:4] == ref[:4] == b"\x00\x01\x00\x00"
+    assert deserialize_message(cdr, cls) == deserialize_message(ref, cls)
+
+
+def test_cdr_writer_aligns_like_rclpy():
+    """Headers of every frame-id length, then fields of each size class, as rclpy lays
+    them out (an Image: uint32 after a string, a uint8, a uint32 and the pixel bytes)."""
+    import struct
+
+    from sensor_msgs.msg import Image
+
+    from dsgnav.cdr import CdrWriter
+    from dsgnav.ros_convert import time_msg
+
+    for n in range(9):
+        frame, enc = "f" * n, "e" * (8 - n)
+        pixels = np.arange(6 + n, dtype=np.uint8)
+        w = CdrWriter()
+        w.header(1_500_000_007 + n, frame)
+        w.pack(struct.Struct("<II"), 4, 1, 6 + n)
+        w.string(enc)
+        w.pack(struct.Struct("<B"), 1, 1)
+        w.pack(struct.Struct("<I"), 4, 6 + n)
+        msg = Image(height=1, width=6 + n, encoding=enc, is_bigendian=1, step=6 + n)
+        msg.header.stamp, msg.header.frame_id = time_msg(1_500_000_007 + n), frame
+        msg.data = pixels.tobytes()
+        _same_message(w.finish(pixels), msg, Image)
+
+
+def test_sim_messages_as_cdr_are_the_messages(episode):
+    """What sim_node publishes (`*_cdr`) reads back as the `*_msg` messages, step by step."""
+    from dsgnav_msgs.msg import EpisodeStatus
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import Image, Imu
+
+    from sim_node import ros_convert as conv
+    from sim_node.sim import OfficeSim
+
+    sim = OfficeSim()
+    sim.reset(SCENE, SEED)
+    ret = 0.0
+    for k, a in enumerate((0, 1, 0, 2, 0, 0, 1, 0)):
+        r = sim.step(a)
+        ret += r.reward
+        stamp = 7 * 10**9 + k * 250_000_000
+        o = sim.odometry()
+        _same_message(conv.odometry_cdr(o, stamp), conv.odometry_msg(o, stamp), Odometry)
+        imu, yaw = sim.imu(), sim.pose[2]
+        _same_message(conv.imu_cdr(imu, yaw, stamp), conv.imu_msg(imu, yaw, stamp), Imu)
+        args = (3, a, r.reward, ret, r.collision, k == 7, r.metrics, stamp)
+        _same_message(conv.episode_status_cdr(*args), conv.episode_status_msg(*args), EpisodeStatus)
+        for sensor, img in sim.render(("rgb", "depth", "semantic", "esdf_crop")).items():
+            _same_message(
+                conv.image_cdr(sensor, img, stamp), conv.image_msg(sensor, img, stamp), Image
+            )
+
+
 def test_markers_are_few_and_cover_the_observed_graph(episode):
     """One SPHERE_LIST per layer, one LINE_LIST of edges and the Action layer's two markers."""
     from visualization_msgs.msg import Marker

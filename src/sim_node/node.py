@@ -159,15 +159,17 @@ class SimNode(Node):
     def publish_step(self, action: int, reward: float, collision: bool, done: bool) -> None:
         """Odometry, IMU and the status first (what dsg_node and policy_node wait on), then
         the images, all with the step's stamp: rendering and publishing the images, which
-        only the recorder reads, overlap the other nodes' work on this step."""
+        only the recorder reads, overlap the other nodes' work on this step. Each message
+        is serialised by `sim_node.ros_convert`'s `*_cdr` and published as its bytes (the
+        same bytes rclpy would send, for less CPU)."""
         conv = self.conv
         metrics = self.sim.metrics
         stamp = self.stamp_ns(metrics.steps)
         self.last_stamp_ns = stamp
-        with phase("convert"):
-            odom = conv.odometry_msg(self.sim.odometry(), stamp)
-            imu = conv.imu_msg(self.sim.imu(), self.sim.pose[2], stamp)
-            status = conv.episode_status_msg(
+        with phase("convert"):  # serialised here (`conv.*_cdr`), published as bytes
+            odom = conv.odometry_cdr(self.sim.odometry(), stamp)
+            imu = conv.imu_cdr(self.sim.imu(), self.sim.pose[2], stamp)
+            status = conv.episode_status_cdr(
                 self.episode_id,
                 action,
                 reward,
@@ -186,7 +188,7 @@ class SimNode(Node):
                 images = self.sim.render(tuple(self.image_pubs))
             for sensor, image in images.items():
                 with phase("convert"):
-                    msg = conv.image_msg(sensor, image, stamp)
+                    msg = conv.image_cdr(sensor, image, stamp)
                 with phase("publish"):
                     self.image_pubs[sensor].publish(msg)
 

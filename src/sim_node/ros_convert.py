@@ -6,11 +6,17 @@ ground-truth DSG and the ESDF slice are `dsgnav.ros_convert`'s, shared with dsg_
 yaw of a pose travels as a quaternion; `yaw_quaternion` picks the (z, w) pair, within one
 ulp of (sin(yaw/2), cos(yaw/2)), that `dsg_node.ros_convert.quaternion_yaw` decodes back
 to the very same float, so the node graph sees exactly the poses the in-process driver sees.
+
+The per-step messages also come as their serialised bytes (`odometry_cdr`, `imu_cdr`,
+`episode_status_cdr`, `image_cdr`: what the node publishes), byte for byte those of the
+`*_msg` message serialised by rclpy (tests/test_ros_convert.py), at a fraction of the
+CPU (`dsgnav.cdr`).
 """
 
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 from dsgnav_msgs.msg import EpisodeInfo, EpisodeStatus
@@ -19,6 +25,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Image, Imu
 
 from dsgnav import topics
+from dsgnav.cdr import CdrWriter
 from dsgnav.ros_convert import packed, time_msg
 from sim_node.metrics import EpisodeMetrics
 from sim_node.sim import EpisodeStart, ImuSample, SimConfig
@@ -147,6 +154,102 @@ def episode_status_msg(
     msg.target_floor = float(metrics.target_floor_m2)
     msg.target_floor_covered = float(metrics.target_floor_covered_m2)
     return msg
+
+
+# ---- the same messages as CDR bytes (dsgnav.cdr) ------------------------------------------
+
+_F64_3 = struct.Struct("<3d")
+_F64_4 = struct.Struct("<4d")
+_ZERO_COV_36 = bytes(36 * 8)  # float64[36] covariance, all zero (unknown), as *_msg leave it
+_ZERO_COV_9 = bytes(9 * 8)
+_IMAGE_HEAD = struct.Struct("<II")  # height, width
+_U8 = struct.Struct("<B")
+_U32 = struct.Struct("<I")
+_STATUS_IDS = struct.Struct("<QIB")  # episode_id, step, action
+_STATUS_MID = struct.Struct("<ffHH??xxI")  # reward, return, targets, flags, (pad), collisions
+_STATUS_F64_2 = struct.Struct("<2d")
+_STATUS_U32_4 = struct.Struct("<4I")
+
+
+def odometry_cdr(odom: SimOdometry, stamp_ns: int) -> bytes:
+    """`odometry_msg(odom, stamp_ns)` serialised."""
+    w = CdrWriter()
+    w.header(stamp_ns, topics.ODOM_FRAME)
+    w.string(topics.BASE_FRAME)
+    z, qw = yaw_quaternion(odom.yaw)
+    w.pack(_F64_3, 8, float(odom.x), float(odom.y), 0.0)
+    w.pack(_F64_4, 8, 0.0, 0.0, z, qw)
+    w.buf += _ZERO_COV_36
+    w.pack(_F64_3, 8, float(odom.vx), float(odom.vy), 0.0)
+    w.pack(_F64_3, 8, 0.0, 0.0, float(odom.wz))
+    w.buf += _ZERO_COV_36
+    return w.finish()
+
+
+def imu_cdr(sample: ImuSample, yaw: float, stamp_ns: int) -> bytes:
+    """`imu_msg(sample, yaw, stamp_ns)` serialised."""
+    w = CdrWriter()
+    w.header(stamp_ns, topics.BASE_FRAME)
+    z, qw = yaw_quaternion(yaw)
+    w.pack(_F64_4, 8, 0.0, 0.0, z, qw)
+    w.buf += _ZERO_COV_9
+    w.pack(_F64_3, 8, *map(float, sample.angular_velocity))
+    w.buf += _ZERO_COV_9
+    w.pack(_F64_3, 8, *map(float, sample.linear_acceleration))
+    w.buf += _ZERO_COV_9
+    return w.finish()
+
+
+def image_cdr(sensor: str, image: np.ndarray, stamp_ns: int) -> bytes:
+    """`image_msg(sensor, image, stamp_ns)` serialised (the pixels copied once)."""
+    _, encoding, bpp, frame = IMAGE_TOPICS[sensor]
+    dtype = np.float32 if encoding == "32FC1" else np.uint8
+    height, width = int(image.shape[0]), int(image.shape[1])
+    w = CdrWriter()
+    w.header(stamp_ns, frame)
+    w.pack(_IMAGE_HEAD, 4, height, width)
+    w.string(encoding)
+    w.pack(_U8, 1, 0)  # is_bigendian
+    w.pack(_U32, 4, width * bpp)  # step
+    return w.finish(np.ascontiguousarray(image, dtype=dtype))
+
+
+def episode_status_cdr(
+    episode_id: int,
+    action: int,
+    reward: float,
+    episode_return: float,
+    collision: bool,
+    done: bool,
+    metrics: EpisodeMetrics,
+    stamp_ns: int,
+) -> bytes:
+    """`episode_status_msg(...)` of the same arguments serialised."""
+    w = CdrWriter()
+    w.header(stamp_ns, topics.MAP_FRAME)
+    w.pack(_STATUS_IDS, 8, int(episode_id), int(metrics.steps), int(action))
+    w.pack(
+        _STATUS_MID,
+        4,
+        float(reward),
+        float(episode_return),
+        int(metrics.targets_found),
+        int(metrics.num_targets),
+        bool(collision),
+        bool(done),
+        int(metrics.collisions),
+    )
+    w.pack(_STATUS_F64_2, 8, float(metrics.area_explored_m2), float(metrics.path_length_m))
+    w.pack(
+        _STATUS_U32_4,
+        4,
+        int(metrics.turns),
+        int(metrics.target_room_steps),
+        int(metrics.collisions_slide),
+        int(metrics.collisions_blocked),
+    )
+    w.pack(_STATUS_F64_2, 8, float(metrics.target_floor_m2), float(metrics.target_floor_covered_m2))
+    return w.finish()
 
 
 def metrics_from_status(msg) -> EpisodeMetrics:
