@@ -209,7 +209,15 @@ def test_odometry_imu_and_images(episode):
     sim = episode.sim
     odom = conv.odometry_msg(sim.odometry(), 2_500_000_000)
     assert odometry_pose(odom) == (2_500_000_000, *sim.pose)
+    from rclpy.serialization import serialize_message
+
+    # what dsg_node's raw subscription hands over: read from the bytes, the same floats
+    assert odometry_pose(serialize_message(odom)) == (2_500_000_000, *sim.pose)
     assert (odom.header.frame_id, odom.child_frame_id) == ("odom", "base_link")
+    for frame in ("", "o", "odom_x", "a_longer_frame"):  # every alignment of the pose
+        other = conv.odometry_msg(sim.odometry(), 2_500_000_000)
+        other.header.frame_id = other.child_frame_id = frame
+        assert odometry_pose(serialize_message(other)) == (2_500_000_000, *sim.pose)
     o = sim.odometry()
     assert (odom.twist.twist.linear.x, odom.twist.twist.angular.z) == (o.vx, o.wz)
     imu = conv.imu_msg(sim.imu(), sim.pose[2], 0)

@@ -155,7 +155,10 @@ class DsgNode(Node):
                     OccupancyGrid, topics.OCCUPANCY.name, self.on_occupancy, latched_q
                 )
             )
-        self.subs.append(self.create_subscription(Odometry, odom_topic, self.on_odometry, step_q))
+        # raw: the pose is read from the bytes (conv.odometry_pose), not from a Python message
+        self.subs.append(
+            self.create_subscription(Odometry, odom_topic, self.on_odometry, step_q, raw=True)
+        )
         self.timer = self.create_timer(period, self.on_publish_timer) if period > 0 else None
         self.odom_topic = self.resolve_topic_name(odom_topic)
         self.odom_count = 0
@@ -228,6 +231,7 @@ class DsgNode(Node):
             self.get_logger().warning(f"waiting for free space ({self.free_space_kind})")
 
     def on_odometry(self, msg) -> None:
+        """A nav_msgs/Odometry, or its CDR bytes (what the subscription hands over)."""
         self.odom_count += 1
         stamp, x, y, yaw = self.conv.odometry_pose(msg)
         ox, oy, oyaw = self.offset

@@ -16,6 +16,7 @@ EsdfSlice writer are `dsgnav.ros_convert`'s, shared with sim_node.
 from __future__ import annotations
 
 import math
+import struct
 from typing import Any
 
 import numpy as np
@@ -26,6 +27,7 @@ from dsg_node.labels import LabelMap
 from dsg_node.observation import GraphObservation
 from dsg_node.prune import gcn_coefficients
 from dsgnav import topics
+from dsgnav.cdr import ENCAPSULATION, CdrReader
 from dsgnav.layers import OBJECTS, PLACES, ROOMS
 from dsgnav.ros_convert import dsg_update_msg, packed, stamp_ns, time_msg
 
@@ -41,7 +43,10 @@ def quaternion_yaw(q: Any) -> float:
     """Yaw (rad, in [-pi, pi]) of an orientation. A pure rotation about z decodes as
     2*atan2(z, w), which returns exactly the yaw `sim_node.ros_convert.yaw_quaternion`
     encoded; any other quaternion uses the general ZYX formula."""
-    x, y, z, w = float(q.x), float(q.y), float(q.z), float(q.w)
+    return _yaw(float(q.x), float(q.y), float(q.z), float(q.w))
+
+
+def _yaw(x: float, y: float, z: float, w: float) -> float:
     if x == 0.0 and y == 0.0:
         if w < 0.0:
             z, w = -z, -w
@@ -49,8 +54,23 @@ def quaternion_yaw(q: Any) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+_F64_7 = struct.Struct("<7d")
+
+
 def odometry_pose(msg: Any) -> tuple[int, float, float, float]:
-    """(stamp ns, x, y, yaw) of a nav_msgs/Odometry, in its own frame."""
+    """(stamp ns, x, y, yaw) of a nav_msgs/Odometry, in its own frame; also of its CDR
+    bytes (a raw subscription's message), read without building the Python message."""
+    if isinstance(msg, bytes) and msg[:4] != ENCAPSULATION:  # not plain little-endian CDR
+        from nav_msgs.msg import Odometry
+        from rclpy.serialization import deserialize_message
+
+        msg = deserialize_message(msg, Odometry)
+    if isinstance(msg, bytes):
+        r = CdrReader(msg)
+        stamp, _ = r.header()
+        r.string()  # child_frame_id
+        x, y, _, qx, qy, qz, qw = r.unpack(_F64_7, 8)  # pose.pose: position, orientation
+        return stamp, x, y, _yaw(qx, qy, qz, qw)
     p = msg.pose.pose
     return (
         stamp_ns(msg.header.stamp),

@@ -11,8 +11,10 @@ encapsulation header 00 01 00 00), each primitive aligned to its own size (at mo
 counted from the end of that header; a string is its uint32 length including the
 terminating NUL, the bytes and the NUL; a sequence its uint32 length and its elements.
 Callers check their bytes against `rclpy.serialization.serialize_message` of the same
-message in the tests, so that subscribers cannot tell the two apart. Nothing here
-imports rclpy.
+message in the tests, so that subscribers cannot tell the two apart. `CdrReader` reads
+such bytes back, for the few fields a callback needs from a message that rclpy would take
+much longer to build as a Python object (nav_msgs/Odometry: 16 nested messages). Nothing
+here imports rclpy.
 """
 
 from __future__ import annotations
@@ -70,3 +72,33 @@ class CdrWriter:
         self.align(4)
         self.buf += _U32.pack(view.nbytes)
         return b"".join((self.buf, view))
+
+
+class CdrReader:
+    """Reads fields of one message's CDR bytes in order (the layout `CdrWriter` writes);
+    for the few fields a hot callback needs, without building the Python message."""
+
+    __slots__ = ("data", "pos")
+
+    def __init__(self, data: bytes) -> None:
+        if data[:4] != ENCAPSULATION:
+            raise ValueError(f"not little-endian plain CDR (encapsulation {data[:4].hex()})")
+        self.data, self.pos = data, 4
+
+    def unpack(self, fmt: struct.Struct, align: int) -> tuple[Any, ...]:
+        """Fields of one size class (see `CdrWriter.pack`)."""
+        self.pos += -(self.pos - 4) % align
+        out = fmt.unpack_from(self.data, self.pos)
+        self.pos += fmt.size
+        return out
+
+    def string(self) -> str:
+        (n,) = self.unpack(_U32, 4)
+        s = self.data[self.pos : self.pos + n - 1].decode()
+        self.pos += n
+        return s
+
+    def header(self) -> tuple[int, str]:
+        """std_msgs/Header: (stamp ns, frame id)."""
+        sec, nsec = self.unpack(_STAMP, 4)
+        return sec * 1_000_000_000 + nsec, self.string()
