@@ -27,6 +27,14 @@ def ros():
     rclpy.shutdown()
 
 
+def _observation(cdr: bytes):
+    """The GraphObservation message of what dsg_node publishes (its CDR bytes)."""
+    from dsgnav_msgs.msg import GraphObservation
+    from rclpy.serialization import deserialize_message
+
+    return deserialize_message(cdr, GraphObservation)
+
+
 def _check_equal(got, want, where: str) -> None:
     """Two core GraphObservations equal exactly, array by array."""
     for name in ("features", "edge_index", "edge_weight", "node_layer", "node_ids"):
@@ -265,7 +273,7 @@ def test_reveal_protocol_under_any_arrival_order(ros, done_first):
     sim = OfficeSim()
     node = DsgNode()
     sent: list = []
-    node.obs_pub = SimpleNamespace(publish=sent.append)
+    node.obs_pub = SimpleNamespace(publish=lambda cdr: sent.append(_observation(cdr)))
     plan = {1: (21, [0, 1, 0]), 2: (22, [2, 0])}
     want, t = {}, 0
     try:
@@ -340,7 +348,7 @@ def test_map_from_odom_offset_and_observation_parameters(ros, hydra_apartment):
         ]
     )
     sent: list = []
-    node.obs_pub = SimpleNamespace(publish=sent.append)
+    node.obs_pub = SimpleNamespace(publish=lambda cdr: sent.append(_observation(cdr)))
     try:
         node.on_odometry(odometry_msg(SimOdometry(ux, uy, yaw - oyaw, 0.0, 0.0, 0.0), 0))
     finally:

@@ -69,6 +69,26 @@ def test_graph_observation_round_trip(episode, as_list):
     _check_obs_equal(observation_from_msg(_plain(msg, as_list)), obs)
 
 
+def test_graph_observation_as_cdr_is_the_message(episode):
+    """What dsg_node publishes (`observation_cdr`) reads back as `observation_to_msg`'s
+    message: pruned and full, with and without the full-graph sizes, an empty array."""
+    import dataclasses
+
+    from dsgnav_msgs.msg import GraphObservation
+
+    from dsg_node.observation import ObservationBuilder, ObservationConfig
+    from dsg_node.ros_convert import observation_cdr, observation_to_msg
+
+    b = ObservationBuilder(ObservationConfig(prune=False))
+    b.reset(episode.graph, episode.fs, SEED)
+    full = b.observe(*episode.sim.pose)
+    empty = dataclasses.replace(full, edge_weight=np.zeros(0, np.float32))
+    assert episode.obs.pruned and not full.pruned
+    for obs, sizes in ((episode.obs, ()), (episode.obs, (900, 5000)), (full, ()), (empty, ())):
+        args = (obs, 9, 123_000_000_456, 3, *sizes)
+        _same_message(observation_cdr(*args), observation_to_msg(*args), GraphObservation)
+
+
 def test_empty_edge_weight_gets_gcn_normalisation(episode):
     """A message without edge_weight is read with self loops and 1/sqrt(deg_i deg_j)."""
     from dsg_node.observation import ObservationBuilder, ObservationConfig

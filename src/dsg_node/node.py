@@ -324,8 +324,8 @@ class DsgNode(Node):
         with phase("observe"):
             obs = self.builder.observe(x, y, yaw)
         obs.step = int(step)
-        with phase("convert"):
-            msg = self.conv.observation_to_msg(obs, episode_id, stamp, self.config.hops)
+        with phase("convert"):  # serialised here, published as its bytes
+            msg = self.conv.observation_cdr(obs, episode_id, stamp, self.config.hops)
         with phase("publish"):
             self.obs_pub.publish(msg)
         self.last_obs, self.last_pose, self.last_stamp = obs, (x, y, yaw), stamp

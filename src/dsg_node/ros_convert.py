@@ -27,7 +27,7 @@ from dsg_node.labels import LabelMap
 from dsg_node.observation import GraphObservation
 from dsg_node.prune import gcn_coefficients
 from dsgnav import topics
-from dsgnav.cdr import ENCAPSULATION, CdrReader
+from dsgnav.cdr import ENCAPSULATION, CdrReader, CdrWriter
 from dsgnav.layers import OBJECTS, PLACES, ROOMS
 from dsgnav.ros_convert import dsg_update_msg, packed, stamp_ns, time_msg
 
@@ -121,6 +121,49 @@ def observation_to_msg(
     msg.full_num_nodes = int(full_num_nodes)
     msg.full_num_edges = int(full_num_edges or 0)
     return msg
+
+
+_OBS_IDS = struct.Struct("<QIIII")  # episode_id, step, num_nodes, num_features, num_actions
+_U32 = struct.Struct("<I")
+_OBS_TAIL_A = struct.Struct("<?B")  # pruned, receptive_hops
+_OBS_TAIL_B = struct.Struct("<II")  # full_num_nodes, full_num_edges
+
+
+def observation_cdr(
+    obs: GraphObservation,
+    episode_id: int,
+    stamp: int,
+    hops: int,
+    full_num_nodes: int | None = None,
+    full_num_edges: int | None = None,
+) -> bytes:
+    """`observation_to_msg(...)` of the same arguments, serialised (what dsg_node
+    publishes: `dsgnav.cdr`, the arrays copied once)."""
+    n, e = obs.num_nodes, int(obs.edge_index.shape[1])
+    if full_num_nodes is None:
+        full_num_nodes, full_num_edges = (
+            (obs.full_num_nodes, obs.full_num_edges) if obs.pruned else (n, e)
+        )
+    w = CdrWriter()
+    w.header(stamp, topics.BASE_FRAME)
+    w.pack(
+        _OBS_IDS,
+        8,
+        int(episode_id),
+        int(obs.step),
+        n,
+        int(obs.features.shape[1]),
+        int(obs.num_action_nodes),
+    )
+    w.sequence(obs.features, np.float32)
+    w.sequence(obs.node_layer, np.uint8)
+    w.sequence(obs.node_ids, np.uint64)
+    w.pack(_U32, 4, e)
+    w.sequence(obs.edge_index, np.uint32)
+    w.sequence(obs.edge_weight, np.float32)
+    w.pack(_OBS_TAIL_A, 1, bool(obs.pruned), int(hops) if obs.pruned else 0)
+    w.pack(_OBS_TAIL_B, 4, int(full_num_nodes), int(full_num_edges or 0))
+    return w.finish()
 
 
 def gcn_weights(edge_index: np.ndarray, num_nodes: int) -> tuple[np.ndarray, np.ndarray]:

@@ -63,6 +63,18 @@ class CdrWriter:
         self.buf += _STAMP.pack(sec, nsec)
         self.string(frame_id)
 
+    def sequence(self, values: Any, dtype: Any) -> None:
+        """A sequence of one primitive type: its length, then its elements (`values` as
+        `dtype`, little endian), aligned to their size."""
+        import numpy as np
+
+        a = np.ascontiguousarray(values, dtype=np.dtype(dtype).newbyteorder("<")).reshape(-1)
+        self.align(4)
+        self.buf += _U32.pack(a.size)
+        if a.size:
+            self.align(min(a.itemsize, 8))
+            self.buf += memoryview(a).cast("B")
+
     def finish(self, data: Any = None) -> bytes:
         """The message's bytes; `data` (any buffer: a contiguous numpy array, bytes) is a
         trailing uint8 sequence, added in the same copy."""
