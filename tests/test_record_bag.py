@@ -313,3 +313,28 @@ def test_recorded_names_match_topics_with_or_without_namespace():
     assert find_topic("/robot1/odom") is T.ODOM
     assert find_topic("/robot1/hydra/backend/dsg") is T.HYDRA_DSG
     assert find_topic("/robot1/unknown") is None
+
+
+def test_chunks_are_zstd_at_rosbag2s_level(tmp_path):
+    """Chunks are zstd at level 1 (rosbag2's mcap default), and read back whole."""
+    import zstandard
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    from record_node.reader import read_raw
+    from record_node.writer import ZSTD_LEVEL, BagWriter
+
+    assert ZSTD_LEVEL == 1
+    w = BagWriter(tmp_path / "bag", chunk_size=4096)
+    w.add_topic("/x", "std_msgs/msg/String", [])
+    datas = [b"\x00\x01\x00\x00" + bytes([k % 251]) * (k % 300 + 8) for k in range(200)]
+    for k, d in enumerate(datas):
+        w.write("/x", d, k + 1)
+    w.close()
+    with open(tmp_path / "bag" / "bag_0.mcap", "rb") as f:
+        chunks = [r for r in StreamReader(f, emit_chunks=True).records if isinstance(r, Chunk)]
+    assert len(chunks) > 1 and all(c.compression == "zstd" for c in chunks)
+    for c in chunks:
+        raw = zstandard.ZstdDecompressor().decompress(c.data, max_output_size=c.uncompressed_size)
+        assert zstandard.compress(raw, ZSTD_LEVEL) == c.data
+    assert [m.data for m in read_raw(tmp_path / "bag")] == datas

@@ -1,8 +1,8 @@
 """Writing a rosbag2 (MCAP, Jazzy layout) bag: `BagWriter`.
 
 As `ros2 bag record -s mcap` writes it: profile `ros2`, one `ros2msg` schema per type,
-`cdr` channels carrying `offered_qos_profiles` and the type hash, zstd-compressed chunks,
-the `rosbag2` metadata record at the end, then metadata.yaml.
+`cdr` channels carrying `offered_qos_profiles` and the type hash, zstd-compressed chunks
+(level 1, as rosbag2's), the `rosbag2` metadata record at the end, then metadata.yaml.
 
 Writing is incremental: each chunk is written to the file as soon as it is full (or when
 `flush()` forces it), so a recorder that is killed outright (SIGKILL) leaves every
@@ -30,6 +30,33 @@ from record_node.definitions import (
 ROSBAG2_VERSION = 9  # Jazzy
 ROS_DISTRO = "jazzy"
 DEFAULT_CHUNK_SIZE = 1 << 20  # bytes of uncompressed messages per chunk (as rosbag2's mcap)
+# rosbag2's mcap writer compresses at mcap's CompressionLevel::Default, zstd level 1 (the
+# python mcap writer's zstandard.compress defaults to 3: a third more CPU per chunk for
+# bags about 6% smaller, on a recorder that shares two cores with the loop it records)
+ZSTD_LEVEL = 1
+
+
+class _ZstdAtLevel:
+    """Stands in for the `zstandard` module in `mcap.writer`, which calls only
+    `zstandard.compress(data)`: the same call at `ZSTD_LEVEL`."""
+
+    def __init__(self, module, level: int) -> None:
+        self.module, self.level = module, level
+
+    def compress(self, data: bytes) -> bytes:
+        return self.module.compress(data, self.level)
+
+    def __getattr__(self, name: str):
+        return getattr(self.module, name)
+
+
+def _zstd_level() -> None:
+    """Make mcap's writer compress chunks at ZSTD_LEVEL (once per process)."""
+    import mcap.writer
+
+    z = getattr(mcap.writer, "zstandard", None)
+    if z is not None and not isinstance(z, _ZstdAtLevel):
+        mcap.writer.zstandard = _ZstdAtLevel(z, ZSTD_LEVEL)
 
 
 class BagWriter:
@@ -47,6 +74,7 @@ class BagWriter:
     ):
         from mcap.writer import CompressionType, Writer
 
+        _zstd_level()
         self.path = Path(path)
         if self.path.exists():
             raise BagError(f"{self.path}: already exists (one bag per run)")
