@@ -24,7 +24,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import torch
 
 from dsgnav.config import replace
 
@@ -38,6 +37,8 @@ METHOD_CONFIGS: dict[str, str] = {
 
 def bench_method(config_path: str | Path, updates: int = 3) -> dict[str, Any]:
     """Train `updates` + 1 PPO updates of a config; timings of the last `updates`."""
+    import torch
+
     from dsgnav_lab.env import ObjectSearchVectorEnv
     from dsgnav_lab.ppo import train
     from dsgnav_lab.train_config import build_model, train_config
@@ -183,6 +184,8 @@ def bench_ray_scaling(
     """In-process vs Ray 1 worker x all environments vs Ray 2 workers x half, in one
     invocation (one embedded Ray, or the cluster at `address`): `updates` timed PPO
     updates of each mode after a warm-up one, the modes taking turns; medians."""
+    import torch
+
     from dsgnav_lab.distributed import RayOptions, ray_session, train_collector
     from dsgnav_lab.train_config import train_config
 
