@@ -382,6 +382,35 @@ def test_ctrl_c_shuts_ray_down_and_leaves_the_last_finished_checkpoint(tmp_path)
     assert ck.raw["global_step"] == int(rows[-1].split(",")[1])
     assert json.loads(json.dumps(ck.raw["train_config"]))["ppo"]["num_envs"] == 4
 
+    # --resume on Ray continues from that checkpoint: the log goes on at the next update
+    # and step, and a second Ctrl-C again leaves the last finished update's checkpoint
+    done_rows = len(rows)
+    proc = run_cli(
+        "train", str(tmp_path / "tiny.yaml"), "--out", str(out), "--ray", "--workers", "2",
+        "--resume", "--quiet", env={"DSGNAV_TEST_MARK": mark}, stderr=subprocess.PIPE,
+        text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 240
+        while time.monotonic() < deadline and proc.poll() is None:
+            if len(log.read_text().splitlines()) >= done_rows + 3:  # 2 more updates
+                break
+            time.sleep(0.2)
+        assert proc.poll() is None, proc.stderr.read()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode != 0
+    assert wait_none_left(mark) == [], err
+    resumed = log.read_text().splitlines()[1 + done_rows :]
+    first = resumed[0].split(",")
+    assert int(first[0]) == ck.raw["update"] + 1
+    assert int(first[1]) == ck.raw["global_step"] + 64  # one batch further
+    ck2 = load_checkpoint(out / "checkpoint.pt")
+    assert ck2.raw["update"] == int(resumed[-1].split(",")[0]) > ck.raw["update"]
+
 
 TWO_RUNS = """\
 title: two runs
