@@ -75,11 +75,13 @@ DEFAULT_COST = {
     "eval:oracle": 0.8,
     "eval:sweeper": 1.5,
     "eval:gcn": 0.5,
-    # the image baselines (issue 13's budget: about 1 h RGB, 1.4 h RGB-D + Sem, 0.3 h ESDF
-    # per 5 x 10^5 steps on this machine)
-    "train:rgb": 1 / 140,
-    "train:rgbd_sem": 1 / 100,
-    "train:esdf": 1 / 460,
+    # the image baselines: end-to-end training steps/s of `dsgnav bench train` on the
+    # quiet 2-core machine, one torch thread (2026-12-15: RGB 45.5, RGB-D + Sem 28.1,
+    # ESDF 204.7 steps/s, i.e. 3.1 h, 4.9 h and 0.7 h per 5 x 10^5 steps; issue 13
+    # planned 1 h, 1.4 h and 0.3 h from the SGD cost alone)
+    "train:rgb": 1 / 45.5,
+    "train:rgbd_sem": 1 / 28.1,
+    "train:esdf": 1 / 204.7,
     "eval:rgb": 2.0,
     "eval:rgbd_sem": 2.5,
     "eval:esdf": 1.0,
