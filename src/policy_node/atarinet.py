@@ -167,6 +167,10 @@ class AtariNetGRUPolicy(nn.Module):
             nn.ReLU(),
             nn.Flatten(),
         )
+        # channels-last convolutions: oneDNN's direct kernels; the 5-channel RGB-D + Sem
+        # network trains 13% faster (fwd + bwd of 128 samples, one thread: 0.68 s vs 0.78
+        # s on the quiet 2-core machine), RGB and ESDF the same within noise
+        self.cnn.to(memory_format=torch.channels_last)
         with torch.no_grad():
             flat = self.cnn(torch.zeros(1, c, h, w)).shape[1]
         self.linear = nn.Sequential(layer_init(nn.Linear(flat, cfg.hidden)), nn.ReLU())
@@ -190,7 +194,9 @@ class AtariNetGRUPolicy(nn.Module):
 
     def features(self, x: VisualBatch) -> torch.Tensor:
         """CNN + linear + pose: float [B, hidden + 3]."""
-        image = x.image.to(torch.float32) * self.scale
+        image = (x.image.to(torch.float32) * self.scale).contiguous(
+            memory_format=torch.channels_last
+        )
         pose = x.pose / self.pose_scale
         return torch.cat([self.linear(self.cnn(image)), pose], dim=1)
 
