@@ -17,9 +17,10 @@ import textwrap
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from dsgnav_lab import experiment
+from dsgnav_lab import experiment, stats
 from dsgnav_lab.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
@@ -44,7 +45,8 @@ evals:
   - {name: random_noisy, policy: random, scenes: [office-5, office-6], episodes: 1,
      observation: {position_noise_sd: 1.0}}
 table:
-  paper: {a: {targets_found_pct: 44.2}}
+  paper: {a: {targets_found_pct: 44.2}, b: {targets_found_pct: 41.9}}
+  orderings: [{higher: a, lower: b}, {higher: b, lower: random, measure: collisions}]
 figures:
   - {runs: [a, b], out: tiny_curves.png}
   - {runs: [b], spread: true, out: tiny_spread.png}
@@ -151,6 +153,45 @@ def test_writes_page_and_json_with_seeds_and_provenance(made: dict) -> None:
     assert set(rates) == {"train:gcn", "eval:gcn", "eval:random"}
 
 
+def test_page_checks_the_papers_orderings(made: dict) -> None:
+    page = (made["results"] / "tiny.md").read_text()
+    data = json.loads((made["results"] / "tiny.json").read_text())
+    rows = {r["name"]: r for r in data["rows"]}
+    first, second = data["orderings"]
+    assert (first["higher"], first["lower"], first["paper"]) == ("a", "b", [44.2, 41.9])
+    want = rows["a"]["mean"]["targets_found_pct"] - rows["b"]["mean"]["targets_found_pct"]
+    assert first["difference"] == pytest.approx(want)
+    lo, hi = first["difference_ci95"]
+    assert lo <= first["difference"] <= hi
+    assert second["measure"] == "collisions" and second["paper"] == [None, None]
+    for o in (first, second):
+        assert o["verdict"] == stats.ordering_verdict(*o["difference_ci95"])
+    assert "### The paper's orderings, here" in page
+    assert "| a > b | Targets found % | 44.2 > 41.9 |" in page
+    assert f"| {first['verdict']} |" in page
+
+
+def test_difference_ci_counts_the_spread_over_training_seeds() -> None:
+    rng = np.random.default_rng(0)
+    hi_rows = [rng.normal(10, 1, 150) for _ in range(3)]
+    lo_rows = [rng.normal(5, 1, 150) for _ in range(3)]
+    diff, lo, hi = stats.difference_ci(hi_rows, lo_rows)
+    assert lo < diff < hi and stats.ordering_verdict(lo, hi) == "holds"
+    assert stats.ordering_verdict(*stats.difference_ci(lo_rows, hi_rows)[1:]) == "reversed"
+    assert stats.ordering_verdict(*stats.difference_ci(hi_rows, hi_rows)[1:]) == "within noise"
+    # seeds that disagree (means 8, 9, 16) against a steady row at 10: pooled as 450
+    # episodes the +1 would look certain; counted by seed it is within noise
+    spread = [np.full(150, m) + rng.normal(0, 0.1, 150) for m in (8.0, 9.0, 16.0)]
+    steady = [np.full(150, 10.0)]
+    diff, lo, hi = stats.difference_ci(spread, steady)
+    assert diff == pytest.approx(1.0, abs=0.05)
+    assert stats.ordering_verdict(lo, hi) == "within noise"
+    pooled = stats.difference_ci([np.concatenate(spread)], steady)
+    assert stats.ordering_verdict(*pooled[1:]) == "holds"
+    with pytest.raises(ValueError, match="equally many episodes"):
+        stats.difference_ci([np.ones(3), np.ones(4)], steady)
+
+
 def test_the_eval_json_is_what_dsgnav_eval_writes(made: dict) -> None:
     from dsgnav_lab.cli.eval import evaluate
 
@@ -228,6 +269,15 @@ def test_a_bumped_generator_version_makes_every_run_stale(made: dict) -> None:
             "figures[0].rows: give rows of evals",
         ),
         ("tabel: {}", "tabel: unknown key"),
+        (
+            "evals: [{name: x, policy: random}]\ntable: {orderings: [{higher: x, lower: y}]}",
+            "table.orderings[0]: higher and lower must be two rows of evals",
+        ),
+        (
+            "evals: [{name: x, policy: random}, {name: y, policy: bump}]\n"
+            "table: {orderings: [{higher: x, lower: y, measure: speed}]}",
+            "table.orderings[0].measure: 'speed' unknown",
+        ),
         ("export: 'x/{nope}.json'\nevals: [{name: x, policy: random}]", "bad field 'nope'"),
         (
             "export: x.json\nevals: [{name: a, policy: random}, {name: b, policy: bump}]",

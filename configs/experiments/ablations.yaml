@@ -61,6 +61,20 @@ table:
     no_memory: {targets_found_pct: [38.6, 37.3, 39.9], collisions: [67.2, 61.6, 72.4], area_explored: [53.0, 51.6, 54.4]}
     no_occlusion_check: {targets_found_pct: [31.7, 30.3, 33.0], collisions: [229.8, 222.6, 236.9], area_explored: [35.7, 34.3, 37.1]}
     no_action_layer: {targets_found_pct: [8.7, 8.2, 9.2], collisions: [377.9, 374.2, 382.0], area_explored: [8.5, 7.8, 9.2]}
+  # the paper's orderings (Tables 2-3): each ablation finds fewer targets than the
+  # proposed model, the ablations in the order of their targets found, and the two
+  # collision orderings the paper discusses (no memory collides less, no occlusion check
+  # more)
+  orderings:
+    - {higher: proposed, lower: no_hierarchy}
+    - {higher: proposed, lower: no_memory}
+    - {higher: proposed, lower: no_occlusion_check}
+    - {higher: proposed, lower: no_action_layer}
+    - {higher: no_hierarchy, lower: no_memory}
+    - {higher: no_memory, lower: no_occlusion_check}
+    - {higher: no_occlusion_check, lower: no_action_layer}
+    - {higher: proposed, lower: no_memory, measure: collisions}
+    - {higher: no_occlusion_check, lower: proposed, measure: collisions}
   note: |
     "paper": the paper's agents on its own offices (not these), for the orderings.
 

@@ -51,6 +51,10 @@ table:
     rgbd_sem: {targets_found_pct: [39.7, 38.4, 40.8], collisions: [45.3, 41.7, 48.8], area_explored: [53.3, 52.4, 54.3]}
     rgb: {targets_found_pct: [38.4, 37.4, 39.4], collisions: [82.4, 78.2, 86.3], area_explored: [50.0, 48.9, 51.1]}
     esdf: {targets_found_pct: [31.6, 30.3, 32.9], collisions: [197.5, 190.7, 204.2], area_explored: [38.6, 37.3, 39.8]}
+  orderings:
+    - {higher: proposed, lower: rgbd_sem}
+    - {higher: rgbd_sem, lower: rgb}
+    - {higher: rgb, lower: esdf}
   note: |
     "paper": the paper's agents on its own offices (not these), for the ordering
     (proposed > RGB-D + Sem. > RGB > ESDF).

@@ -167,6 +167,15 @@ class EvalSpec:
 
 
 @dataclass
+class OrderingSpec:
+    """An ordering the paper reports: row `higher` scores above row `lower` on `measure`."""
+
+    higher: str = ""
+    lower: str = ""
+    measure: str = "targets_found_pct"
+
+
+@dataclass
 class TableSpec:
     """The table of the results page."""
 
@@ -184,6 +193,8 @@ class TableSpec:
     [mean, lo, hi]"""
     note: str = ""
     """text under the table"""
+    orderings: list[OrderingSpec] = field(default_factory=list)
+    """the paper's orderings of rows, each checked here (`stats.difference_ci`)"""
 
 
 @dataclass
@@ -272,6 +283,11 @@ def load_spec(path: Path) -> ExperimentSpec:
                 raise bad(f"table.paper.{row}.{key}: unknown measure")
             if isinstance(v, list) and len(v) != 3:
                 raise bad(f"table.paper.{row}.{key}: give a mean or [mean, lo, hi]")
+    for i, o in enumerate(spec.table.orderings):
+        if o.higher not in names or o.lower not in names or o.higher == o.lower:
+            raise bad(f"table.orderings[{i}]: higher and lower must be two rows of evals")
+        if o.measure not in stats.HEADERS:
+            raise bad(f"table.orderings[{i}].measure: {o.measure!r} unknown")
     if spec.table.kind == "calibration":
         from dsgnav_lab.calibration import AGENTS, SCENE_SETS
 
@@ -1537,6 +1553,75 @@ def _calibration_tables(p: Plan, rows: list[Row]) -> list[str]:
     return parts
 
 
+def _episode_values(p: Plan, name: str, measure: str) -> list[list[float]]:
+    """Per training seed, the row's per-episode values of `measure`."""
+    row = next(r for r in p.rows if r.spec.name == name)
+    out = []
+    for _, job in sorted(row.evals.items(), key=lambda kv: -1 if kv[0] is None else kv[0]):
+        report = json.loads((job.dir / "eval.json").read_text())
+        out.append([float(ep["metrics"][measure]) for ep in report["episodes"]])
+    return out
+
+
+def ordering_results(p: Plan, rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each ordering of the spec with the paper's means, ours, the difference's 95%
+    interval (`stats.difference_ci`) and its verdict."""
+    by_name = {r["name"]: r for r in rows}
+    out = []
+    for o in p.spec.table.orderings:
+        diff, lo, hi = stats.difference_ci(
+            _episode_values(p, o.higher, o.measure), _episode_values(p, o.lower, o.measure)
+        )
+
+        def paper(name: str, measure: str = o.measure) -> float | None:
+            v = p.spec.table.paper.get(name, {}).get(measure)
+            return v[0] if isinstance(v, list) else v
+
+        out.append(
+            {
+                "higher": o.higher,
+                "lower": o.lower,
+                "measure": o.measure,
+                "paper": [paper(o.higher), paper(o.lower)],
+                "ours": [by_name[o.higher]["mean"][o.measure], by_name[o.lower]["mean"][o.measure]],
+                "difference": diff,
+                "difference_ci95": [lo, hi],
+                "verdict": stats.ordering_verdict(lo, hi),
+            }
+        )
+    return out
+
+
+def orderings_table(results: list[dict[str, Any]], rows: list[dict[str, Any]]) -> list[str]:
+    """The page's section on the paper's orderings (markdown lines)."""
+    label = {r["name"]: r["label"] for r in rows}
+    lines = [
+        "### The paper's orderings, here",
+        "",
+        "| ordering (the paper's) | measure | paper | here | here: difference (95% CI) | verdict |",
+        "|---|---|---|---|---|---|",
+    ]
+    for o in results:
+        d = stats.DIGITS.get(o["measure"], 1)
+        pa = " > ".join("-" if v is None else f"{v:.{d}f}" for v in o["paper"])
+        ours = " vs ".join(f"{v:.{d}f}" for v in o["ours"])
+        lo, hi = o["difference_ci95"]
+        lines.append(
+            f"| {label[o['higher']]} > {label[o['lower']]} | {stats.HEADERS[o['measure']]} "
+            f"| {pa} | {ours} | {o['difference']:+.{d}f} ({lo:+.{d}f}, {hi:+.{d}f}) "
+            f"| {o['verdict']} |"
+        )
+    lines += [
+        "",
+        "Verdict: *holds* when the 95% interval of the difference is above 0, *reversed* "
+        "when below, *within noise* when it contains 0. The interval is a two-level "
+        "bootstrap (training seeds with replacement, then each seed's episodes), so a row "
+        "of 3 seeds counts its seed-to-seed spread, not only its episodes.",
+        "",
+    ]
+    return lines
+
+
 def render(p: Plan, results_dir: str | Path = "docs/results") -> tuple[Path, Path]:
     """docs/results/NAME.md, NAME.json and the figures, from the cached jobs (all done)."""
     results_dir = Path(results_dir)
@@ -1582,6 +1667,9 @@ def render(p: Plan, results_dir: str | Path = "docs/results") -> tuple[Path, Pat
         ]
     if spec.table.note:
         parts += [spec.table.note.strip(), ""]
+    orderings = ordering_results(p, rows)
+    if orderings:
+        parts += orderings_table(orderings, rows)
     by_name = {r["name"]: r for r in rows}
     for f in spec.figures:
         from dsgnav_lab.figures.curves import plot_learning_curves, plot_noise
@@ -1659,6 +1747,7 @@ def render(p: Plan, results_dir: str | Path = "docs/results") -> tuple[Path, Pat
             "spec": str(p.path),
             "table": to_dict(spec.table),
             "rows": rows,
+            **({"orderings": orderings} if orderings else {}),
         },
     )
     return md, js

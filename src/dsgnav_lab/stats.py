@@ -56,6 +56,50 @@ def bootstrap_ci(
     return (float(lo), float(hi))
 
 
+def difference_ci(
+    a: Sequence[Sequence[float]],
+    b: Sequence[Sequence[float]],
+    resamples: int = BOOTSTRAP_RESAMPLES,
+    seed: int = BOOTSTRAP_SEED,
+    level: float = 0.95,
+) -> tuple[float, float, float]:
+    """mean(a) - mean(b) and its percentile bootstrap interval, where `a` and `b` are
+    per-training-seed lists of per-episode values.
+
+    Two levels, so that a row of 3 training seeds is not read as 450 independent
+    episodes: each resample draws the training seeds with replacement, then each drawn
+    seed's episodes; a row's value is the mean over its seeds of their episode means
+    (the number the tables print). One seed: the plain episode bootstrap.
+    """
+    rng = np.random.default_rng(seed)
+
+    def draws(groups: Sequence[Sequence[float]]) -> tuple[float, np.ndarray]:
+        x = [np.asarray(g, np.float64).reshape(-1) for g in groups]
+        if not x or any(g.size == 0 for g in x) or len({g.size for g in x}) > 1:
+            raise ValueError("difference_ci: give seeds of equally many episodes, none empty")
+        x = np.stack(x)  # [seeds, episodes]
+        s, e = x.shape
+        pick = rng.integers(0, s, size=(resamples, s))
+        eps = rng.integers(0, e, size=(resamples, s, e))
+        return float(x.mean()), x[pick[..., None], eps].mean(axis=(1, 2))
+
+    mean_a, ra = draws(a)
+    mean_b, rb = draws(b)
+    alpha = (1.0 - level) / 2.0
+    lo, hi = np.quantile(ra - rb, [alpha, 1.0 - alpha])
+    return (mean_a - mean_b, float(lo), float(hi))
+
+
+def ordering_verdict(lo: float, hi: float) -> str:
+    """An ordering 'a > b' against the interval of a - b: holds (all above 0), reversed
+    (all below) or within noise (it contains 0)."""
+    if lo > 0:
+        return "holds"
+    if hi < 0:
+        return "reversed"
+    return "within noise"
+
+
 def summarize(
     episodes: Mapping[str, Sequence[float]] | Sequence[Mapping[str, float]],
     metrics: Sequence[str] = tuple(METRICS),
