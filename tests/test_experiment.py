@@ -38,6 +38,7 @@ runs:
   b:
     overrides: {<<: *small, model: {gcn_channels: 32}}
     seeds: [0, 1]
+    export: EXPORT/{run}/seed{seed}
 evals:
   - {name: a, policy: a, scenes: [office-5], episodes: 2, num_envs: 2}
   - {name: b, policy: b, scenes: [office-5], episodes: 2, num_envs: 2}
@@ -59,7 +60,7 @@ figures:
 def write_spec(d: Path, text: str = SPEC, lr: str = "0.0005") -> Path:
     d.mkdir(parents=True, exist_ok=True)
     path = d / "tiny.yaml"  # the experiment's name is the file's stem
-    path.write_text(text.replace("LR", lr))
+    path.write_text(text.replace("LR", lr).replace("EXPORT", str(d.parent / "models")))
     return path
 
 
@@ -151,6 +152,21 @@ def test_writes_page_and_json_with_seeds_and_provenance(made: dict) -> None:
         assert (made["results"] / fig).stat().st_size > 1000
     rates = json.loads((made["runs"] / experiment.THROUGHPUT).read_text())
     assert set(rates) == {"train:gcn", "eval:gcn", "eval:random"}
+
+
+def test_a_runs_export_folder_gets_each_seeds_policy_log_and_config(made: dict) -> None:
+    from dsgnav.files import current_umask
+
+    plan = experiment.plan(str(made["spec"]), made["runs"])
+    for seed in (0, 1):
+        run = plan.trains[("b", seed)]
+        out = made["spec"].parent.parent / "models" / "b" / f"seed{seed}"
+        assert run.export == out
+        for src, dst in experiment.RUN_EXPORT_FILES.items():
+            assert (out / dst).read_bytes() == (run.dir / src).read_bytes()
+            assert (out / dst).stat().st_mode & 0o777 == 0o666 & ~current_umask()
+        assert (out / "learning_curve.png").stat().st_size > 1000
+    assert plan.trains[("a", 0)].export is None
 
 
 def test_page_checks_the_papers_orderings(made: dict) -> None:
@@ -269,6 +285,8 @@ def test_a_bumped_generator_version_makes_every_run_stale(made: dict) -> None:
             "figures[0].rows: give rows of evals",
         ),
         ("tabel: {}", "tabel: unknown key"),
+        ("runs: {a: {seeds: [0, 1], export: 'm/{run}'}}", "runs.a.export: 2 training seeds"),
+        ("runs: {a: {export: 'm/{nope}'}}", "runs.a.export: 'm/{nope}': bad field 'nope'"),
         (
             "evals: [{name: x, policy: random}]\ntable: {orderings: [{higher: x, lower: y}]}",
             "table.orderings[0]: higher and lower must be two rows of evals",

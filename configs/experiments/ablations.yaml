@@ -22,31 +22,38 @@ anchors:
     generator: 2
 
 runs:
-  proposed: {config: configs/dsgnav_gcn.yaml, seeds: [0, 1, 2]}
+  proposed:
+    config: configs/dsgnav_gcn.yaml
+    seeds: [0, 1, 2]
+    export: models/dsgnav_gcn/seeds/seed{seed}
   no_hierarchy:
     config: configs/dsgnav_gcn.yaml
     seeds: [0, 1, 2]
+    export: models/ablations/{run}/seed{seed}
     overrides: {env: {observation: {no_hierarchy: true}}}
   no_memory:
     config: configs/dsgnav_gcn.yaml
     seeds: [0, 1, 2]
+    export: models/ablations/{run}/seed{seed}
     overrides: {env: {observation: {no_memory: true}}}
   no_occlusion_check:
     config: configs/dsgnav_gcn.yaml
     seeds: [0, 1, 2]
+    export: models/ablations/{run}/seed{seed}
     overrides: {env: {observation: {no_occlusion_check: true}}}
   no_action_layer:
     config: configs/dsgnav_gcn.yaml
     seeds: [0, 1, 2]
+    export: models/ablations/{run}/seed{seed}
     overrides: {env: {observation: {no_action_layer: true}}, model: {readout: mean_pool}}
 
 evals:
-  - {<<: *office, name: proposed, policy: proposed, label: Proposed}
-  - {<<: *val, name: proposed_val, policy: proposed, label: "Proposed, validation offices (selects the committed seed)"}
-  - {<<: *office, name: no_hierarchy, policy: no_hierarchy, label: No Hierarchy}
-  - {<<: *office, name: no_memory, policy: no_memory, label: No Memory}
-  - {<<: *office, name: no_occlusion_check, policy: no_occlusion_check, label: No Occ. Check}
-  - {<<: *office, name: no_action_layer, policy: no_action_layer, label: No Action Layer}
+  - {<<: *office, name: proposed, policy: proposed, label: Proposed, export: 'models/dsgnav_gcn/seeds/seed{train_seed}/eval_office5-7.json'}
+  - {<<: *val, name: proposed_val, policy: proposed, label: "Proposed, validation offices (selects the committed seed)", export: 'models/dsgnav_gcn/seeds/seed{train_seed}/eval_validation.json'}
+  - {<<: *office, name: no_hierarchy, policy: no_hierarchy, label: No Hierarchy, export: 'models/ablations/{name}/seed{train_seed}/eval_office5-7.json'}
+  - {<<: *office, name: no_memory, policy: no_memory, label: No Memory, export: 'models/ablations/{name}/seed{train_seed}/eval_office5-7.json'}
+  - {<<: *office, name: no_occlusion_check, policy: no_occlusion_check, label: No Occ. Check, export: 'models/ablations/{name}/seed{train_seed}/eval_office5-7.json'}
+  - {<<: *office, name: no_action_layer, policy: no_action_layer, label: No Action Layer, export: 'models/ablations/{name}/seed{train_seed}/eval_office5-7.json'}
   - {<<: *office, name: explorer, policy: explorer, label: explorer (baseline)}
   - {<<: *office, name: sweeper, policy: sweeper, label: sweeper (privileged)}
 

@@ -25,15 +25,15 @@ runs:
     config: configs/dsgnav_gcn.yaml
     seeds: [0, 1, 2]
     overrides: {ppo: {total_steps: 500000}}
-  rgbd_sem: {config: configs/baselines/rgbd_sem.yaml, seeds: [0]}
-  rgb: {config: configs/baselines/rgb.yaml, seeds: [0]}
-  esdf: {config: configs/baselines/esdf.yaml, seeds: [0]}
+  rgbd_sem: {config: configs/baselines/rgbd_sem.yaml, seeds: [0], export: 'models/baselines/{run}'}
+  rgb: {config: configs/baselines/rgb.yaml, seeds: [0], export: 'models/baselines/{run}'}
+  esdf: {config: configs/baselines/esdf.yaml, seeds: [0], export: 'models/baselines/{run}'}
 
 evals:
   - {<<: *office, name: proposed, policy: proposed, label: Proposed (GCN 5 x 10^5)}
-  - {<<: *office, name: rgbd_sem, policy: rgbd_sem, label: RGB-D + Sem.}
-  - {<<: *office, name: rgb, policy: rgb, label: RGB}
-  - {<<: *office, name: esdf, policy: esdf, label: ESDF}
+  - {<<: *office, name: rgbd_sem, policy: rgbd_sem, label: RGB-D + Sem., export: 'models/baselines/{name}/eval_office5-7.json'}
+  - {<<: *office, name: rgb, policy: rgb, label: RGB, export: 'models/baselines/{name}/eval_office5-7.json'}
+  - {<<: *office, name: esdf, policy: esdf, label: ESDF, export: 'models/baselines/{name}/eval_office5-7.json'}
   - {<<: *office, name: gcn_committed, policy: models/dsgnav_gcn/policy.pt, label: GCN committed (models/dsgnav_gcn; its own budget)}
   - {<<: *office, name: explorer, policy: explorer, label: explorer (scripted)}
   - {<<: *office, name: bump, policy: bump, label: bump (scripted)}

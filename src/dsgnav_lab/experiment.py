@@ -58,6 +58,7 @@ from typing import Any, Literal
 import numpy as np
 
 from dsgnav.config import ConfigError, from_dict, load_yaml, to_dict
+from dsgnav.files import give_umask_mode
 from dsgnav_lab import stats
 from dsgnav_lab.cli.options import OBS_FLAGS, OBS_VALUES
 from policy_node.atarinet import VisuomotorConfig
@@ -90,6 +91,10 @@ DEFAULT_COST = {
 UNITS = {"train": "steps", "eval": "episodes"}
 DONE, OLDER, PARTIAL, STALE, MISSING = "done", "done-at-older-commit", "partial", "stale", "missing"
 NAME = re.compile(r"^[A-Za-z0-9_]+$")
+RUN_EXPORT_FILES = {"policy.pt": "policy.pt", "config.yaml": "train_config.yaml",
+                    "train_log.csv": "train_log.csv"}  # fmt: skip
+"""a training's files a run's `export` folder receives (file in the run -> name there;
+the log last), with `learning_curve.png` drawn from the log"""
 EXPORT_FIELDS = ("name", "label", "group", "generator", "seed", "episodes", "train_seed")
 """what an `export` pattern may name: the row's fields, its training seed ("-" if none)"""
 
@@ -108,6 +113,11 @@ class RunSpec:
     """nested TrainConfig fields that replace the config's, e.g. {ppo: {total_steps: 2048}}"""
     seeds: list[int] = field(default_factory=lambda: [0])
     """training seeds (ppo.seed); a row of this run reports the mean over them"""
+    export: str = ""
+    """also copy each finished training (its `policy.pt`, `train_log.csv` and config as
+    `train_config.yaml`, and draw its `learning_curve.png`) to this folder: a pattern of
+    {run} and {seed}, e.g. `models/ablations/{run}/seed{seed}`, so the committed
+    checkpoints are what the experiment trained (`dsgnav train` from that config)"""
 
     def __post_init__(self) -> None:
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
@@ -268,6 +278,21 @@ def load_spec(path: Path) -> ExperimentSpec:
             raise bad(f"runs.{name}: a run name is letters, digits and _ only")
         if name in POLICY_NAMES or name in PRIVILEGED:
             raise bad(f"runs.{name}: a policy name; call the run something else")
+    run_dirs: dict[str, str] = {}
+    for name, rs in spec.runs.items():
+        if not rs.export:
+            continue
+        if len(rs.seeds) > 1 and "{seed}" not in rs.export:
+            raise bad(f"runs.{name}.export: {len(rs.seeds)} training seeds: add {{seed}}")
+        for seed in rs.seeds:
+            try:
+                out = rs.export.format(run=name, seed=seed)
+            except (KeyError, IndexError, ValueError, AttributeError) as err:
+                known = "run, seed"
+                raise bad(f"runs.{name}.export: {rs.export!r}: bad field {err} ({known})") from err
+            if out in run_dirs:
+                raise bad(f"runs.{name}.export: {run_dirs[out]} exports to {out} too")
+            run_dirs[out] = f"{name} seed {seed}"
     names = [e.name for e in spec.evals]
     dup = sorted({n for n in names if names.count(n) > 1})
     if dup:
@@ -377,7 +402,8 @@ class Job:
     """the stand-alone dsgnav command that does the same"""
     deps: list[Job] = field(default_factory=list)
     export: Path | None = None
-    """an evaluation's report is also copied here once done (the spec's `export`)"""
+    """an evaluation's report is also copied here once done (the spec's `export`); a
+    training's files into this folder (its run's `export`)"""
 
 
 @dataclass
@@ -544,6 +570,7 @@ def plan(name: str, runs_dir: str | Path = "runs") -> Plan:
                 cost=f"train:{cfg.env.visual or 'gcn'}",
                 units=cfg.ppo.total_steps,
                 command=f"dsgnav train {d / 'config.yaml'} --out {d}",
+                export=Path(rs.export.format(run=run, seed=seed)) if rs.export else None,
             )
     rows = []
     for i, e in enumerate(spec.evals):
@@ -650,6 +677,7 @@ def _write_bytes(path: Path, data: bytes) -> None:
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
+        give_umask_mode(tmp)  # mkstemp made it 0600
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -1360,21 +1388,37 @@ def _adopt(job: Job, experiment: str, report: Path, commit: str, notes: list[str
     )
 
 
-def _export(job: Job) -> bool:
-    """Copy a done evaluation's report to its export file (atomically) unless that file
-    already holds the same bytes; True if written."""
-    if job.kind != "eval" or job.export is None or not (job.dir / "done.json").is_file():
+def _copy_if_changed(src: Path, dst: Path) -> bool:
+    """Copy `src` to `dst` (atomically) unless `dst` already holds the same bytes."""
+    data = src.read_bytes()
+    if dst.is_file() and dst.read_bytes() == data:
         return False
-    data = (job.dir / "eval.json").read_bytes()
-    if job.export.is_file() and job.export.read_bytes() == data:
-        return False
-    _write_bytes(job.export, data)
+    _write_bytes(dst, data)
     return True
+
+
+def _export(job: Job) -> bool:
+    """Copy a done evaluation's report to its export file, or a done training's files
+    into its export folder, where they differ; True if anything was written."""
+    if job.export is None or not (job.dir / "done.json").is_file():
+        return False
+    if job.kind == "eval":
+        return _copy_if_changed(job.dir / "eval.json", job.export)
+    wrote = [_copy_if_changed(job.dir / a, job.export / b) for a, b in RUN_EXPORT_FILES.items()]
+    curve = job.export / "learning_curve.png"
+    if wrote[-1] or not curve.is_file():  # a new log, or no picture of it yet
+        from dsgnav_lab.figures.curves import plot_learning_curves
+
+        cmd = f"dsgnav plot curve {job.export} --labels {job.name} --out {curve}"
+        plot_learning_curves([job.export], [job.name], curve, command=cmd)
+        give_umask_mode(curve)
+        wrote.append(True)
+    return any(wrote)
 
 
 def _print_export(job: Job) -> None:
     if _export(job):
-        print(f"experiment: exported eval {job.name} to {job.export}", file=sys.stderr)
+        print(f"experiment: exported {job.kind} {job.name} to {job.export}", file=sys.stderr)
 
 
 def export(p: Plan) -> list[Path]:
