@@ -1,11 +1,11 @@
 # dsgnav train configs/dsgnav_gcn.yaml --out runs/dsgnav_gcn
 # The proposed model on the calibrated task (office generator v2): the paper's network and
-# reward, PPO preset `default`. A CANDIDATE, not trained yet: its input and scene choices
-# (the semantic class one-hot and unit feature scaling in the model's input layer,
-# training on office-1..4 plus the generated offices gen-10000..gen-10999) are to be
-# confirmed or changed by the learner study on the validation offices gen-3000..3009
-# (`dsgnav experiment study` -> docs/results/study.md) before anything is trained from it.
-# 2 x 10^6 steps.
+# reward, PPO preset `default`, with the learner study's choices (docs/results/study.md,
+# chosen on the validation offices gen-3000..3009): the semantic class one-hot and unit
+# feature scaling in the model's input layer, training on office-1..4 plus the generated
+# offices gen-10000..gen-10999 (4 episodes per drawn office). 2 x 10^6 steps. The
+# committed model (models/dsgnav_gcn/) and the ablations are trained from it by
+# `dsgnav experiment ablations` (seeds 0, 1, 2: ppo.seed).
 # Fields not named here are TrainConfig's defaults (src/dsgnav_lab/train_config.py).
 ppo:
   total_steps: 2000000

@@ -232,14 +232,14 @@ def test_train_smoke_and_resume(tmp_path):
     assert not list(run.glob(".checkpoint.pt.*"))  # no temp file left behind
 
 
-def test_committed_model_matches_its_config_and_eval():
-    """models/dsgnav_gcn/policy.pt loads, was trained from configs/gcn_default.yaml for 10^6
+def test_committed_v1_model_matches_its_config_and_eval():
+    """models/dsgnav_gcn_v1/policy.pt loads, was trained from configs/gcn_default.yaml for 10^6
     steps, and its eval JSON holds 50 episodes on each of office-5..7."""
     from dsgnav.config import from_dict, load_yaml
     from dsgnav_lab.train_config import TrainConfig
 
     repo = Path(__file__).resolve().parents[1]
-    ck = load_checkpoint(repo / "models/dsgnav_gcn/policy.pt")
+    ck = load_checkpoint(repo / "models/dsgnav_gcn_v1/policy.pt")
     cfg = load_yaml(TrainConfig, repo / "configs/gcn_default.yaml")
     stored = ck.raw["train_config"]  # typed: new fields default; the run predates versions
     stored["env"]["sim"].setdefault("generator", ck.generator)
@@ -247,7 +247,7 @@ def test_committed_model_matches_its_config_and_eval():
     assert from_dict(TrainConfig, stored) == cfg
     assert ck.raw["global_step"] >= cfg.ppo.total_steps
     assert ck.observation == cfg.env.observation
-    rep = json.loads((repo / "models/dsgnav_gcn/eval_office5-7.json").read_text())
+    rep = json.loads((repo / "models/dsgnav_gcn_v1/eval_office5-7.json").read_text())
     assert {s: v["episodes"] for s, v in rep["scenes"].items()} == {
         "office-5": 50,
         "office-6": 50,

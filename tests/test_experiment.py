@@ -482,14 +482,14 @@ def test_refuses_a_report_of_other_settings(report: Path, tmp_path: Path, monkey
           - {<<: *r, name: seed1, seed: 1}
           - {<<: *r, name: three, episodes: 3}
           - {<<: *r, name: envs, num_envs: 2}
-          - {<<: *r, name: gcn, policy: models/dsgnav_gcn/policy.pt}
+          - {<<: *r, name: gcn, policy: models/dsgnav_gcn_v1/policy.pt}
         """)
     )
     data = json.loads(report.read_text())
     reports = tmp_path / "reports"
     reports.mkdir()
     (reports / "random.json").write_text(report.read_text())
-    learned = {**data, "policy": "models/dsgnav_gcn/policy.pt"}
+    learned = {**data, "policy": "models/dsgnav_gcn_v1/policy.pt"}
     learned["settings"] = {**data["settings"], "num_envs": 4}
     (reports / "gcn.json").write_text(json.dumps(learned))
     p = experiment.plan(str(spec), tmp_path / "runs")

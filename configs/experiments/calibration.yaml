@@ -30,8 +30,8 @@ evals:
   - {<<: *gen, name: gen_bump_v1, label: bump, policy: bump, generator: 1}
   - {<<: *office, name: office_explorer_v1, label: explorer, policy: explorer, generator: 1}
   - {<<: *gen, name: gen_explorer_v1, label: explorer, policy: explorer, generator: 1}
-  - {<<: *office, name: office_gcn_v1, label: gcn, policy: models/dsgnav_gcn/policy.pt, generator: 1}
-  - {<<: *gen, name: gen_gcn_v1, label: gcn, policy: models/dsgnav_gcn/policy.pt, generator: 1}
+  - {<<: *office, name: office_gcn_v1, label: gcn, policy: models/dsgnav_gcn_v1/policy.pt, generator: 1}
+  - {<<: *gen, name: gen_gcn_v1, label: gcn, policy: models/dsgnav_gcn_v1/policy.pt, generator: 1}
   - {<<: *office, name: office_oracle_v2, label: oracle, policy: oracle, generator: 2}
   - {<<: *gen, name: gen_oracle_v2, label: oracle, policy: oracle, generator: 2}
   - {<<: *office, name: office_sweeper_v2, label: sweeper, policy: sweeper, generator: 2}
@@ -42,8 +42,8 @@ evals:
   - {<<: *gen, name: gen_bump_v2, label: bump, policy: bump, generator: 2}
   - {<<: *office, name: office_explorer_v2, label: explorer, policy: explorer, generator: 2}
   - {<<: *gen, name: gen_explorer_v2, label: explorer, policy: explorer, generator: 2}
-  - {<<: *office, name: office_gcn_v2, label: gcn, policy: models/dsgnav_gcn/policy.pt, generator: 2}
-  - {<<: *gen, name: gen_gcn_v2, label: gcn, policy: models/dsgnav_gcn/policy.pt, generator: 2}
+  - {<<: *office, name: office_gcn_v2, label: gcn, policy: models/dsgnav_gcn_v1/policy.pt, generator: 2}
+  - {<<: *gen, name: gen_gcn_v2, label: gcn, policy: models/dsgnav_gcn_v1/policy.pt, generator: 2}
 
 table:
   kind: calibration

@@ -140,7 +140,7 @@ PPO_CONFIGS: dict[str, PPOConfig] = {
     # The paper's hyperparameters (and its authors' code for the ones the paper omits).
     "paper": PPOConfig(minibatch_size=128, update_epochs=30, learning_rate=1e-4, ent_coef=0.01),
     # The fastest config that learned at least as well as `paper` over the same steps
-    # (2-core sweep, 150k-300k steps on office-1..4, see models/dsgnav_gcn/README.md):
+    # (2-core sweep, 150k-300k steps on office-1..4, see models/dsgnav_gcn_v1/README.md):
     # 8x larger minibatches and 7.5x fewer SGD passes make an update ~5x cheaper; the
     # higher step size makes up for fewer steps, and a 3x entropy bonus keeps the policy
     # from collapsing onto "forward" in the first 100k steps (seen with 0.01).
