@@ -339,6 +339,65 @@ def test_sim_messages_as_cdr_are_the_messages(episode):
             )
 
 
+def test_lockstep_messages_read_from_their_bytes(episode):
+    """What the raw subscriptions read (`episode_status`, `discrete_command`,
+    `graph_observation`) is the message rclpy would build, from its bytes or itself; the
+    command policy_node publishes (`discrete_command_cdr`) is the message rclpy would send."""
+    from dsgnav_msgs.msg import DiscreteCommand, EpisodeStatus
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from dsg_node.observation import ObservationBuilder, ObservationConfig
+    from dsg_node.ros_convert import graph_observation, observation_cdr, observation_to_msg
+    from dsgnav.ros_convert import (
+        StatusView,
+        discrete_command,
+        discrete_command_cdr,
+        episode_status,
+        time_msg,
+    )
+    from sim_node import ros_convert as conv
+    from sim_node.sim import OfficeSim
+
+    sim = OfficeSim()
+    sim.reset(SCENE, SEED)
+    ret = 0.0
+    for k, a in enumerate((0, 1, 0, 2, 0, 0, 1, 0)):
+        r = sim.step(a)
+        ret += r.reward
+        stamp = 7 * 10**9 + k * 250_000_000
+        args = (3, a, r.reward, ret, r.collision, k == 7, r.metrics, stamp)
+        msg = conv.episode_status_msg(*args)
+        sent = deserialize_message(serialize_message(msg), EpisodeStatus)  # float32 rounded
+        for given in (conv.episode_status_cdr(*args), serialize_message(msg), sent):
+            s = episode_status(given)
+            assert s.stamp_ns == stamp and conv.metrics_from_status(s) == r.metrics
+            for f in StatusView.__slots__[1:]:
+                assert getattr(s, f) == getattr(sent, f), f
+    for probs, value in (((0.25, 0.5, 0.25), -1.5), ((), math.nan)):
+        data = discrete_command_cdr(5_000_000_001, 7, 12, 2, np.asarray(probs, np.float32), value)
+        ref = DiscreteCommand(episode_id=7, step=12, action=2, action_probs=list(probs))
+        ref.value, ref.header.frame_id = value, "base_link"
+        ref.header.stamp = time_msg(5_000_000_001)
+        back = deserialize_message(data, DiscreteCommand)
+        assert len(data) == len(serialize_message(ref)) and back.header == ref.header
+        assert (back.episode_id, back.step, back.action) == (7, 12, 2)
+        assert list(back.action_probs) == list(np.float32(probs))
+        assert back.value == value or (math.isnan(value) and math.isnan(back.value))
+        for given in (data, serialize_message(ref), ref):
+            c = discrete_command(given)
+            assert (c.stamp_ns, c.episode_id, c.step, c.action) == (5_000_000_001, 7, 12, 2)
+    b = ObservationBuilder(ObservationConfig(prune=False))
+    b.reset(episode.graph, episode.fs, SEED)
+    full = b.observe(*episode.sim.pose)
+    for obs in (episode.obs, full):
+        msg = observation_to_msg(obs, 9, 123_000_000_456, 3)
+        for given in (observation_cdr(obs, 9, 123_000_000_456, 3), serialize_message(msg), msg):
+            stamp, ep, back = graph_observation(given)
+            assert (stamp, ep) == (123_000_000_456, 9)
+            _check_obs_equal(back, obs)
+            assert back.features.flags.writeable and back.edge_index.dtype == np.int64
+
+
 def test_markers_are_few_and_cover_the_observed_graph(episode):
     """One SPHERE_LIST per layer, one LINE_LIST of edges and the Action layer's two markers."""
     from visualization_msgs.msg import Marker

@@ -33,7 +33,7 @@ from rclpy.node import Node
 
 from dsg_node.lockstep import Lockstep, Pose, Start, Step
 from dsgnav import steptime
-from dsgnav.ros_convert import stamp_ns
+from dsgnav.ros_convert import episode_status, stamp_ns
 from dsgnav.rosnode import ParameterError, refuse_parameter_changes, run_node
 from dsgnav.steptime import phase
 
@@ -130,8 +130,12 @@ class DsgNode(Node):
                 self.create_subscription(
                     DsgUpdate, topics.GT_DSG.name, self.on_ground_truth, latched_q
                 ),
-                self.create_subscription(
-                    EpisodeStatus, topics.EPISODE_STATUS.name, self.on_episode_status, step_q
+                self.create_subscription(  # raw: only `done` is read (`episode_status`)
+                    EpisodeStatus,
+                    topics.EPISODE_STATUS.name,
+                    self.on_episode_status,
+                    step_q,
+                    raw=True,
                 ),
             ]
         elif self.source_kind == "hydra":
@@ -206,9 +210,11 @@ class DsgNode(Node):
         self.drain()
 
     def on_episode_status(self, msg) -> None:
-        """Remember the end of the current episode: later odometry waits for a new info."""
-        if msg.done:
-            self.lockstep.end_episode(msg.episode_id, stamp_ns(msg.header.stamp))
+        """Remember the end of the current episode: later odometry waits for a new info.
+        `msg`: an EpisodeStatus or its CDR bytes (what the raw subscription hands over)."""
+        status = episode_status(msg)
+        if status.done:
+            self.lockstep.end_episode(status.episode_id, status.stamp_ns)
 
     def on_hydra_dsg(self, msg) -> None:
         try:

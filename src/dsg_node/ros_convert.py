@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import struct
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -175,6 +176,32 @@ def gcn_weights(edge_index: np.ndarray, num_nodes: int) -> tuple[np.ndarray, np.
         np.int64
     )
     return edge_index, gcn_coefficients(edge_index, num_nodes)
+
+
+def graph_observation(msg: Any) -> tuple[int, int, GraphObservation]:
+    """(stamp ns, episode_id, core observation) of a GraphObservation message, or of its
+    CDR bytes (a raw subscription's message: read with numpy, never built as a Python
+    message, whose array fields rclpy would convert element by element)."""
+    if isinstance(msg, bytes) and msg[:4] != ENCAPSULATION:  # not plain little-endian CDR
+        from dsgnav_msgs.msg import GraphObservation as GraphObservationMsg
+        from rclpy.serialization import deserialize_message
+
+        msg = deserialize_message(msg, GraphObservationMsg)
+    if not isinstance(msg, bytes):
+        return stamp_ns(msg.header.stamp), int(msg.episode_id), observation_from_msg(msg)
+    r = CdrReader(msg)
+    stamp, _ = r.header()
+    episode_id, step, n, f, a = r.unpack(_OBS_IDS, 8)
+    fields = SimpleNamespace(step=step, num_nodes=n, num_features=f, num_action_nodes=a)
+    fields.features = r.sequence(np.float32)
+    fields.node_layer = r.sequence(np.uint8)
+    fields.node_ids = r.sequence(np.uint64)
+    (fields.num_edges,) = r.unpack(_U32, 4)
+    fields.edge_index = r.sequence(np.uint32)
+    fields.edge_weight = r.sequence(np.float32)
+    fields.pruned, _ = r.unpack(_OBS_TAIL_A, 1)
+    fields.full_num_nodes, fields.full_num_edges = r.unpack(_OBS_TAIL_B, 4)
+    return stamp, episode_id, observation_from_msg(fields)
 
 
 def observation_from_msg(msg: Any) -> GraphObservation:

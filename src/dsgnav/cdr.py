@@ -12,9 +12,9 @@ counted from the end of that header; a string is its uint32 length including the
 terminating NUL, the bytes and the NUL; a sequence its uint32 length and its elements.
 Callers check their bytes against `rclpy.serialization.serialize_message` of the same
 message in the tests, so that subscribers cannot tell the two apart. `CdrReader` reads
-such bytes back, for the few fields a callback needs from a message that rclpy would take
-much longer to build as a Python object (nav_msgs/Odometry: 16 nested messages). Nothing
-here imports rclpy.
+such bytes back, for the fields a callback needs from a message that rclpy would take much
+longer to build as a Python object (nav_msgs/Odometry: 16 nested messages; the lockstep's
+status, observation and command). Nothing here imports rclpy.
 """
 
 from __future__ import annotations
@@ -114,3 +114,19 @@ class CdrReader:
         """std_msgs/Header: (stamp ns, frame id)."""
         sec, nsec = self.unpack(_STAMP, 4)
         return sec * 1_000_000_000 + nsec, self.string()
+
+    def sequence(self, dtype: Any) -> Any:
+        """A sequence of one primitive type (see `CdrWriter.sequence`) as a new, writable
+        numpy array of `dtype` (native byte order)."""
+        import numpy as np
+
+        (n,) = self.unpack(_U32, 4)
+        dt = np.dtype(dtype)
+        if n:
+            self.pos += -(self.pos - 4) % min(dt.itemsize, 8)
+        end = self.pos + n * dt.itemsize
+        if end > len(self.data):
+            raise ValueError(f"CDR sequence of {n} x {dt} runs past the message's end")
+        a = np.frombuffer(self.data, dt.newbyteorder("<"), n, self.pos).astype(dt)
+        self.pos = end
+        return a

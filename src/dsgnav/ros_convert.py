@@ -1,4 +1,6 @@
-"""Message conversion every node shares: stamps, the DSG snapshot, the ESDF slice.
+"""Message conversion every node shares: stamps, the DSG snapshot, the ESDF slice, and
+the lockstep's per-step EpisodeStatus and DiscreteCommand read from (and the command
+written to) their CDR bytes.
 
 The simulator writes the ground-truth DSG and the global ESDF slice, the scene-graph node
 writes its accumulated DSG and reads both: one writer per message type, from plain values
@@ -10,11 +12,14 @@ without the interface packages (offline bag tools).
 from __future__ import annotations
 
 import array
+import struct
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from dsgnav import topics
+from dsgnav.cdr import ENCAPSULATION, CdrReader, CdrWriter
 
 if TYPE_CHECKING:
     from builtin_interfaces.msg import Time
@@ -101,3 +106,110 @@ def esdf_slice_msg(
     msg.height, msg.width = int(esdf.shape[0]), int(esdf.shape[1])
     msg.data = esdf.ravel()
     return msg
+
+
+# ---- the lockstep's small per-step messages as CDR bytes (dsgnav.cdr) ---------------------
+# EpisodeStatus goes from sim_node to dsg_node, policy_node and the launcher, and
+# DiscreteCommand from policy_node to sim_node, every step: each reader takes the bytes
+# (a raw subscription) and reads the fields it needs here, rather than having rclpy build
+# the Python message (its generated setters check every field: about as much CPU as a
+# node's own work on a step, `dsgnav bench loop`).
+
+STATUS_IDS = struct.Struct("<QIB")  # episode_id, step, action
+STATUS_MID = struct.Struct("<ffHH??xxI")  # reward, return, targets, flags, (pad), collisions
+STATUS_F64_2 = struct.Struct("<2d")
+STATUS_U32_4 = struct.Struct("<4I")
+COMMAND_IDS = struct.Struct("<QIB")  # episode_id, step, action
+_F32 = struct.Struct("<f")
+
+
+@dataclass(frozen=True, slots=True)
+class StatusView:
+    """The fields of one dsgnav_msgs/EpisodeStatus under the message's names (what
+    `metrics_from_status` and the lockstep read), and its header stamp in ns."""
+
+    stamp_ns: int
+    episode_id: int
+    step: int
+    action: int
+    reward: float
+    episode_return: float
+    targets_found: int
+    targets_total: int
+    collision: bool
+    done: bool
+    collisions: int
+    area_explored: float
+    path_length: float
+    turns: int
+    target_room_steps: int
+    collisions_slide: int
+    collisions_blocked: int
+    target_floor: float
+    target_floor_covered: float
+
+
+def episode_status(msg: Any) -> StatusView:
+    """The StatusView of an EpisodeStatus: its CDR bytes (a raw subscription's message,
+    read without building the Python message) or the message itself."""
+    if isinstance(msg, bytes | bytearray | memoryview):
+        msg = bytes(msg)
+        if msg[:4] == ENCAPSULATION:
+            r = CdrReader(msg)
+            stamp, _ = r.header()
+            return StatusView(
+                stamp,
+                *r.unpack(STATUS_IDS, 8),
+                *r.unpack(STATUS_MID, 4),
+                *r.unpack(STATUS_F64_2, 8),
+                *r.unpack(STATUS_U32_4, 4),
+                *r.unpack(STATUS_F64_2, 8),
+            )
+        msg = _deserialize(msg, "EpisodeStatus")
+    return StatusView(
+        stamp_ns(msg.header.stamp),
+        *(getattr(msg, f) for f in StatusView.__slots__[1:]),
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class CommandView:
+    """The lockstep fields of one dsgnav_msgs/DiscreteCommand."""
+
+    stamp_ns: int
+    episode_id: int
+    step: int
+    action: int
+
+
+def discrete_command(msg: Any) -> CommandView:
+    """The CommandView of a DiscreteCommand: its CDR bytes or the message itself."""
+    if isinstance(msg, bytes | bytearray | memoryview):
+        msg = bytes(msg)
+        if msg[:4] == ENCAPSULATION:
+            r = CdrReader(msg)
+            stamp, _ = r.header()
+            return CommandView(stamp, *r.unpack(COMMAND_IDS, 8))
+        msg = _deserialize(msg, "DiscreteCommand")
+    return CommandView(stamp_ns(msg.header.stamp), msg.episode_id, msg.step, msg.action)
+
+
+def discrete_command_cdr(
+    stamp: int, episode_id: int, step: int, action: int, probs: Any, value: float
+) -> bytes:
+    """dsgnav_msgs/DiscreteCommand (frame base_link, stamp in ns) serialised, as rclpy
+    would serialise the message of these fields (`probs`: float32 values, may be empty)."""
+    w = CdrWriter()
+    w.header(stamp, topics.BASE_FRAME)
+    w.pack(COMMAND_IDS, 8, int(episode_id), int(step), int(action))
+    w.sequence(probs, np.float32)
+    w.pack(_F32, 4, float(value))
+    return w.finish()
+
+
+def _deserialize(data: bytes, type_name: str) -> Any:
+    """A dsgnav_msgs message of bytes in another CDR encapsulation (rclpy reads them)."""
+    import dsgnav_msgs.msg
+    from rclpy.serialization import deserialize_message
+
+    return deserialize_message(data, getattr(dsgnav_msgs.msg, type_name))

@@ -24,6 +24,7 @@ from typing import Any
 from dsg_node.observation import ObservationConfig
 from dsgnav import topics
 from dsgnav.config import ros_parameters
+from dsgnav.ros_convert import StatusView, episode_status
 from dsgnav.rosnode import DOMAIN_ENV
 from dsgnav.spin import TakeLoop
 from dsgnav_lab.domains import DomainBusy, acquire_domain
@@ -178,21 +179,24 @@ class _Driver:
         self.times = StepTimes(spec.env.get(ENV))  # `dsgnav bench loop`'s breakdown
         self.node = rclpy.create_node("dsgnav_run")
         self.reset = self.node.create_client(ResetEpisode, topics.RESET_EPISODE.name)
-        self.statuses: dict[int, list[Any]] = {}
+        self.statuses: dict[int, list[StatusView]] = {}
         self.on_step = on_step
         self.last_progress = time.monotonic()
+        # raw: each status is read from its bytes (`episode_status`), not built by rclpy
         self.node.create_subscription(
             EpisodeStatus,
             topics.EPISODE_STATUS.name,
             self._on_status,
             topics.qos(replace(topics.EPISODE_STATUS.qos, depth=STATUS_DEPTH)),
+            raw=True,
         )
         self.ResetEpisode = ResetEpisode
         # off the lockstep's critical path: take the statuses a few at a time
         self.spin = TakeLoop(self.node, take_period_s=TAKE_PERIOD_S)
 
-    def _on_status(self, msg: Any) -> None:
-        self.statuses.setdefault(int(msg.episode_id), []).append(msg)
+    def _on_status(self, data: bytes) -> None:
+        msg = episode_status(data)
+        self.statuses.setdefault(msg.episode_id, []).append(msg)
         self.last_progress = time.monotonic()
         self.times.step()
         if self.on_step is not None:
@@ -302,7 +306,8 @@ def run_node_graph(
     on_step: Callable[[Any], None] | None = None,
 ) -> list[EpisodeRecord]:
     """Launch the node graph, run `spec.episodes` episodes, stop it; NodeDied if one dies,
-    DomainBusy if its ROS domain is taken. `on_step(status)` sees every EpisodeStatus."""
+    DomainBusy if its ROS domain is taken. `on_step(status)` sees every EpisodeStatus (as a
+    `dsgnav.ros_convert.StatusView`: the message's fields)."""
     import rclpy
 
     lock = acquire_domain(spec.domain_id)

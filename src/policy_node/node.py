@@ -41,6 +41,7 @@ from dsgnav.config import to_dict
 from dsgnav.rosnode import ParameterError, refuse_parameter_changes, run_node
 
 PROG = "dsgnav-policy"
+_NO_PROBS = np.zeros(0, np.float32)  # DiscreteCommand.action_probs of a scripted policy
 
 # Observation fields that change what the network sees (a checkpoint must match them);
 # the reveal range / field of view and the noise of the studies may differ at evaluation.
@@ -103,6 +104,7 @@ class PolicyNode(Node):
 
         from dsg_node import ros_convert
         from dsgnav.config import declare_ros_parameters
+        from dsgnav.ros_convert import discrete_command_cdr, episode_status
         from policy_node.policies import (
             make_policy,
             policy_rng,
@@ -111,6 +113,7 @@ class PolicyNode(Node):
         )
 
         self.conv = ros_convert
+        self.command_cdr, self.episode_status = discrete_command_cdr, episode_status
         self.cfg = declare_ros_parameters(self, PolicyNodeConfig())
         self.policy = make_policy(self.cfg.policy, greedy=self.cfg.greedy)
         trained = required_observation(self.policy)
@@ -125,7 +128,7 @@ class PolicyNode(Node):
         self.needs_status = self.cfg.wait_for_status
         self.seeds: dict[int, int] = {}
         self.collided: dict[tuple[int, int], bool] = {}
-        self.pending: list[Any] = []
+        self.pending: list[tuple[int, int, int, Any]] = []  # (episode, step, stamp, obs)
         self.episode = -1
         self.rng = policy_rng(self.cfg.seed)
         self.answered: set[tuple[int, int]] = set()
@@ -140,6 +143,8 @@ class PolicyNode(Node):
             else None
         )
         self._twist_timer = None
+        # raw: the per-step observation and status are read from their CDR bytes
+        # (`graph_observation`, `episode_status`), never built as Python messages
         if self.visual:
             self._subscribe_images(q)
         else:
@@ -148,6 +153,7 @@ class PolicyNode(Node):
                 topics.GRAPH_OBSERVATION.name,
                 self.on_observation,
                 q(topics.GRAPH_OBSERVATION.qos),
+                raw=True,
             )
         self.create_subscription(
             EpisodeInfo, topics.EPISODE_INFO.name, self.on_info, q(topics.EPISODE_INFO.qos)
@@ -157,6 +163,7 @@ class PolicyNode(Node):
             topics.EPISODE_STATUS.name,
             self.on_status,
             q(topics.EPISODE_STATUS.qos),
+            raw=True,
         )
         self.get_logger().info(f"policy {self.cfg.policy} ready")
 
@@ -193,13 +200,12 @@ class PolicyNode(Node):
             self.create_subscription(Image, topic.name, on_image, q(topic.qos))
 
     def drain_frames(self) -> None:
-        from dsgnav.ros_convert import time_msg
         from policy_node.atarinet import pack_observation
 
         for f in self.frames.drain(lambda ep: ep in self.seeds):
             images = {k: v for k, v in f.frames.items() if k != "pose"}
             obs = pack_observation(self.visual, images, f.frames["pose"])
-            self.decide_step(f.episode_id, f.step, f.collided, time_msg(f.stamp_ns), obs=obs)
+            self.decide_step(f.episode_id, f.step, f.collided, f.stamp_ns, obs)
 
     # ---- inputs -------------------------------------------------------------------------
 
@@ -211,50 +217,43 @@ class PolicyNode(Node):
             self.drain()
 
     def on_status(self, msg: Any) -> None:
+        """An EpisodeStatus, or its CDR bytes (what the raw subscription hands over)."""
+        s = self.episode_status(msg)
         if self.visual:
-            from dsgnav.ros_convert import stamp_ns
-
-            self.frames.add_status(
-                stamp_ns(msg.header.stamp), msg.episode_id, msg.step, msg.collision, msg.done
-            )
+            self.frames.add_status(s.stamp_ns, s.episode_id, s.step, s.collision, s.done)
             self.drain_frames()
             return
-        self.collided[(int(msg.episode_id), int(msg.step))] = bool(msg.collision)
+        self.collided[(s.episode_id, s.step)] = s.collision
         self.drain()
 
     def on_observation(self, msg: Any) -> None:
-        self.pending.append(msg)
+        """A GraphObservation, or its CDR bytes (what the raw subscription hands over)."""
+        with steptime.phase("convert"):
+            stamp, ep, obs = self.conv.graph_observation(msg)
+        self.pending.append((ep, obs.step, stamp, obs))
         self.drain()
 
     # ---- decisions ----------------------------------------------------------------------
 
-    def ready(self, msg: Any) -> bool:
-        ep, step = int(msg.episode_id), int(msg.step)
+    def ready(self, ep: int, step: int) -> bool:
         if ep not in self.seeds and not (ep == 0 and not self.seeds):
             return False  # wait for this episode's seed
         return not self.needs_status or step == 0 or (ep, step) in self.collided
 
     def drain(self) -> None:
         keep = []
-        for msg in self.pending:
-            if self.ready(msg):
-                self.decide(msg)
+        for item in self.pending:
+            ep, step, stamp, obs = item
+            if self.ready(ep, step):
+                collided = bool(self.collided.get((ep, step), False)) if step > 0 else False
+                self.decide_step(ep, step, collided, stamp, obs)
             else:
-                keep.append(msg)
+                keep.append(item)
         self.pending = keep
 
-    def decide(self, msg: Any) -> None:
-        ep, step = int(msg.episode_id), int(msg.step)
-        collided = bool(self.collided.get((ep, step), False)) if step > 0 else False
-        self.decide_step(ep, step, collided, msg.header.stamp, msg=msg)
-
-    def decide_step(
-        self, ep: int, step: int, collided: bool, stamp: Any, msg: Any = None, obs: Any = None
-    ) -> None:
-        """Answer step `step` of episode `ep` (stamped `stamp`) with one command: from the
-        graph observation in `msg`, or `obs` (an image policy's)."""
-        from dsgnav_msgs.msg import DiscreteCommand
-
+    def decide_step(self, ep: int, step: int, collided: bool, stamp: int, obs: Any) -> None:
+        """Answer step `step` of episode `ep` (stamped `stamp`, ns) with one command, from
+        its observation `obs` (a graph observation, or an image policy's input)."""
         if (ep, step) in self.answered:
             return
         if ep != self.episode:
@@ -266,23 +265,17 @@ class PolicyNode(Node):
             self.episode = ep
             self.answered = {k for k in self.answered if k[0] == ep}
             self.collided = {k: v for k, v in self.collided.items() if k[0] >= ep}
-        if obs is None:
-            with steptime.phase("convert"):
-                obs = self.conv.observation_from_msg(msg)
         with steptime.phase("policy"):
             action = int(self.policy.act(obs, self.rng, collided))
         self.answered.add((ep, step))
-        out = DiscreteCommand()
-        out.header.stamp = stamp
-        out.header.frame_id = topics.BASE_FRAME
-        out.episode_id, out.step, out.action = ep, step, action
         probs = getattr(self.policy, "last_probs", None)
-        out.action_probs = (
-            np.asarray(probs, np.float32) if probs is not None else np.zeros(0, np.float32)
-        )
-        out.value = float(getattr(self.policy, "last_value", math.nan))
-        with steptime.phase("publish"):
-            self.pub.publish(out)
+        value = float(getattr(self.policy, "last_value", math.nan))
+        with steptime.phase("publish"):  # serialised here, published as its bytes
+            self.pub.publish(
+                self.command_cdr(
+                    stamp, ep, step, action, _NO_PROBS if probs is None else probs, value
+                )
+            )
         steptime.step()
         if self.twist_pub is not None:
             self.start_primitive(action)

@@ -27,7 +27,7 @@ import sys
 from rclpy.node import Node
 
 from dsgnav import steptime
-from dsgnav.ros_convert import dsg_update_msg, esdf_slice_msg
+from dsgnav.ros_convert import discrete_command, dsg_update_msg, esdf_slice_msg
 from dsgnav.rosnode import ParameterError, refuse_parameter_changes, run_node
 from dsgnav.steptime import phase
 
@@ -98,8 +98,9 @@ class SimNode(Node):
             for s in self.config.sensors
         }
         self.status_pub = self.create_publisher(EpisodeStatus, topics.EPISODE_STATUS.name, step_q)
+        # raw: the command's ids and action are read from its bytes (`discrete_command`)
         self.command_sub = self.create_subscription(
-            DiscreteCommand, topics.COMMAND.name, self.on_command, step_q
+            DiscreteCommand, topics.COMMAND.name, self.on_command, step_q, raw=True
         )
         self.reset_srv = self.create_service(
             ResetEpisode, topics.RESET_EPISODE.name, self.on_reset_episode
@@ -216,7 +217,9 @@ class SimNode(Node):
         return response
 
     def on_command(self, msg) -> None:
-        """Lockstep: step on the command of the current (episode, step); realtime: keep it."""
+        """Lockstep: step on the command of the current (episode, step); realtime: keep it.
+        `msg`: a DiscreteCommand or its CDR bytes (what the raw subscription hands over)."""
+        msg = discrete_command(msg)
         action = int(msg.action)
         if action >= 3:
             self.get_logger().warning(f"command with unknown action {action} ignored")

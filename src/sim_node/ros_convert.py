@@ -26,7 +26,14 @@ from sensor_msgs.msg import Image, Imu
 
 from dsgnav import topics
 from dsgnav.cdr import CdrWriter
-from dsgnav.ros_convert import packed, time_msg
+from dsgnav.ros_convert import (
+    STATUS_F64_2,
+    STATUS_IDS,
+    STATUS_MID,
+    STATUS_U32_4,
+    packed,
+    time_msg,
+)
 from sim_node.metrics import EpisodeMetrics
 from sim_node.sim import EpisodeStart, ImuSample, SimConfig
 from sim_node.sim import Odometry as SimOdometry
@@ -165,10 +172,6 @@ _ZERO_COV_9 = bytes(9 * 8)
 _IMAGE_HEAD = struct.Struct("<II")  # height, width
 _U8 = struct.Struct("<B")
 _U32 = struct.Struct("<I")
-_STATUS_IDS = struct.Struct("<QIB")  # episode_id, step, action
-_STATUS_MID = struct.Struct("<ffHH??xxI")  # reward, return, targets, flags, (pad), collisions
-_STATUS_F64_2 = struct.Struct("<2d")
-_STATUS_U32_4 = struct.Struct("<4I")
 
 
 def odometry_cdr(odom: SimOdometry, stamp_ns: int) -> bytes:
@@ -227,9 +230,9 @@ def episode_status_cdr(
     """`episode_status_msg(...)` of the same arguments serialised."""
     w = CdrWriter()
     w.header(stamp_ns, topics.MAP_FRAME)
-    w.pack(_STATUS_IDS, 8, int(episode_id), int(metrics.steps), int(action))
+    w.pack(STATUS_IDS, 8, int(episode_id), int(metrics.steps), int(action))
     w.pack(
-        _STATUS_MID,
+        STATUS_MID,
         4,
         float(reward),
         float(episode_return),
@@ -239,16 +242,16 @@ def episode_status_cdr(
         bool(done),
         int(metrics.collisions),
     )
-    w.pack(_STATUS_F64_2, 8, float(metrics.area_explored_m2), float(metrics.path_length_m))
+    w.pack(STATUS_F64_2, 8, float(metrics.area_explored_m2), float(metrics.path_length_m))
     w.pack(
-        _STATUS_U32_4,
+        STATUS_U32_4,
         4,
         int(metrics.turns),
         int(metrics.target_room_steps),
         int(metrics.collisions_slide),
         int(metrics.collisions_blocked),
     )
-    w.pack(_STATUS_F64_2, 8, float(metrics.target_floor_m2), float(metrics.target_floor_covered_m2))
+    w.pack(STATUS_F64_2, 8, float(metrics.target_floor_m2), float(metrics.target_floor_covered_m2))
     return w.finish()
 
 
