@@ -338,3 +338,39 @@ def test_chunks_are_zstd_at_rosbag2s_level(tmp_path):
         raw = zstandard.ZstdDecompressor().decompress(c.data, max_output_size=c.uncompressed_size)
         assert zstandard.compress(raw, ZSTD_LEVEL) == c.data
     assert [m.data for m in read_raw(tmp_path / "bag")] == datas
+
+
+def test_chunk_builder_writes_what_mcaps_writes(tmp_path, monkeypatch):
+    """The bag writer's own chunk builder (`record_node.writer._ChunkBuilder`) gives a file
+    byte for byte that of mcap's ChunkBuilder: full chunks, flushed chunks, every record."""
+    from mcap._chunk_builder import ChunkBuilder
+
+    import record_node.writer as writer
+
+    def bag(out):
+        w = writer.BagWriter(out, chunk_size=20_000)
+        for name in ("/a", "/b"):
+            w.add_topic(name, "std_msgs/msg/String", [])
+        for i in range(300):
+            w.write(
+                "/a" if i % 3 else "/b", bytes([i % 251]) * (i * 37 % 900), 10 * i + 10, 10 * i + 7
+            )
+            if i % 97 == 0:
+                w.flush()
+        w.close()
+        return (out / f"{out.name}_0.mcap").read_bytes()
+
+    ours = bag(tmp_path / "ours" / "bag")  # the same name: metadata holds it
+    monkeypatch.setattr(writer, "_ChunkBuilder", ChunkBuilder)
+    assert ours == bag(tmp_path / "mcaps" / "bag")
+
+
+def test_recorder_keeps_freed_memory():
+    """On glibc the recorder raises malloc's mmap and trim thresholds (fewer page faults)."""
+    import platform
+
+    from record_node.node import keep_freed_memory
+
+    if platform.libc_ver()[0] != "glibc":
+        pytest.skip("not glibc")
+    assert keep_freed_memory()

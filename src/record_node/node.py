@@ -46,6 +46,12 @@ RECORD_DEPTH = 1000
 EXIT_OK = 0
 EXIT_BAD_CONFIG = 2
 
+# glibc malloc: blocks this large and up come from mmap, and the heap is trimmed back to
+# the OS past this much free memory at its top (see `keep_freed_memory`)
+MMAP_THRESHOLD = 32 << 20  # glibc's largest (HEAP_MAX_SIZE / 2 on 64-bit)
+TRIM_THRESHOLD = 256 << 20
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # mallopt parameters (malloc.h)
+
 
 @dataclass
 class RecorderConfig:
@@ -175,6 +181,26 @@ class Recorder:
         return {t.name: t.count for t in self.bag.topics.values()}
 
 
+def keep_freed_memory() -> bool:
+    """Let this process reuse the memory it frees instead of handing it back to the OS.
+
+    Every chunk (1 MiB of messages, its zstd output, the file write) and many image
+    messages are large blocks that glibc's malloc maps afresh and unmaps on free (or trims
+    off the heap), so each one is paid again in page faults and zeroed pages: about a third
+    of the bag writer's CPU (`dsgnav bench loop`). With mmap and trim thresholds above
+    them they come from, and go back to, the heap; the recorder keeps a few MiB more.
+    False where the C library has no `mallopt` (not glibc)."""
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    return bool(
+        mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD) and mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD)
+    )
+
+
 def run(args: list[str] | None = None) -> int:
     """Record until SIGINT / SIGTERM; return the exit status."""
     import rclpy
@@ -193,6 +219,7 @@ def run(args: list[str] | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    keep_freed_memory()
     ensure_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("dsgnav_record")

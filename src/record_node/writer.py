@@ -13,6 +13,7 @@ complete bag.
 from __future__ import annotations
 
 import os
+import struct
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +60,86 @@ def _zstd_level() -> None:
         mcap.writer.zstandard = _ZstdAtLevel(z, ZSTD_LEVEL)
 
 
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
+_MESSAGE_OPCODE = 0x05
+_MESSAGE_FIELDS = 22  # bytes of a Message record's fields before its data
+
+
+class _ChunkBuilder:
+    """Stands in for `mcap._chunk_builder.ChunkBuilder` in `mcap.writer.Writer`: the same
+    records and message indices, but a message is one packed header and its data appended
+    to a list, joined once when the chunk ends, rather than seven small writes (and a
+    seek back) into a growing BytesIO: about a fifth of the bag writer's CPU."""
+
+    def __init__(self) -> None:
+        from mcap.records import MessageIndex
+
+        self._index_type = MessageIndex
+        self.message_indices: dict[int, Any] = {}
+        self.reset()
+
+    @property
+    def count(self) -> int:
+        """Bytes of records in the chunk so far."""
+        return self._count
+
+    def end(self) -> bytes:
+        """The chunk's records; the builder starts over (its indices stay until reset)."""
+        data = b"".join(self._parts)
+        self._parts, self._count = [], 0
+        return data
+
+    def _add_record(self, record: Any) -> None:
+        from mcap.data_stream import RecordBuilder
+
+        rb = RecordBuilder()
+        record.write(rb)
+        data = rb.end()
+        self._parts.append(data)
+        self._count += len(data)
+
+    def add_channel(self, channel: Any) -> None:
+        self._add_record(channel)
+
+    def add_schema(self, schema: Any) -> None:
+        self._add_record(schema)
+
+    def add_message(self, message: Any) -> None:
+        log_time, data = message.log_time, message.data
+        if self.num_messages == 0:
+            self.message_start_time = log_time
+        else:
+            self.message_start_time = min(self.message_start_time, log_time)
+        self.message_end_time = max(self.message_end_time, log_time)
+        index = self.message_indices.get(message.channel_id)
+        if index is None:
+            index = self.message_indices[message.channel_id] = self._index_type(
+                channel_id=message.channel_id, records=[]
+            )
+        index.records.append((log_time, self._count))
+        self.num_messages += 1
+        self._parts.append(
+            _MESSAGE_HEAD.pack(
+                _MESSAGE_OPCODE,
+                _MESSAGE_FIELDS + len(data),
+                message.channel_id,
+                message.sequence,
+                log_time,
+                message.publish_time,
+            )
+        )
+        self._parts.append(data)
+        self._count += 9 + _MESSAGE_FIELDS + len(data)
+
+    def reset(self) -> None:
+        self.message_end_time = 0
+        self.message_start_time = 0
+        self.message_indices.clear()
+        self._parts: list[bytes] = []
+        self._count = 0
+        self.num_messages = 0
+
+
 class BagWriter:
     """Writes one rosbag2 directory incrementally; `close()` completes it.
 
@@ -87,6 +168,8 @@ class BagWriter:
             "none": CompressionType.NONE,
         }[compression]
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=comp)
+        if getattr(self._writer, "_Writer__chunk_builder", None) is not None:
+            self._writer._Writer__chunk_builder = _ChunkBuilder()  # mcap has no option for it
         from dsgnav import __version__ as ver
 
         self._writer.start(profile="ros2", library=f"dsgnav {ver} (rosbag2 mcap layout)")
