@@ -253,3 +253,38 @@ def test_committed_v1_model_matches_its_config_and_eval():
         "office-6": 50,
         "office-7": 50,
     }
+
+
+def test_committed_model_is_the_best_validation_seed_of_its_config():
+    """models/dsgnav_gcn/ holds the training seed of configs/dsgnav_gcn.yaml with the best
+    validation score (not the best test score), with the config, log and reports it was
+    trained and evaluated with; every seed's files lie in seeds/seedN/."""
+    from dataclasses import replace
+
+    from dsgnav.config import from_dict, load_yaml
+    from dsgnav_lab.train_config import TrainConfig
+
+    repo = Path(__file__).resolve().parents[1]
+    model = repo / "models/dsgnav_gcn"
+    cfg = load_yaml(TrainConfig, repo / "configs/dsgnav_gcn.yaml")
+    val = {}
+    for seed_dir in sorted((model / "seeds").iterdir()):
+        seed = int(seed_dir.name.removeprefix("seed"))
+        rep = json.loads((seed_dir / "eval_validation.json").read_text())
+        assert rep["settings"]["scenes"] == [f"gen-{3000 + i}" for i in range(10)]
+        val[seed] = rep["overall"]["targets_found_pct"]["mean"]
+        ck = load_checkpoint(seed_dir / "policy.pt")
+        seeded = replace(cfg, ppo=replace(cfg.ppo, seed=seed))
+        assert from_dict(TrainConfig, ck.raw["train_config"]) == seeded
+        assert load_yaml(TrainConfig, seed_dir / "train_config.yaml") == seeded
+        assert ck.raw["global_step"] >= cfg.ppo.total_steps and ck.generator == 2
+    assert sorted(val) == [0, 1, 2]
+    best = max(val, key=val.get)
+    for name in ("policy.pt", "train_config.yaml", "train_log.csv", "eval_office5-7.json"):
+        assert (model / name).read_bytes() == (model / "seeds" / f"seed{best}" / name).read_bytes()
+    rep = json.loads((model / "eval_office5-7.json").read_text())
+    assert {s: v["episodes"] for s, v in rep["scenes"].items()} == {
+        "office-5": 50,
+        "office-6": 50,
+        "office-7": 50,
+    }

@@ -324,7 +324,7 @@ def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
     specs = (
         ("baselines", 6),
         ("calibration", 24),
-        ("study", 22),
+        ("study", 26),
         ("noise", 10),
         ("ablations", 35),
         ("table1", 18),

@@ -9,8 +9,9 @@ description: |
   the semantic class one-hot in the model's input layer; unit feature scaling (positions /
   5 m, the node category one-hot); training on office-1..4 plus the generated offices
   gen-10000..gen-10999 (each environment keeps a drawn office for 4 episodes); the entropy
-  weight annealed 0.03 -> 0.003. Every row: the mean over its 2 training seeds [min, max of the per-seed
-  means] on the 100 validation episodes.
+  weight annealed 0.03 -> 0.003; and, as a variant only (the paper's reward stays the
+  default), a collision penalty of -0.05 per colliding step. Every row: the mean over its
+  2 training seeds [min, max of the per-seed means] on the 100 validation episodes.
 
 anchors:
   v2: &v2 {env: {sim: {generator: 2}}}
@@ -45,19 +46,19 @@ runs:
     config: configs/gcn_default.yaml
     seeds: [0, 1]
     overrides: {env: *pool, model: *unit, ppo: {ent_coef_final: 0.003}}
-  # collision_penalty, the variant (a collision penalty of -0.05 per colliding step), is
-  # not trained yet: add back, with its row and its curve
-  #   collision_penalty:
-  #     config: configs/gcn_default.yaml
-  #     seeds: [0, 1]
-  #     overrides: {env: {<<: *pool, collision_reward: -0.05}, model: *unit}
-  # 
+  # a variant only (the paper's reward, no collision term, stays the default): a penalty
+  # of -0.05 per colliding step on top of gen_offices
+  collision_penalty:
+    config: configs/gcn_default.yaml
+    seeds: [0, 1]
+    overrides: {env: {<<: *pool, collision_reward: -0.05}, model: *unit}
 evals:
   - {<<: *val, name: paper_features, policy: paper_features, label: "paper's features (raw class id)"}
   - {<<: *val, name: onehot_class, policy: onehot_class, label: "+ one-hot class"}
   - {<<: *val, name: unit_scaling, policy: unit_scaling, label: "+ unit feature scaling"}
   - {<<: *val, name: gen_offices, policy: gen_offices, label: "+ 1,000 generated training offices"}
   - {<<: *val, name: entropy_anneal, policy: entropy_anneal, label: "+ entropy 0.03 -> 0.003"}
+  - {<<: *val, name: collision_penalty, policy: collision_penalty, label: "gen_offices + collision penalty -0.05 (variant)"}
   - {<<: *val, name: explorer, policy: explorer, label: explorer (baseline)}
   - {<<: *val, name: sweeper, policy: sweeper, label: sweeper}
 
@@ -76,4 +77,4 @@ table:
     rises at 10^6 steps.
 
 figures:
-  - {kind: curves, spread: true, runs: [paper_features, onehot_class, unit_scaling, gen_offices, entropy_anneal], out: study_curves.png}
+  - {kind: curves, spread: true, runs: [paper_features, onehot_class, unit_scaling, gen_offices, entropy_anneal, collision_penalty], out: study_curves.png}
