@@ -374,3 +374,37 @@ def test_recorder_keeps_freed_memory():
     if platform.libc_ver()[0] != "glibc":
         pytest.skip("not glibc")
     assert keep_freed_memory()
+
+
+def test_write_batch_writes_the_same_file_as_write(tmp_path):
+    """The recorder's writer thread appends each batch with `BagWriter.write_batch` (mcap's
+    bookkeeping done in one loop): byte for byte the bag of `write`, message by message,
+    across chunks closed by size and by `flush`, with and without publish times."""
+    from record_node.writer import BagWriter
+
+    topics = {"/odom": 700, "/camera/color/image_raw": 57_700, "/episode/status": 130}
+    batches, t = [], 10**18
+    for i in range(120):
+        batch = []
+        for k, (name, size) in enumerate(topics.items()):
+            t += 1 + (i * 7 + k) % 13
+            batch.append((name, bytes([i % 251]) * size, t, t - 5 if i % 3 else 0))
+        batches.append(batch)
+    files = []
+    for mode in ("write", "write_batch"):
+        bag = BagWriter(tmp_path / mode / "bag", chunk_size=200_000)
+        for name in topics:
+            bag.add_topic(name, "std_msgs/msg/String", [])
+        for i, batch in enumerate(batches):
+            if mode == "write":
+                for item in batch:
+                    bag.write(*item)
+            else:
+                bag.write_batch(batch)
+            if i % 25 == 24:
+                bag.flush()
+        bag.close()
+        files.append(
+            ((tmp_path / mode / "bag" / "bag_0.mcap").read_bytes(), bag.metadata()["message_count"])
+        )
+    assert files[0] == files[1] and files[0][1] == 3 * 120

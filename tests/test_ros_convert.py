@@ -418,3 +418,58 @@ def test_markers_are_few_and_cover_the_observed_graph(episode):
     x, y, _ = episode.sim.pose
     p0 = by_ns["action_layer"].points[0]  # action node 0 is 1 m ahead
     assert math.hypot(p0.x - x, p0.y - y) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_fixed_layouts_are_the_cdr_writers_bytes(episode):
+    """`FixedLayout` (sim_node's odometry, IMU, status and image heads in one struct call)
+    writes `CdrWriter`'s bytes field for field, and reads them back; a status of another
+    frame id is still read, field by field."""
+    import struct
+
+    from dsgnav_msgs.msg import EpisodeStatus
+    from rclpy.serialization import serialize_message
+
+    from dsgnav.cdr import CdrWriter, FixedLayout
+    from dsgnav.ros_convert import episode_status
+    from sim_node import ros_convert as conv
+
+    for frame in ("", "a", "map", "base_link", "odom"):
+        layout = FixedLayout(frame, ("child",), ("QIB", 8), ("ffHH??xxI", 4), ("2d", 8))
+        values = (2**40 + 3, 17, 2, 0.5, -1.25, 3, 30, True, False, 9, 1.5, 2.5)
+        w = CdrWriter()
+        w.header(12_000_000_345, frame)
+        w.string("child")
+        w.pack(struct.Struct("<QIB"), 8, *values[:3])
+        w.pack(struct.Struct("<ffHH??xxI"), 4, *values[3:10])
+        w.pack(struct.Struct("<2d"), 8, *values[10:])
+        data = layout.pack(12_000_000_345, *values)
+        assert data == w.finish()
+        assert layout.unpack(data)[4:] == values
+        assert layout.unpack(data[:-1]) is None
+    sim = episode.sim
+    metrics = sim.metrics
+    args = (3, 1, 0.25, 1.5, True, False, metrics, 9_000_000_001)
+    msg = conv.episode_status_msg(*args)
+    msg.header.frame_id = "elsewhere"
+    assert (
+        episode_status(serialize_message(msg))
+        == episode_status(conv.episode_status_cdr(*args))
+        == episode_status(conv.episode_status_msg(*args))
+    )
+    assert isinstance(msg, EpisodeStatus)
+
+
+def test_render_without_copy_is_the_same_images(episode):
+    """sim_node serialises the renderer's own buffers (`render(copy=False)`): the pixels
+    of `render()`, and the same buffers again at the next render."""
+    sim = episode.sim
+    sensors = ("rgb", "depth", "semantic", "esdf_crop")
+    copied = sim.render(sensors)
+    own = sim.render(sensors, copy=False)
+    assert list(own) == list(copied)
+    for k in sensors:
+        assert own[k].dtype == copied[k].dtype and np.array_equal(own[k], copied[k])
+        assert own[k] is not copied[k]
+    sim.step(1)
+    again = sim.render(sensors, copy=False)
+    assert all(again[k] is own[k] for k in sensors)

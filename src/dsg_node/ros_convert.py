@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import math
 import struct
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -192,16 +191,31 @@ def graph_observation(msg: Any) -> tuple[int, int, GraphObservation]:
     r = CdrReader(msg)
     stamp, _ = r.header()
     episode_id, step, n, f, a = r.unpack(_OBS_IDS, 8)
-    fields = SimpleNamespace(step=step, num_nodes=n, num_features=f, num_action_nodes=a)
-    fields.features = r.sequence(np.float32)
-    fields.node_layer = r.sequence(np.uint8)
-    fields.node_ids = r.sequence(np.uint64)
-    (fields.num_edges,) = r.unpack(_U32, 4)
-    fields.edge_index = r.sequence(np.uint32)
-    fields.edge_weight = r.sequence(np.float32)
-    fields.pruned, _ = r.unpack(_OBS_TAIL_A, 1)
-    fields.full_num_nodes, fields.full_num_edges = r.unpack(_OBS_TAIL_B, 4)
-    return stamp, episode_id, observation_from_msg(fields)
+    features = r.sequence(np.float32)
+    node_layer = r.sequence(np.uint8)
+    node_ids = r.sequence(np.uint64)
+    (e,) = r.unpack(_U32, 4)
+    edge_index = r.sequence(np.uint32)
+    weight = r.sequence(np.float32)
+    pruned, _ = r.unpack(_OBS_TAIL_A, 1)
+    full_n, full_e = r.unpack(_OBS_TAIL_B, 4)
+    # observation_from_msg's reading of these fields, straight from the arrays just read
+    edge_index = edge_index.astype(np.int64).reshape(2, e)
+    if weight.size == 0 and e + n > 0:
+        edge_index, weight = gcn_weights(edge_index, n)
+    obs = GraphObservation(
+        features=features.reshape(n, f),
+        edge_index=edge_index,
+        edge_weight=weight,
+        num_action_nodes=a,
+        node_layer=node_layer,
+        node_ids=node_ids,
+        step=step,
+        pruned=pruned,
+        full_num_nodes=full_n,
+        full_num_edges=full_e,
+    )
+    return stamp, episode_id, obs
 
 
 def observation_from_msg(msg: Any) -> GraphObservation:

@@ -14,13 +14,17 @@ Callers check their bytes against `rclpy.serialization.serialize_message` of the
 message in the tests, so that subscribers cannot tell the two apart. `CdrReader` reads
 such bytes back, for the fields a callback needs from a message that rclpy would take much
 longer to build as a Python object (nav_msgs/Odometry: 16 nested messages; the lockstep's
-status, observation and command). Nothing here imports rclpy.
+status, observation and command). `FixedLayout` packs a message whose frame id and field
+offsets never change (odometry, IMU, status, an image's head) in one `struct` call: the
+same bytes as `CdrWriter`, without its per-field Python. Nothing here imports rclpy.
 """
 
 from __future__ import annotations
 
 import struct
 from typing import Any
+
+import numpy as np
 
 ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR, little endian
 _PAD = bytes(8)
@@ -66,14 +70,18 @@ class CdrWriter:
     def sequence(self, values: Any, dtype: Any) -> None:
         """A sequence of one primitive type: its length, then its elements (`values` as
         `dtype`, little endian), aligned to their size."""
-        import numpy as np
-
-        a = np.ascontiguousarray(values, dtype=np.dtype(dtype).newbyteorder("<")).reshape(-1)
-        self.align(4)
-        self.buf += _U32.pack(a.size)
+        _, little, _, align = _sequence_types(dtype)
+        a = np.ascontiguousarray(values, dtype=little).reshape(-1)
+        buf = self.buf
+        pad = -(len(buf) - 4) % 4
+        if pad:
+            buf += _PAD[:pad]
+        buf += _U32.pack(a.size)
         if a.size:
-            self.align(min(a.itemsize, 8))
-            self.buf += memoryview(a).cast("B")
+            pad = -(len(buf) - 4) % align
+            if pad:
+                buf += _PAD[:pad]
+            buf += memoryview(a).cast("B")
 
     def finish(self, data: Any = None) -> bytes:
         """The message's bytes; `data` (any buffer: a contiguous numpy array, bytes) is a
@@ -118,15 +126,70 @@ class CdrReader:
     def sequence(self, dtype: Any) -> Any:
         """A sequence of one primitive type (see `CdrWriter.sequence`) as a new, writable
         numpy array of `dtype` (native byte order)."""
-        import numpy as np
-
-        (n,) = self.unpack(_U32, 4)
-        dt = np.dtype(dtype)
+        dt, little, size, align = _sequence_types(dtype)
+        data, pos = self.data, self.pos
+        pos += -(pos - 4) % 4
+        (n,) = _U32.unpack_from(data, pos)
+        pos += 4
         if n:
-            self.pos += -(self.pos - 4) % min(dt.itemsize, 8)
-        end = self.pos + n * dt.itemsize
-        if end > len(self.data):
+            pos += -(pos - 4) % align
+        end = pos + n * size
+        if end > len(data):
             raise ValueError(f"CDR sequence of {n} x {dt} runs past the message's end")
-        a = np.frombuffer(self.data, dt.newbyteorder("<"), n, self.pos).astype(dt)
+        a = np.frombuffer(data, little, n, pos).astype(dt)
         self.pos = end
         return a
+
+
+_SEQUENCE_TYPES: dict[Any, tuple[Any, Any, int, int]] = {}
+
+
+def _sequence_types(dtype: Any) -> tuple[Any, Any, int, int]:
+    """(native dtype, little-endian dtype, item size, alignment) of a sequence's elements,
+    built once per element type (a hot reader reads several sequences per message)."""
+    got = _SEQUENCE_TYPES.get(dtype)
+    if got is None:
+        dt = np.dtype(dtype)
+        got = _SEQUENCE_TYPES[dtype] = (dt, dt.newbyteorder("<"), dt.itemsize, min(dt.itemsize, 8))
+    return got
+
+
+class FixedLayout:
+    """One message type whose layout is fixed: a header with a constant frame id (and any
+    constant strings right after it), then fields of constant offsets. The padding
+    `CdrWriter` would insert is computed once, so `pack(stamp_ns, *values)` is a single
+    `struct` call giving `CdrWriter`'s bytes (the pad bytes are zero, as it writes them).
+
+    `fields` are (struct format without byte order, alignment) pairs, e.g. ("3d", 8)."""
+
+    __slots__ = ("struct", "const")
+
+    def __init__(self, frame_id: str, strings: tuple[str, ...], *fields: tuple[str, int]) -> None:
+        w = CdrWriter()
+        w.header(0, frame_id)
+        for s in strings:
+            w.string(s)
+        self.const = bytes(w.buf[4 + _STAMP.size :])  # the strings, after the stamp
+        pos = len(w.buf) - 4  # offsets count from the end of the encapsulation header
+        fmt = [f"<4s{_STAMP.format[1:]}{len(self.const)}s"]
+        for f, align in fields:
+            pad = -pos % align
+            fmt.append("x" * pad + f)
+            pos += pad + struct.calcsize("<" + f)
+        self.struct = struct.Struct("".join(fmt))
+
+    def pack(self, stamp_ns: int, *values: Any) -> bytes:
+        """The message of this stamp and these field values, serialised."""
+        sec, nsec = divmod(int(stamp_ns), 1_000_000_000)
+        return self.struct.pack(ENCAPSULATION, sec, nsec, self.const, *values)
+
+    def unpack(self, data: bytes) -> tuple[Any, ...] | None:
+        """The fields of a message of this layout: (encapsulation, sec, nanosec, the
+        constant bytes, then the field values); None where `data` is not one (another
+        encapsulation or frame id, too short), for the caller to read field by field."""
+        if len(data) < self.struct.size:
+            return None
+        v = self.struct.unpack_from(data)
+        if v[0] != ENCAPSULATION or v[3] != self.const:
+            return None
+        return v

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from dsgnav import topics
-from dsgnav.cdr import ENCAPSULATION, CdrReader, CdrWriter
+from dsgnav.cdr import ENCAPSULATION, CdrReader, FixedLayout
 
 if TYPE_CHECKING:
     from builtin_interfaces.msg import Time
@@ -120,6 +120,17 @@ STATUS_MID = struct.Struct("<ffHH??xxI")  # reward, return, targets, flags, (pad
 STATUS_F64_2 = struct.Struct("<2d")
 STATUS_U32_4 = struct.Struct("<4I")
 COMMAND_IDS = struct.Struct("<QIB")  # episode_id, step, action
+STATUS_LAYOUT = FixedLayout(
+    topics.MAP_FRAME,
+    (),
+    ("QIB", 8),  # STATUS_IDS
+    ("ffHH??xxI", 4),  # STATUS_MID
+    ("2d", 8),  # area_explored, path_length
+    ("4I", 4),  # STATUS_U32_4
+    ("2d", 8),  # target_floor, target_floor_covered
+)
+"""The whole EpisodeStatus in the map frame (as sim_node stamps it), in one struct call
+(writing: sim_node; reading: `episode_status`)"""
 _F32 = struct.Struct("<f")
 
 
@@ -154,6 +165,9 @@ def episode_status(msg: Any) -> StatusView:
     read without building the Python message) or the message itself."""
     if isinstance(msg, bytes | bytearray | memoryview):
         msg = bytes(msg)
+        v = STATUS_LAYOUT.unpack(msg)  # sim_node's frame id: one struct call
+        if v is not None:
+            return StatusView(v[1] * 1_000_000_000 + v[2], *v[4:])
         if msg[:4] == ENCAPSULATION:
             r = CdrReader(msg)
             stamp, _ = r.header()
@@ -194,17 +208,18 @@ def discrete_command(msg: Any) -> CommandView:
     return CommandView(stamp_ns(msg.header.stamp), msg.episode_id, msg.step, msg.action)
 
 
+_COMMAND_HEAD = FixedLayout(topics.BASE_FRAME, (), ("QIB", 8), ("I", 4))
+"""DiscreteCommand up to its action_probs' length; float32 probs and value need no padding"""
+
+
 def discrete_command_cdr(
     stamp: int, episode_id: int, step: int, action: int, probs: Any, value: float
 ) -> bytes:
     """dsgnav_msgs/DiscreteCommand (frame base_link, stamp in ns) serialised, as rclpy
     would serialise the message of these fields (`probs`: float32 values, may be empty)."""
-    w = CdrWriter()
-    w.header(stamp, topics.BASE_FRAME)
-    w.pack(COMMAND_IDS, 8, int(episode_id), int(step), int(action))
-    w.sequence(probs, np.float32)
-    w.pack(_F32, 4, float(value))
-    return w.finish()
+    p = np.ascontiguousarray(probs, dtype="<f4").reshape(-1)
+    head = _COMMAND_HEAD.pack(stamp, int(episode_id), int(step), int(action), p.size)
+    return b"".join((head, memoryview(p).cast("B"), _F32.pack(float(value))))
 
 
 def _deserialize(data: bytes, type_name: str) -> Any:

@@ -11,6 +11,11 @@ the processes it launches); then a node process
   callback glue), `wait` (wall minus main-thread CPU: blocked on the others, or on a core),
   `process_cpu` (every thread: DDS, a writer thread) and the step count.
 
+With `DSGNAV_PROFILE` naming a folder too, the main thread also runs under cProfile from
+the first step on (timed in main-thread CPU), and `dump(role)` writes `DIR/ROLE.prof`
+(pstats): where `other` goes,
+function by function (the timings then include the profiler's own overhead).
+
 Main-thread CPU (`time.thread_time_ns`) rather than wall time inside the phases, so that
 the parts add up to the wall time exactly even on a loaded machine (being preempted
 counts as waiting). Disabled, `phase` is a shared no-op context and `step` returns at
@@ -28,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 ENV = "DSGNAV_STEP_TIMES"
+PROFILE_ENV = "DSGNAV_PROFILE"
 _NULL = nullcontext()
 
 
@@ -50,8 +56,10 @@ class _Phase(AbstractContextManager):
 class StepTimes:
     """Per-phase totals of one process, committed at each `step()`."""
 
-    def __init__(self, out_dir: str | None) -> None:
+    def __init__(self, out_dir: str | None, profile_dir: str | None = None) -> None:
         self.out_dir = Path(out_dir) if out_dir else None
+        self.profile_dir = Path(profile_dir) if profile_dir and out_dir else None
+        self.profiler: Any = None
         self.pending: dict[str, int] = defaultdict(int)
         self.totals: dict[str, int] = defaultdict(int)
         self.steps = 0
@@ -73,6 +81,11 @@ class StepTimes:
         now = (time.perf_counter_ns(), time.thread_time_ns(), time.process_time_ns())
         if self.first is None:
             self.first = now  # the window opens here: what came before is start-up
+            if self.profile_dir is not None:
+                import cProfile
+
+                self.profiler = cProfile.Profile(time.thread_time)  # CPU, not waits
+                self.profiler.enable()
         else:
             self.steps += 1
             for k, v in self.pending.items():
@@ -100,9 +113,13 @@ class StepTimes:
             return
         self.out_dir.mkdir(parents=True, exist_ok=True)
         (self.out_dir / f"{role}.json").write_text(json.dumps(self.summary()))
+        if self.profiler is not None and self.profile_dir is not None:
+            self.profiler.disable()
+            self.profile_dir.mkdir(parents=True, exist_ok=True)
+            self.profiler.dump_stats(str(self.profile_dir / f"{role}.prof"))
 
 
-TIMES = StepTimes(os.environ.get(ENV) or None)
+TIMES = StepTimes(os.environ.get(ENV) or None, os.environ.get(PROFILE_ENV) or None)
 """This process's timer, from the environment at import."""
 
 

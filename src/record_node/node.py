@@ -164,8 +164,7 @@ class Recorder:
             if batch is None:
                 return
             try:
-                for item in batch:
-                    self.bag.write(*item)
+                self.bag.write_batch(batch)
                 if time.monotonic() - last_flush >= self.cfg.flush_period_s:
                     self.bag.flush()
                     last_flush = time.monotonic()

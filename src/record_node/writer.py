@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import struct
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -105,16 +106,27 @@ class _ChunkBuilder:
         self._add_record(schema)
 
     def add_message(self, message: Any) -> None:
-        log_time, data = message.log_time, message.data
+        self.add(
+            message.channel_id,
+            message.sequence,
+            message.log_time,
+            message.publish_time,
+            message.data,
+        )
+
+    def add(
+        self, channel_id: int, sequence: int, log_time: int, publish_time: int, data: bytes
+    ) -> None:
+        """`add_message` of a Message of these fields, without building the Message."""
         if self.num_messages == 0:
             self.message_start_time = log_time
         else:
             self.message_start_time = min(self.message_start_time, log_time)
         self.message_end_time = max(self.message_end_time, log_time)
-        index = self.message_indices.get(message.channel_id)
+        index = self.message_indices.get(channel_id)
         if index is None:
-            index = self.message_indices[message.channel_id] = self._index_type(
-                channel_id=message.channel_id, records=[]
+            index = self.message_indices[channel_id] = self._index_type(
+                channel_id=channel_id, records=[]
             )
         index.records.append((log_time, self._count))
         self.num_messages += 1
@@ -122,10 +134,10 @@ class _ChunkBuilder:
             _MESSAGE_HEAD.pack(
                 _MESSAGE_OPCODE,
                 _MESSAGE_FIELDS + len(data),
-                message.channel_id,
-                message.sequence,
+                channel_id,
+                sequence,
                 log_time,
-                message.publish_time,
+                publish_time,
             )
         )
         self._parts.append(data)
@@ -168,8 +180,13 @@ class BagWriter:
             "none": CompressionType.NONE,
         }[compression]
         self._writer = Writer(self._file, chunk_size=chunk_size, compression=comp)
+        self._builder: _ChunkBuilder | None = None
         if getattr(self._writer, "_Writer__chunk_builder", None) is not None:
-            self._writer._Writer__chunk_builder = _ChunkBuilder()  # mcap has no option for it
+            self._builder = _ChunkBuilder()
+            self._writer._Writer__chunk_builder = self._builder  # mcap has no option for it
+        self._stats = getattr(self._writer, "_Writer__statistics", None)
+        self._finalize = getattr(self._writer, "_Writer__finalize_chunk", None)
+        self._chunk_size = chunk_size
         from dsgnav import __version__ as ver
 
         self._writer.start(profile="ros2", library=f"dsgnav {ver} (rosbag2 mcap layout)")
@@ -212,6 +229,41 @@ class BagWriter:
         self.start_ns = log_time if self.start_ns is None else min(self.start_ns, log_time)
         self.end_ns = log_time if self.end_ns is None else max(self.end_ns, log_time)
         self._written += 1
+
+    def write_batch(self, items: Iterable[tuple[str, bytes, int, int]]) -> None:
+        """`write(name, data, log_time, publish_time)` of each item, in one loop that does
+        mcap's `Writer.add_message` bookkeeping itself (its statistics, the chunk, closing a
+        full chunk): the same file, for about half the Python per message of the
+        recorder's writer thread."""
+        stats, builder, finalize = self._stats, self._builder, self._finalize
+        if stats is None or builder is None or finalize is None:  # another mcap: its API
+            for item in items:
+                self.write(*item)
+            return
+        topics, counts, chunk_size = self.topics, stats.channel_message_counts, self._chunk_size
+        add = builder.add
+        n = 0
+        for name, data, log_time, publish_time in items:
+            rec = topics[name]
+            if stats.message_count == 0:
+                stats.message_start_time = log_time
+            elif log_time < stats.message_start_time:
+                stats.message_start_time = log_time
+            if log_time > stats.message_end_time:
+                stats.message_end_time = log_time
+            cid = rec.channel_id
+            counts[cid] += 1
+            stats.message_count += 1
+            add(cid, rec.count, log_time, publish_time or log_time, data)
+            if builder.count > chunk_size:
+                finalize()
+            rec.count += 1
+            if self.start_ns is None or log_time < self.start_ns:
+                self.start_ns = log_time
+            if self.end_ns is None or log_time > self.end_ns:
+                self.end_ns = log_time
+            n += 1
+        self._written += n
 
     def flush(self) -> None:
         """Close the open chunk (if any) and hand everything to the OS (survives SIGKILL)."""

@@ -97,6 +97,7 @@ class SimNode(Node):
             s: self.create_publisher(Image, ros_convert.IMAGE_TOPICS[s][0].name, step_q)
             for s in self.config.sensors
         }
+        self.image_sensors = tuple(self.image_pubs)
         self.status_pub = self.create_publisher(EpisodeStatus, topics.EPISODE_STATUS.name, step_q)
         # raw: the command's ids and action are read from its bytes (`discrete_command`)
         self.command_sub = self.create_subscription(
@@ -162,14 +163,16 @@ class SimNode(Node):
         the images, all with the step's stamp: rendering and publishing the images, which
         only the recorder reads, overlap the other nodes' work on this step. Each message
         is serialised by `sim_node.ros_convert`'s `*_cdr` and published as its bytes (the
-        same bytes rclpy would send, for less CPU)."""
+        same bytes rclpy would send, for less CPU); the images are serialised straight from
+        the renderer's buffers (`render(copy=False)`), all before the first is published."""
         conv = self.conv
-        metrics = self.sim.metrics
+        sim = self.sim
+        metrics = sim.metrics
         stamp = self.stamp_ns(metrics.steps)
         self.last_stamp_ns = stamp
         with phase("convert"):  # serialised here (`conv.*_cdr`), published as bytes
-            odom = conv.odometry_cdr(self.sim.odometry(), stamp)
-            imu = conv.imu_cdr(self.sim.imu(), self.sim.pose[2], stamp)
+            odom = conv.odometry_cdr(sim.odometry(), stamp)
+            imu = conv.imu_cdr(sim.imu(), sim.pose[2], stamp)
             status = conv.episode_status_cdr(
                 self.episode_id,
                 action,
@@ -186,12 +189,13 @@ class SimNode(Node):
             self.status_pub.publish(status)
         if self.image_pubs:
             with phase("render"):
-                images = self.sim.render(tuple(self.image_pubs))
-            for sensor, image in images.items():
-                with phase("convert"):
-                    msg = conv.image_cdr(sensor, image, stamp)
-                with phase("publish"):
-                    self.image_pubs[sensor].publish(msg)
+                images = sim.render(self.image_sensors, copy=False)
+            with phase("convert"):
+                msgs = [(s, conv.image_cdr(s, image, stamp)) for s, image in images.items()]
+            with phase("publish"):
+                pubs = self.image_pubs
+                for sensor, msg in msgs:  # in render's order, as before
+                    pubs[sensor].publish(msg)
 
     def step(self, action: int) -> None:
         with phase("sim"):

@@ -25,15 +25,8 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Image, Imu
 
 from dsgnav import topics
-from dsgnav.cdr import CdrWriter
-from dsgnav.ros_convert import (
-    STATUS_F64_2,
-    STATUS_IDS,
-    STATUS_MID,
-    STATUS_U32_4,
-    packed,
-    time_msg,
-)
+from dsgnav.cdr import CdrWriter, FixedLayout
+from dsgnav.ros_convert import STATUS_LAYOUT, packed, time_msg
 from sim_node.metrics import EpisodeMetrics
 from sim_node.sim import EpisodeStart, ImuSample, SimConfig
 from sim_node.sim import Odometry as SimOdometry
@@ -164,57 +157,92 @@ def episode_status_msg(
 
 
 # ---- the same messages as CDR bytes (dsgnav.cdr) ------------------------------------------
+# Their frame ids and field offsets never change: each is one `FixedLayout.pack` (one struct
+# call, CdrWriter's bytes), about a third of the CPU of writing them field by field.
 
-_F64_3 = struct.Struct("<3d")
-_F64_4 = struct.Struct("<4d")
-_ZERO_COV_36 = bytes(36 * 8)  # float64[36] covariance, all zero (unknown), as *_msg leave it
-_ZERO_COV_9 = bytes(9 * 8)
+_ODOMETRY = FixedLayout(
+    topics.ODOM_FRAME,
+    (topics.BASE_FRAME,),  # child_frame_id
+    ("3d4d", 8),  # pose: position, orientation
+    ("288x", 8),  # float64[36] covariance, all zero (unknown), as *_msg leave it
+    ("3d3d", 8),  # twist: linear, angular
+    ("288x", 8),
+)
+_IMU = FixedLayout(
+    topics.BASE_FRAME,
+    (),
+    ("4d72x", 8),  # orientation, float64[9] covariance (zero)
+    ("3d72x", 8),  # angular_velocity, covariance
+    ("3d72x", 8),  # linear_acceleration, covariance
+)
 _IMAGE_HEAD = struct.Struct("<II")  # height, width
 _U8 = struct.Struct("<B")
 _U32 = struct.Struct("<I")
+_IMAGE_HEADS: dict[tuple[str, int, int], tuple[FixedLayout, bytes]] = {}
 
 
 def odometry_cdr(odom: SimOdometry, stamp_ns: int) -> bytes:
     """`odometry_msg(odom, stamp_ns)` serialised."""
-    w = CdrWriter()
-    w.header(stamp_ns, topics.ODOM_FRAME)
-    w.string(topics.BASE_FRAME)
     z, qw = yaw_quaternion(odom.yaw)
-    w.pack(_F64_3, 8, float(odom.x), float(odom.y), 0.0)
-    w.pack(_F64_4, 8, 0.0, 0.0, z, qw)
-    w.buf += _ZERO_COV_36
-    w.pack(_F64_3, 8, float(odom.vx), float(odom.vy), 0.0)
-    w.pack(_F64_3, 8, 0.0, 0.0, float(odom.wz))
-    w.buf += _ZERO_COV_36
-    return w.finish()
+    return _ODOMETRY.pack(
+        stamp_ns,
+        float(odom.x),
+        float(odom.y),
+        0.0,
+        0.0,
+        0.0,
+        z,
+        qw,
+        float(odom.vx),
+        float(odom.vy),
+        0.0,
+        0.0,
+        0.0,
+        float(odom.wz),
+    )
 
 
 def imu_cdr(sample: ImuSample, yaw: float, stamp_ns: int) -> bytes:
     """`imu_msg(sample, yaw, stamp_ns)` serialised."""
-    w = CdrWriter()
-    w.header(stamp_ns, topics.BASE_FRAME)
     z, qw = yaw_quaternion(yaw)
-    w.pack(_F64_4, 8, 0.0, 0.0, z, qw)
-    w.buf += _ZERO_COV_9
-    w.pack(_F64_3, 8, *map(float, sample.angular_velocity))
-    w.buf += _ZERO_COV_9
-    w.pack(_F64_3, 8, *map(float, sample.linear_acceleration))
-    w.buf += _ZERO_COV_9
-    return w.finish()
+    return _IMU.pack(
+        stamp_ns,
+        0.0,
+        0.0,
+        z,
+        qw,
+        *map(float, sample.angular_velocity),
+        *map(float, sample.linear_acceleration),
+    )
+
+
+def _image_head(sensor: str, height: int, width: int) -> tuple[FixedLayout, bytes]:
+    """The layout of an image message up to its stamp, and its constant bytes from the
+    height to the pixel count (a sensor's images all have one size: built once)."""
+    key = (sensor, height, width)
+    got = _IMAGE_HEADS.get(key)
+    if got is None:
+        _, encoding, bpp, frame = IMAGE_TOPICS[sensor]
+        w = CdrWriter()
+        w.header(0, frame)
+        n = len(w.buf)
+        w.pack(_IMAGE_HEAD, 4, height, width)
+        w.string(encoding)
+        w.pack(_U8, 1, 0)  # is_bigendian
+        w.pack(_U32, 4, width * bpp)  # step
+        w.align(4)
+        w.buf += _U32.pack(height * width * bpp)  # the data sequence's length
+        got = _IMAGE_HEADS[key] = (FixedLayout(frame, ()), bytes(w.buf[n:]))
+    return got
 
 
 def image_cdr(sensor: str, image: np.ndarray, stamp_ns: int) -> bytes:
     """`image_msg(sensor, image, stamp_ns)` serialised (the pixels copied once)."""
-    _, encoding, bpp, frame = IMAGE_TOPICS[sensor]
+    _, encoding, _, _ = IMAGE_TOPICS[sensor]
     dtype = np.float32 if encoding == "32FC1" else np.uint8
-    height, width = int(image.shape[0]), int(image.shape[1])
-    w = CdrWriter()
-    w.header(stamp_ns, frame)
-    w.pack(_IMAGE_HEAD, 4, height, width)
-    w.string(encoding)
-    w.pack(_U8, 1, 0)  # is_bigendian
-    w.pack(_U32, 4, width * bpp)  # step
-    return w.finish(np.ascontiguousarray(image, dtype=dtype))
+    head, rest = _image_head(sensor, int(image.shape[0]), int(image.shape[1]))
+    pixels = memoryview(np.ascontiguousarray(image, dtype=dtype)).cast("B")
+    return b"".join((head.pack(stamp_ns), rest, pixels))
 
 
 def episode_status_cdr(
@@ -228,12 +256,11 @@ def episode_status_cdr(
     stamp_ns: int,
 ) -> bytes:
     """`episode_status_msg(...)` of the same arguments serialised."""
-    w = CdrWriter()
-    w.header(stamp_ns, topics.MAP_FRAME)
-    w.pack(STATUS_IDS, 8, int(episode_id), int(metrics.steps), int(action))
-    w.pack(
-        STATUS_MID,
-        4,
+    return STATUS_LAYOUT.pack(
+        stamp_ns,
+        int(episode_id),
+        int(metrics.steps),
+        int(action),
         float(reward),
         float(episode_return),
         int(metrics.targets_found),
@@ -241,18 +268,15 @@ def episode_status_cdr(
         bool(collision),
         bool(done),
         int(metrics.collisions),
-    )
-    w.pack(STATUS_F64_2, 8, float(metrics.area_explored_m2), float(metrics.path_length_m))
-    w.pack(
-        STATUS_U32_4,
-        4,
+        float(metrics.area_explored_m2),
+        float(metrics.path_length_m),
         int(metrics.turns),
         int(metrics.target_room_steps),
         int(metrics.collisions_slide),
         int(metrics.collisions_blocked),
+        float(metrics.target_floor_m2),
+        float(metrics.target_floor_covered_m2),
     )
-    w.pack(STATUS_F64_2, 8, float(metrics.target_floor_m2), float(metrics.target_floor_covered_m2))
-    return w.finish()
 
 
 def metrics_from_status(msg) -> EpisodeMetrics:

@@ -445,9 +445,13 @@ class OfficeSim:
 
     # ---- sensors ------------------------------------------------------------------------
 
-    def render(self, sensors: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+    def render(
+        self, sensors: tuple[str, ...] | None = None, copy: bool = True
+    ) -> dict[str, np.ndarray]:
         """Images of the current pose: rgb uint8[H, W, 3], depth float32[H, W] (m),
-        semantic uint8[H, W] (class ids of `dsgnav.labels`), esdf_crop float32[N, N]."""
+        semantic uint8[H, W] (class ids of `dsgnav.labels`), esdf_crop float32[N, N].
+        `copy=False` returns the simulator's own buffers, which the next render overwrites:
+        for a caller that serialises them at once (sim_node), one copy of every image less."""
         from sim_node.render import esdf_crop, raycast_images
 
         want = self.config.sensors if sensors is None else tuple(sensors)
@@ -481,7 +485,7 @@ class OfficeSim:
             )
             for k in ("rgb", "depth", "semantic"):
                 if k in want:
-                    out[k] = im[k].copy()
+                    out[k] = im[k].copy() if copy else im[k]
         if "esdf_crop" in want:
             esdf_crop(
                 s.esdf,
@@ -494,5 +498,5 @@ class OfficeSim:
                 c.esdf_crop_resolution_m,
                 im["esdf_crop"],
             )
-            out["esdf_crop"] = im["esdf_crop"].copy()
+            out["esdf_crop"] = im["esdf_crop"].copy() if copy else im["esdf_crop"]
         return out
