@@ -21,6 +21,7 @@ Parameters (ROS style, `--ros-args -p name:=value`): see `RecorderConfig`.
 from __future__ import annotations
 
 import dataclasses
+import os
 import queue
 import signal
 import sys
@@ -200,6 +201,19 @@ def keep_freed_memory() -> bool:
     )
 
 
+def batch_scheduling() -> bool:
+    """Schedule this process's threads (and those it starts later: DDS's, the writer) as
+    SCHED_BATCH: the same share of the CPU, but their wake-ups do not preempt a running
+    thread. The recorder wakes for every message it receives and every take period, and is
+    never on a lockstep step's critical path: on two cores its wake-ups would otherwise cut
+    into the node that is (`dsgnav bench loop`). False where the OS has no SCHED_BATCH."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_BATCH | os.SCHED_RESET_ON_FORK, os.sched_param(0))
+    except (AttributeError, OSError):
+        return False
+    return True
+
+
 def run(args: list[str] | None = None) -> int:
     """Record until SIGINT / SIGTERM; return the exit status."""
     import rclpy
@@ -219,6 +233,7 @@ def run(args: list[str] | None = None) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     keep_freed_memory()
+    batch_scheduling()
     ensure_profile()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = rclpy.create_node("dsgnav_record")
