@@ -148,3 +148,57 @@ def test_replay_rejects_a_missing_bag_and_unknown_topic(tmp_path):
         r = subprocess.run([DSGNAV, "replay", *args], capture_output=True, text=True, timeout=60)
         assert r.returncode == 2, r.stderr
         assert r.stderr.strip().startswith("dsgnav: error:") and "Traceback" not in r.stderr
+
+
+def test_replay_publishes_in_the_domain_it_is_given(ros, tmp_path):
+    """`replay --domain-id N`: every message of the replayed topic reaches a subscriber in
+    domain N, none reaches one in the environment's domain (issue 15, item 1)."""
+    import os
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    from dsgnav import topics as T
+
+    bag = tmp_path / "bag"
+    sent = write_bag(bag)
+    t = max(PROFILE, key=lambda p: len(sent["/" + p.name]))  # a per-step topic
+    other = 110 + int(os.environ["ROS_DOMAIN_ID"])  # conftest: 10..99; runs take 101 down
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=other)
+    node = rclpy.create_node("test_replay_domain", context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    got_other: list[bytes] = []
+    got_env: list[bytes] = []
+    cls, qos = message_class(t.type), T.qos(t.qos)
+    node.create_subscription(cls, t.name, lambda d: got_other.append(bytes(d)), qos, raw=True)
+    sub_env = ros.create_subscription(
+        cls, t.name, lambda d: got_env.append(bytes(d)), qos, raw=True
+    )
+    proc = subprocess.Popen(
+        [DSGNAV, "replay", str(bag), "--topics", "/" + t.name, "--delay", "15",
+         "--domain-id", str(other)],
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    try:
+        want = len(sent["/" + t.name])
+        deadline = time.monotonic() + 30
+        while len(got_other) < want and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+            rclpy.spin_once(ros, timeout_sec=0)
+        out, _ = proc.communicate(timeout=30)
+        for _ in range(20):  # anything that did reach the environment's domain, now
+            rclpy.spin_once(ros, timeout_sec=0.05)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        ros.destroy_subscription(sub_env)
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+    assert proc.returncode == 0, out
+    assert len(got_other) == want, (len(got_other), want)
+    for a, b in zip(sent["/" + t.name], got_other, strict=True):
+        assert b[: len(a)] == a and set(b[len(a) :]) <= {0}
+    assert got_env == []
