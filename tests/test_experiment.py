@@ -217,6 +217,32 @@ def test_the_eval_json_is_what_dsgnav_eval_writes(made: dict) -> None:
     assert cached == json.loads(json.dumps(fresh))
 
 
+def test_a_checkpoint_weights_row_evaluates_the_runs_checkpoint(made: dict) -> None:
+    """`weights: checkpoint` (issue 13's float16 check) evaluates checkpoint.pt of the same
+    training, cached apart from the policy.pt row, whose key it leaves as it was; a GCN
+    stores both in float32, so the episodes must be the same."""
+    text = SPEC.replace(
+        "  - {name: b, policy: b,",
+        "  - {name: a_ckpt, policy: a, weights: checkpoint, scenes: [office-5], episodes: 2,"
+        " num_envs: 2}\n  - {name: b, policy: b,",
+    )
+    spec = write_spec(made["spec"].parent.parent / "ckpt", text)
+    before = experiment.plan(str(made["spec"]), made["runs"])
+    p = experiment.plan(str(spec), made["runs"])
+    a, a_ckpt = p.rows[0].evals[0], p.rows[1].evals[0]
+    assert a.key == before.rows[0].evals[0].key and a_ckpt.key != a.key
+    assert a_ckpt.work["policy"].endswith("checkpoint.pt") and a_ckpt.deps == a.deps
+    states = {j.name: experiment.job_state(j, "tiny").state for j in p.jobs}
+    assert [n for n, s in states.items() if s != experiment.DONE] == ["a_ckpt-seed0"]
+    results = made["spec"].parent.parent / "ckpt_results"
+    args = ["experiment", str(spec), "--runs", str(made["runs"]), "--results", str(results)]
+    assert main([*args, "--quiet"]) == 0
+    ran = json.loads((a_ckpt.dir / "eval.json").read_text())
+    ref = json.loads((a.dir / "eval.json").read_text())
+    assert ran["policy"].endswith("checkpoint.pt")
+    assert ran["episodes"] == ref["episodes"] and ran["overall"] == ref["overall"]
+
+
 def test_second_call_trains_and_evaluates_nothing(made: dict, monkeypatch, capsys) -> None:
     calls = []
     monkeypatch.setattr(experiment, "run_job", lambda *a, **k: calls.append(a))
@@ -285,6 +311,8 @@ def test_a_bumped_generator_version_makes_every_run_stale(made: dict) -> None:
             "figures[0].rows: give rows of evals",
         ),
         ("tabel: {}", "tabel: unknown key"),
+        ("evals: [{name: x, policy: random, weights: checkpoint}]", "evals[0].weights"),
+        ("evals: [{name: x, policy: random, weights: fp16}]", "weights: 'fp16' is not"),
         ("runs: {a: {seeds: [0, 1], export: 'm/{run}'}}", "runs.a.export: 2 training seeds"),
         ("runs: {a: {export: 'm/{nope}'}}", "runs.a.export: 'm/{nope}': bad field 'nope'"),
         (
@@ -327,7 +355,7 @@ def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
         ("study", 26),
         ("noise", 10),
         ("ablations", 35),
-        ("table1", 18),
+        ("table1", 24),
     )
     for name, jobs in specs:
         assert main(["experiment", name, "--runs", str(tmp_path), "--dry-run"]) == 0

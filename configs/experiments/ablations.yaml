@@ -10,6 +10,11 @@ description: |
   row: office-5..7 x 50 episodes, episode seed 0, stochastic actions, the mean over 3
   training seeds [min, max of the per-seed means]. The delayed-rooms study is an
   evaluation of the proposed model (dsgnav experiment noise).
+  Action draws: Proposed seeds 0 and 1 and the first 819,200 steps of Proposed seed 2
+  and of No Hierarchy seed 0 sampled their actions from torch's global generator; the
+  rest of those two runs and every other run from one generator per environment
+  (dsgnav_lab.ppo.ActionSampler, issue 14). Both are valid draws of the same training
+  procedure; a seed's run differs between the two, nothing else does.
 
 anchors:
   office: &office {scenes: [office-5, office-6, office-7], episodes: 50, seed: 0, generator: 2}

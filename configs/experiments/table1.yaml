@@ -19,6 +19,13 @@ description: |
 
 anchors:
   office: &office {scenes: [office-5, office-6, office-7], episodes: 50, seed: 0, generator: 2}
+  # validation offices: the float16 check of the committed image weights (issue 13 item 7)
+  val: &val
+    group: validation
+    scenes: [gen-3000, gen-3001, gen-3002, gen-3003, gen-3004, gen-3005, gen-3006, gen-3007, gen-3008, gen-3009]
+    episodes: 10
+    seed: 0
+    generator: 2
 
 runs:
   proposed:
@@ -40,6 +47,14 @@ evals:
   - {<<: *office, name: random, policy: random, label: random}
   - {<<: *office, name: sweeper, policy: sweeper, label: sweeper (privileged)}
   - {<<: *office, name: oracle, policy: oracle, label: oracle (privileged)}
+  # float16 policy.pt (committed) against the float32 checkpoint.pt of the same training,
+  # the same episode seeds and action draws: within noise, or the float32 weights get committed
+  - {<<: *val, name: rgbd_sem_val16, policy: rgbd_sem, label: "RGB-D + Sem., float16 policy.pt"}
+  - {<<: *val, name: rgbd_sem_val32, policy: rgbd_sem, weights: checkpoint, label: "RGB-D + Sem., float32 checkpoint.pt"}
+  - {<<: *val, name: rgb_val16, policy: rgb, label: "RGB, float16 policy.pt"}
+  - {<<: *val, name: rgb_val32, policy: rgb, weights: checkpoint, label: "RGB, float32 checkpoint.pt"}
+  - {<<: *val, name: esdf_val16, policy: esdf, label: "ESDF, float16 policy.pt"}
+  - {<<: *val, name: esdf_val32, policy: esdf, weights: checkpoint, label: "ESDF, float32 checkpoint.pt"}
 
 table:
   kind: metrics

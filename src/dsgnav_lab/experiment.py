@@ -153,10 +153,17 @@ class EvalSpec:
     export: str = ""
     """also copy the finished report to this file (a pattern, see `ExperimentSpec.export`;
     default: the spec's)"""
+    weights: Literal["policy", "checkpoint"] = "policy"
+    """for a run of this spec, which of its files is evaluated: `policy` (policy.pt, the
+    weights that get committed: float16 for the image baselines) or `checkpoint`
+    (checkpoint.pt, the training's float32 weights): rows of both on the same episode
+    seeds say whether float16 storage stays within noise"""
 
     def __post_init__(self) -> None:
         if not NAME.match(self.name):
             raise ValueError(f"name: {self.name!r} must be letters, digits and _ only")
+        if self.weights not in ("policy", "checkpoint"):
+            raise ValueError(f"weights: {self.weights!r} is not policy or checkpoint")
         if not self.policy:
             raise ValueError("policy: required (a run name, a policy name or a checkpoint)")
         self.label = self.label or self.name
@@ -595,6 +602,11 @@ def plan(name: str, runs_dir: str | Path = "runs") -> Plan:
         row = Row(e, {})
         if e.policy in spec.runs:
             targets = [(s, trains[(e.policy, s)]) for s in spec.runs[e.policy].seeds]
+        elif e.weights != "policy":
+            raise ConfigError(
+                f"{path}: evals[{i}].weights: {e.weights!r} needs a run of this spec as "
+                f"its policy, not {e.policy!r}"
+            )
         elif e.policy in POLICY_NAMES or e.policy in PRIVILEGED:
             targets = [(None, None)]
         elif Path(e.policy).is_file():
@@ -608,6 +620,8 @@ def plan(name: str, runs_dir: str | Path = "runs") -> Plan:
         for seed, train in targets:
             if train is not None:
                 policy, policy_key = str(train.dir / "policy.pt"), f"run:{train.key}"
+                if e.weights == "checkpoint":  # keys of `policy` rows stay as they were
+                    policy, policy_key = str(train.dir / "checkpoint.pt"), f"{policy_key}:ckpt"
                 cost = train.inputs["train_config"].get("env", {}).get("visual") or "gcn"
                 row.trains[seed] = train
             elif row.checkpoint is not None:
