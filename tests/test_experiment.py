@@ -127,6 +127,10 @@ def test_killed_run_resumes_from_its_checkpoint(made: dict) -> None:
     assert done["commit"] == experiment.git_commit()
     log = (made["run_dir"] / "train_log.csv").read_text().splitlines()
     assert log[-1].split(",")[1] == "2048"
+    steps = [int(line.split(",")[1]) for line in log[1:]]
+    walls = [float(line.split(",")[2]) for line in log[1:]]
+    assert steps == sorted(set(steps))  # no row of the killed segment past its checkpoint
+    assert walls == sorted(walls)  # the resumed segment's wall time goes on
 
 
 def test_writes_page_and_json_with_seeds_and_provenance(made: dict) -> None:
@@ -568,3 +572,10 @@ def test_a_new_field_at_its_neutral_value_keeps_the_cached_key(tmp_path: Path) -
     keys = {run: job.key for (run, _), job in p.trains.items()}
     assert keys["plain"] == keys["neutral"] != keys["other"]
     assert "seq_len" not in p.trains[("plain", 0)].inputs["train_config"]["ppo"]
+
+
+def test_a_privileged_row_is_labelled_so_once() -> None:
+    assert experiment._name({"label": "sweeper", "privileged": True}) == "sweeper (privileged)"
+    spec_says = {"label": "sweeper (privileged)", "privileged": True}
+    assert experiment._name(spec_says) == "sweeper (privileged)"
+    assert experiment._name({"label": "explorer", "privileged": False}) == "explorer"

@@ -28,3 +28,21 @@ def current_umask() -> int:
 def give_umask_mode(path: str | Path) -> None:
     """chmod `path` to 0666 less the umask: the mode `open(path, "w")` would have given."""
     os.chmod(path, 0o666 & ~current_umask())
+
+
+def write_bytes_atomic(path: str | Path, data: bytes) -> None:
+    """Write `path` by temp file + rename, with the usual mode: a reader (or a crash)
+    never leaves half a file."""
+    import tempfile
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        give_umask_mode(tmp)  # mkstemp made it 0600
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

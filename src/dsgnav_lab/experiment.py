@@ -58,7 +58,7 @@ from typing import Any, Literal
 import numpy as np
 
 from dsgnav.config import ConfigError, from_dict, load_yaml, to_dict
-from dsgnav.files import give_umask_mode
+from dsgnav.files import give_umask_mode, write_bytes_atomic
 from dsgnav_lab import stats
 from dsgnav_lab.cli.options import OBS_FLAGS, OBS_VALUES
 from policy_node.atarinet import VisuomotorConfig
@@ -681,21 +681,7 @@ def _read_json(path: Path) -> Any:
 
 def _write_json(path: Path, obj: Any) -> None:
     """Atomically (temp file + rename): a reader never sees half a file."""
-    _write_bytes(path, json.dumps(obj, indent=1).encode())
-
-
-def _write_bytes(path: Path, data: bytes) -> None:
-    """Atomically (temp file + rename): a reader never sees half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        give_umask_mode(tmp)  # mkstemp made it 0600
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_bytes_atomic(path, json.dumps(obj, indent=1).encode())
 
 
 _NONE = object()
@@ -1380,7 +1366,7 @@ def adopt(p: Plan, source: str | Path, write: bool = True) -> tuple[dict[str, Pa
 def _adopt(job: Job, experiment: str, report: Path, commit: str, notes: list[str]) -> None:
     data = report.read_bytes()
     _start(job, experiment)
-    _write_bytes(job.dir / "eval.json", data)
+    write_bytes_atomic(job.dir / "eval.json", data)
     _write_json(
         job.dir / "done.json",
         {
@@ -1407,7 +1393,7 @@ def _copy_if_changed(src: Path, dst: Path) -> bool:
     data = src.read_bytes()
     if dst.is_file() and dst.read_bytes() == data:
         return False
-    _write_bytes(dst, data)
+    write_bytes_atomic(dst, data)
     return True
 
 
@@ -1532,7 +1518,10 @@ def _adopted_commit(job: Job, done: dict[str, Any]) -> str:
 
 
 def _name(r: dict[str, Any]) -> str:
-    return f"{r['label']} (privileged)" if r["privileged"] else r["label"]
+    """A privileged row's label says so, once (a spec's label may say it already)."""
+    if r["privileged"] and "privileged" not in r["label"]:
+        return f"{r['label']} (privileged)"
+    return r["label"]
 
 
 def _row_id(r: dict[str, Any]) -> str:

@@ -12,6 +12,7 @@ workers (`dsgnav_lab.distributed`) and the learner stays here.
 from __future__ import annotations
 
 import csv
+import io
 import time
 from contextlib import ExitStack
 from pathlib import Path
@@ -21,9 +22,11 @@ import numpy as np
 import torch
 
 from dsgnav.config import ConfigError, load_yaml, save_yaml, to_dict
+from dsgnav.files import write_bytes_atomic
 from dsgnav_lab.env import ObjectSearchVectorEnv
 from dsgnav_lab.ppo import make_optimizer, seed_everything, train
 from dsgnav_lab.train_config import TrainConfig, build_model
+from dsgnav_lab.train_log import read_train_log
 from policy_node.policies import load_checkpoint, model_kind, save_checkpoint
 
 if TYPE_CHECKING:
@@ -48,6 +51,21 @@ LOG_FIELDS = (
 )
 
 
+def _rows_up_to(path: Path, step: int) -> list[dict[str, str]]:
+    """The log rows a checkpoint at `step` holds (tidied: `dsgnav_lab.train_log`)."""
+    if not path.is_file():
+        return []
+    return [r for r in read_train_log(path) if int(float(r["global_step"])) <= step]
+
+
+def _csv_text(rows: list[dict[str, str]]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=LOG_FIELDS, extrasaction="ignore")
+    w.writeheader()
+    w.writerows(rows)
+    return buf.getvalue()
+
+
 class _RunLog:
     """CSV + TensorBoard + progress bar of one run (`ppo.train` writes its own scalars and
     the hyperparameter table to `writer`; this adds the episode metrics)."""
@@ -57,11 +75,13 @@ class _RunLog:
         from tqdm import tqdm
 
         self.csv_path = out / "train_log.csv"
-        new = not self.csv_path.exists() or start_step == 0
-        self._file = self.csv_path.open("w" if new else "a", newline="")
+        kept = [] if start_step == 0 else _rows_up_to(self.csv_path, start_step)
+        # a resume redoes the updates after its checkpoint: their old rows go (as
+        # TensorBoard's purge_step drops their events), wall_s goes on from the last kept
+        self.wall_offset = float(kept[-1].get("wall_s") or 0.0) if kept else 0.0
+        write_bytes_atomic(self.csv_path, _csv_text(kept).encode())
+        self._file = self.csv_path.open("a", newline="")
         self._csv = csv.DictWriter(self._file, fieldnames=LOG_FIELDS)
-        if new:
-            self._csv.writeheader()
         self.writer = SummaryWriter(str(out / "tb"), purge_step=start_step or None)
         self.bar = tqdm(
             total=total_steps,
@@ -81,7 +101,7 @@ class _RunLog:
         row: dict[str, Any] = {
             "update": update,
             "global_step": global_step,
-            "wall_s": round(time.perf_counter() - self.t0, 2),
+            "wall_s": round(self.wall_offset + time.perf_counter() - self.t0, 2),
             "sps": round(stats.get("charts/SPS", 0.0), 1),
             "episodes": len(finished),
             "learning_rate": stats.get("charts/learning_rate"),

@@ -3,15 +3,15 @@ noise from evaluation rows (the command that made each is in its title)."""
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
 
+from dsgnav_lab.train_log import read_train_log
+
 
 def _read(run: Path) -> dict[str, np.ndarray]:
-    with (run / "train_log.csv").open() as f:
-        rows = list(csv.DictReader(f))
+    rows = read_train_log(run / "train_log.csv")  # a resume's superseded rows dropped
     cols: dict[str, np.ndarray] = {}
     for k in rows[0] if rows else []:
         cols[k] = np.array([float(r[k]) if r[k] not in ("", "None") else np.nan for r in rows])
