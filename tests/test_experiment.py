@@ -154,6 +154,12 @@ def test_writes_page_and_json_with_seeds_and_provenance(made: dict) -> None:
     for fig in ("tiny_curves.png", "tiny_spread.png", "tiny_noise.png", "tiny_paths.png"):
         assert f"![{fig}]({fig})" in page
         assert (made["results"] / fig).stat().st_size > 1000
+    trainings = {(t["run"], t["seed"]): t for t in data["trainings"]}
+    assert set(trainings) == {("a", 0), ("b", 0), ("b", 1)}
+    assert trainings[("a", 0)]["segments"] == 2 and trainings[("b", 1)]["segments"] == 1
+    for t in trainings.values():
+        assert t["steps"] == 2048 and 0 < t["cpu_s"] and 0 < t["wall_s"]
+        assert f"| {t['run']} | {t['seed']} | 2,048 | {experiment.duration(t['wall_s'])} |" in page
     rates = json.loads((made["runs"] / experiment.THROUGHPUT).read_text())
     assert set(rates) == {"train:gcn", "eval:gcn", "eval:random"}
 

@@ -1669,6 +1669,28 @@ def orderings_table(results: list[dict[str, Any]], rows: list[dict[str, Any]]) -
     return lines
 
 
+def _training_runs(p: Plan) -> list[dict[str, Any]]:
+    """Each finished training of the plan with its wall and CPU time (its done.json)."""
+    out = []
+    for (run, seed), job in p.trains.items():
+        done = _read_json(job.dir / "done.json")
+        if done is None:
+            continue
+        out.append(
+            {
+                "run": run,
+                "seed": seed,
+                "dir": str(job.dir),
+                "steps": int(done.get("steps", done.get("units", 0))),
+                "wall_s": float(done.get("wall_s", 0.0)),
+                "cpu_s": float(done.get("cpu_s", 0.0)),
+                "segments": int(done.get("segments", 1)),
+                "commit": str(done.get("commit", "")),
+            }
+        )
+    return out
+
+
 def render(p: Plan, results_dir: str | Path = "docs/results") -> tuple[Path, Path]:
     """docs/results/NAME.md, NAME.json and the figures, from the cached jobs (all done)."""
     results_dir = Path(results_dir)
@@ -1775,6 +1797,22 @@ def render(p: Plan, results_dir: str | Path = "docs/results") -> tuple[Path, Pat
             wall += " (adopted)"
             commits += " (the report's)"
         parts.append(f"| {_row_id(r)} | {scenes} | {steps} | {seeds} | {wall} | {commits} |")
+    trainings = _training_runs(p)
+    if trainings:
+        parts += [
+            "",
+            "Training runs (wall and CPU time summed over a run's segments, its lost work "
+            "included):",
+            "",
+            "| run | seed | steps | wall time | CPU time | segments | commit |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for t in trainings:
+            commit = t["commit"][:12] + ("-dirty" if t["commit"].endswith("-dirty") else "")
+            parts.append(
+                f"| {t['run']} | {t['seed']} | {t['steps']:,} | {duration(t['wall_s'])} | "
+                f"{duration(t['cpu_s'])} | {t['segments']} | {commit} |"
+            )
     adopted = any(r.get("adopted") for r in rows)
     what = ", or, for an adopted row, the command of the same report" if adopted else ""
     parts += ["", f"Commands (what `dsgnav experiment` ran, in-process{what}):", ""]
@@ -1794,6 +1832,7 @@ def render(p: Plan, results_dir: str | Path = "docs/results") -> tuple[Path, Pat
             "spec": str(p.path),
             "table": to_dict(spec.table),
             "rows": rows,
+            "trainings": trainings,
             **({"orderings": orderings} if orderings else {}),
         },
     )
