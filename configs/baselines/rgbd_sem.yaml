@@ -29,5 +29,5 @@ env:
   sim:
     sensors: []
     generator: 2
-checkpoint_every_steps: 50000
+checkpoint_every_steps: 20480  # 40 updates: a killed run loses at most ~12 min (RGB-D + Sem. at 28 steps/s)
 torch_threads: 1
