@@ -585,3 +585,22 @@ def test_a_privileged_row_is_labelled_so_once() -> None:
     spec_says = {"label": "sweeper (privileged)", "privileged": True}
     assert experiment._name(spec_says) == "sweeper (privileged)"
     assert experiment._name({"label": "explorer", "privileged": False}) == "explorer"
+
+
+def test_a_run_without_the_action_layer_is_estimated_as_unpruned(tmp_path: Path) -> None:
+    spec = tmp_path / "s.yaml"
+    spec.write_text(
+        "runs:\n  a: {}\n  b: {overrides: {env: {observation: {no_action_layer: true}},"
+        " model: {readout: mean_pool}}}\n"
+    )
+    p = experiment.plan(str(spec), tmp_path)
+    assert p.trains[("a", 0)].cost == "train:gcn"
+    assert p.trains[("b", 0)].cost == "train:gcn_unpruned"
+    gcn = experiment.cost_per_unit(tmp_path, "train:gcn")[0]
+    assert experiment.cost_per_unit(tmp_path, "train:gcn_unpruned") == (1.5 * gcn, False)
+    rates = {"train:gcn": {"units": 1000, "cpu_s": 2.0}}
+    (tmp_path / experiment.THROUGHPUT).write_text(json.dumps(rates))
+    assert experiment.cost_per_unit(tmp_path, "train:gcn_unpruned") == (0.003, False)
+    rates["train:gcn_unpruned"] = {"units": 1000, "cpu_s": 4.0}
+    (tmp_path / experiment.THROUGHPUT).write_text(json.dumps(rates))
+    assert experiment.cost_per_unit(tmp_path, "train:gcn_unpruned") == (0.004, True)

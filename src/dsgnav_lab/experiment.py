@@ -88,6 +88,10 @@ DEFAULT_COST = {
     "eval:esdf": 1.0,
 }
 """CPU seconds per unit (a training step, an evaluation episode) until one was measured."""
+RELATIVE_COST = {"train:gcn_unpruned": ("train:gcn", 1.5), "eval:gcn_unpruned": ("eval:gcn", 1.5)}
+"""Kinds estimated from another kind's rate until measured: a GCN without the action
+layer pools every node, so nothing is pruned (its training steps/s were 0.66 x the
+proposed config's, the two measured side by side by `bench_method`, 2026-12-15)."""
 UNITS = {"train": "steps", "eval": "episodes"}
 DONE, OLDER, PARTIAL, STALE, MISSING = "done", "done-at-older-commit", "partial", "stale", "missing"
 NAME = re.compile(r"^[A-Za-z0-9_]+$")
@@ -463,6 +467,15 @@ def keyed_train_config(cfg: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
+def _method(train_config: dict[str, Any]) -> str:
+    """The kind of policy a training config makes, for its cost: gcn, gcn_unpruned (a
+    mean-pool readout: whole graphs, nothing pruned) or the image input."""
+    visual = train_config.get("env", {}).get("visual")
+    if visual:
+        return str(visual)
+    return "gcn_unpruned" if train_config.get("model", {}).get("readout") == "mean_pool" else "gcn"
+
+
 def _key(inputs: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(inputs, sort_keys=True).encode()).hexdigest()
 
@@ -574,7 +587,7 @@ def plan(name: str, runs_dir: str | Path = "runs") -> Plan:
                 key=key,
                 inputs=inputs,
                 work={},
-                cost=f"train:{cfg.env.visual or 'gcn'}",
+                cost=f"train:{_method(to_dict(cfg))}",
                 units=cfg.ppo.total_steps,
                 command=f"dsgnav train {d / 'config.yaml'} --out {d}",
                 export=Path(rs.export.format(run=run, seed=seed)) if rs.export else None,
@@ -622,7 +635,7 @@ def plan(name: str, runs_dir: str | Path = "runs") -> Plan:
                 policy, policy_key = str(train.dir / "policy.pt"), f"run:{train.key}"
                 if e.weights == "checkpoint":  # keys of `policy` rows stay as they were
                     policy, policy_key = str(train.dir / "checkpoint.pt"), f"{policy_key}:ckpt"
-                cost = train.inputs["train_config"].get("env", {}).get("visual") or "gcn"
+                cost = _method(train.inputs["train_config"])
                 row.trains[seed] = train
             elif row.checkpoint is not None:
                 policy, cost = e.policy, "gcn"
@@ -788,6 +801,9 @@ def cost_per_unit(runs_dir: Path, kind: str) -> tuple[float, bool]:
     r = _rates(runs_dir).get(kind)
     if r and r.get("units", 0) > 0 and r.get("cpu_s", 0) > 0:
         return r["cpu_s"] / r["units"], True
+    if kind in RELATIVE_COST:
+        base, factor = RELATIVE_COST[kind]
+        return cost_per_unit(runs_dir, base)[0] * factor, False
     return DEFAULT_COST.get(kind, DEFAULT_COST["eval:gcn"]), False
 
 
