@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
+from dsgnav.cache import disk_cached
 from dsgnav.labels import CLASS_IDS, TARGET_ROOM_CLASSES
 from sim_node import layout as lay_mod
 from sim_node.layout import CEILING_M, CELL_M, GENERATOR_VERSION, GENERATORS, WALL
@@ -319,8 +320,13 @@ def _places(scene_rooms, doors_px, esdf, reachable, room_map, origin, res):
 @functools.lru_cache(maxsize=64)
 def load_scene(name: str, generator: int = GENERATOR_VERSION) -> Scene:
     """The scene called `name` under a generator version (see `parse_scene_name`);
-    deterministic and cached."""
-    spec = parse_scene_name(name, generator)
+    deterministic, cached in the process and on disk (`dsgnav.cache`: built once per
+    version of the code)."""
+    spec = parse_scene_name(name, generator)  # an unknown name fails before any cache
+    return disk_cached("scene", f"{name}.v{spec.generator}", lambda: _build_scene(name, spec))
+
+
+def _build_scene(name: str, spec: SceneSpec) -> Scene:
     lay = lay_mod.generate_layout(spec.key, spec.area_m2, GENERATORS[spec.generator])
     room_map, occupancy, blocks, block_z, origin = _rasterise(lay)
     res = CELL_M
