@@ -108,40 +108,47 @@ def test_an_episode_is_the_same_from_the_cache(cache_in: Path, monkeypatch) -> N
 
 def test_a_torn_file_is_built_again(cache_in: Path, monkeypatch) -> None:
     load_scene("office-5", 2)
-    (path,) = cache_in.rglob("scene/office-5.v2.pkl")
+    (path,) = cache_in.glob("scene/*/office-5.v2.pkl")
     path.write_bytes(b"torn")
     load_scene.cache_clear()
     same(load_scene("office-5", 2), built(monkeypatch, "office-5")[0], "rebuilt scene")
     assert isinstance(pickle.loads(path.read_bytes()), type(load_scene("office-5", 2)))
 
 
-def test_the_code_key_follows_every_source_file(tmp_path: Path, monkeypatch) -> None:
-    pkg = tmp_path / "src" / "fake_builder"
-    pkg.mkdir(parents=True)
+def test_the_code_key_follows_every_source_file(tmp_path: Path) -> None:
+    pkg = tmp_path / "fake_builder"
+    (pkg / "sub").mkdir(parents=True)
     (pkg / "__init__.py").write_text("")
-    (pkg / "layout.py").write_text("ROOMS = 3\n")
-    monkeypatch.syspath_prepend(str(tmp_path / "src"))
-    monkeypatch.setattr(cache, "CODE_PACKAGES", ("fake_builder",))
+    (pkg / "sub" / "layout.py").write_text("ROOMS = 3\n")
+    alone = tmp_path / "caller.py"
+    alone.write_text("X = 1\n")
     keys = []
-    for text in ("ROOMS = 3\n", "ROOMS = 4\n", "ROOMS = 3\n"):
-        (pkg / "layout.py").write_text(text)
+    for rooms, x in ((3, 1), (4, 1), (3, 1), (3, 2)):
+        (pkg / "sub" / "layout.py").write_text(f"ROOMS = {rooms}\n")
+        alone.write_text(f"X = {x}\n")
         cache.code_key.cache_clear()
-        keys.append(cache.code_key())
+        keys.append(cache.code_key((str(pkg), str(alone))))
     cache.code_key.cache_clear()
-    assert keys[0] != keys[1] and keys[0] == keys[2]
+    assert keys[0] == keys[2] and len({keys[0], keys[1], keys[3]}) == 3
+    import sim_node
+
+    assert cache._sources((sim_node, alone)) == (*sim_node.__path__, str(alone))
 
 
 def test_older_code_folders_are_pruned_and_off_writes_nothing(cache_in: Path, monkeypatch) -> None:
-    cache_in.mkdir(parents=True)
+    kind = cache_in / "thing"
+    kind.mkdir(parents=True)
     for i in range(4):
-        (cache_in / f"{i:016d}").mkdir()
-    assert cache.disk_cached("thing", "a", lambda: 1) == 1
-    folders = sorted(d.name for d in cache_in.iterdir())
-    assert cache.code_key()[:16] in folders and len(folders) == cache.KEEP_CODE_VERSIONS
+        (kind / f"{i:016d}").mkdir()
+    assert cache.disk_cached("thing", "a", lambda: 1, code=()) == 1
+    folders = sorted(d.name for d in kind.iterdir())
+    assert cache.code_key(())[:16] in folders and len(folders) == cache.KEEP_CODE_VERSIONS
+    assert (kind / cache.code_key(())[:16]).stat().st_mode & 0o777 == 0o700
+    assert cache.disk_cached("thing", "a", lambda: 3, code=()) == 1  # read back
     monkeypatch.setenv("DSGNAV_CACHE", "off")
-    assert cache.disk_cached("thing", "b", lambda: 2) == 2
+    assert cache.disk_cached("thing", "b", lambda: 2, code=()) == 2
     assert not list(cache_in.rglob("b.pkl"))
-    assert cache.disk_cached("thing", "a", lambda: 3) == 3  # off: not even read
+    assert cache.disk_cached("thing", "a", lambda: 3, code=()) == 3  # off: not even read
 
 
 def test_an_unwritable_cache_warns_once_and_builds(tmp_path: Path, monkeypatch) -> None:
@@ -151,5 +158,6 @@ def test_an_unwritable_cache_warns_once_and_builds(tmp_path: Path, monkeypatch) 
     monkeypatch.setattr(cache, "_warned", [])
     with warnings.catch_warnings(record=True) as seen:
         warnings.simplefilter("always")
-        assert [cache.disk_cached("thing", n, lambda n=n: n) for n in "ab"] == ["a", "b"]
+        got = [cache.disk_cached("thing", n, lambda n=n: n, code=()) for n in "ab"]
+    assert got == ["a", "b"]
     assert len(seen) == 1 and "DSGNAV_CACHE=off" in str(seen[0].message)

@@ -6,14 +6,14 @@ steps of each environment: 11-15% of a GCN rollout's CPU went into rebuilding of
 an earlier run, or another environment, had already built (README, "Configuration"). A
 scene is a pure function of its name, the generator version and the code, so its pickle
 is kept under `$DSGNAV_CACHE_DIR` (default `$XDG_CACHE_HOME/dsgnav`, else
-`~/.cache/dsgnav`), in a folder named by a hash of the source of the packages that build
-it (`dsgnav`, `sim_node`, `dsg_node`) and the versions of the libraries they call: an
-edited generator never reads an old scene. About 3 MB per office; the folders of older
-code are removed (the newest `KEEP_CODE_VERSIONS` stay). `DSGNAV_CACHE=off` builds
-everything in memory only. A file that cannot be read is rebuilt; one that cannot be
-written is skipped.
+`~/.cache/dsgnav`) in a folder named by a hash of the source its caller names (the
+packages that build it: `sim_node` and `dsgnav` for a scene) and of the versions of the
+libraries they call: an edited generator never reads an old scene. About 3 MB per office;
+of each kind, the folders of all but the newest `KEEP_CODE_VERSIONS` code versions are
+removed. `DSGNAV_CACHE=off` builds everything in memory only. A file that cannot be read
+is rebuilt; one that cannot be written is skipped (one warning).
 
-The files are pickles, so the folder is created private (0700): only its owner's
+The files are pickles, so the cache folder is made private (0700): only its owner's
 processes write what they read.
 """
 
@@ -22,7 +22,6 @@ from __future__ import annotations
 import functools
 import hashlib
 import importlib.metadata
-import importlib.util
 import os
 import pickle
 import shutil
@@ -30,14 +29,16 @@ import sys
 import warnings
 from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 from typing import TypeVar
 
 from dsgnav.files import write_bytes_atomic
 
 T = TypeVar("T")
 
-CODE_PACKAGES = ("dsgnav", "sim_node", "dsg_node")
-"""Packages whose source a cached scene depends on (any .py file in them counts)."""
+Code = ModuleType | str | Path
+"""What a cached value's build runs: a package (every .py file under it), a module or a
+source file."""
 LIBRARIES = ("numpy", "scipy", "spark-dsg", "numba")
 KEEP_CODE_VERSIONS = 3
 
@@ -52,38 +53,49 @@ def cache_dir() -> Path | None:
     return Path(base) / "dsgnav"
 
 
-@functools.lru_cache(maxsize=1)
-def code_key() -> str:
-    """sha256 of the building packages' source files and the libraries' versions."""
+def _sources(code: tuple[Code, ...]) -> tuple[str, ...]:
+    """The folders (of packages) and files (of modules) of `code`."""
+    out = []
+    for c in code:
+        if isinstance(c, ModuleType):
+            out += list(getattr(c, "__path__", [])) or [str(c.__file__)]
+        else:
+            out.append(str(c))
+    return tuple(out)
+
+
+@functools.lru_cache(maxsize=16)
+def code_key(sources: tuple[str, ...]) -> str:
+    """sha256 of the source files under `sources` (folders, recursively, or files) and
+    of the libraries' versions."""
     h = hashlib.sha256(f"python {sys.version_info[:2]}".encode())
     for lib in LIBRARIES:
         try:
             h.update(f"{lib} {importlib.metadata.version(lib)}".encode())
         except importlib.metadata.PackageNotFoundError:
             h.update(f"{lib} -".encode())
-    for pkg in CODE_PACKAGES:
-        spec = importlib.util.find_spec(pkg)
-        roots = list(spec.submodule_search_locations or []) if spec else []
-        for root in roots:
-            for f in sorted(Path(root).rglob("*.py")):
-                h.update(f"{pkg}/{f.relative_to(root)}".encode())
-                h.update(f.read_bytes())
+    for src in sources:
+        root = Path(src)
+        files = sorted(root.rglob("*.py")) if root.is_dir() else [root]
+        for f in files:
+            h.update(f"{root.name}/{f.relative_to(root) if root.is_dir() else ''}".encode())
+            h.update(f.read_bytes())
     return h.hexdigest()
 
 
-def _code_folder(root: Path) -> Path:
-    folder = root / code_key()[:16]
+def _code_folder(root: Path, kind: str, key: str) -> Path:
+    folder = root / kind / key[:16]
     if not folder.is_dir():
-        root.mkdir(parents=True, exist_ok=True, mode=0o700)
+        (root / kind).mkdir(parents=True, exist_ok=True, mode=0o700)
         folder.mkdir(exist_ok=True, mode=0o700)
-        _prune(root, keep=folder)
+        _prune(root / kind, keep=folder)
     return folder
 
 
-def _prune(root: Path, keep: Path) -> None:
+def _prune(kind_dir: Path, keep: Path) -> None:
     """Remove the folders of all but the newest `KEEP_CODE_VERSIONS` code versions."""
     try:
-        others = [d for d in root.iterdir() if d.is_dir() and d != keep and len(d.name) == 16]
+        others = [d for d in kind_dir.iterdir() if d.is_dir() and d != keep]
         others.sort(key=lambda d: d.stat().st_mtime, reverse=True)
         for d in others[KEEP_CODE_VERSIONS - 1 :]:
             shutil.rmtree(d, ignore_errors=True)
@@ -91,21 +103,15 @@ def _prune(root: Path, keep: Path) -> None:
         pass
 
 
-def disk_cached(
-    kind: str, name: str, build: Callable[[], T], depends: tuple[str | Path, ...] = ()
-) -> T:
-    """`build()`'s value, from `<cache>/<code>/<kind>/<name>.pkl` when that exists (a
-    pure `build` of this code and `name` only: the caller's promise). `depends`: source
-    files outside `CODE_PACKAGES` that `build` runs (the caller's module), hashed into
-    the folder name."""
+def disk_cached(kind: str, name: str, build: Callable[[], T], code: tuple[Code, ...]) -> T:
+    """`build()`'s value, from `<cache>/<kind>/<code hash>/<name>.pkl` when that exists.
+    The caller's promise: `build` is a pure function of `name` and of the source in
+    `code` (the packages and files it runs)."""
     root = cache_dir()
     if root is None:
         return build()
     try:
-        if depends:
-            h = hashlib.sha256(b"".join(Path(f).read_bytes() for f in depends))
-            kind = f"{kind}-{h.hexdigest()[:12]}"
-        path = _code_folder(root) / kind / f"{name}.pkl"
+        path = _code_folder(root, kind, code_key(_sources(code))) / f"{name}.pkl"
     except OSError as e:
         _warn_once(f"dsgnav: no scene cache in {root} ({e}); DSGNAV_CACHE=off skips it")
         return build()
@@ -117,7 +123,6 @@ def disk_cached(
             pass
     value = build()
     try:
-        path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
         write_bytes_atomic(path, pickle.dumps(value, protocol=pickle.HIGHEST_PROTOCOL))
     except OSError as e:
         _warn_once(f"dsgnav: scene cache not written in {root} ({e}); DSGNAV_CACHE=off skips it")

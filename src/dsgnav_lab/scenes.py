@@ -12,6 +12,9 @@ from __future__ import annotations
 
 import functools
 
+import dsg_node
+import dsgnav
+import sim_node
 from dsg_node.dsg import SceneGraph
 from dsg_node.free_space import EsdfFreeSpace
 from dsgnav.cache import disk_cached
@@ -34,4 +37,5 @@ def observation_inputs(
         return graph, EsdfFreeSpace(scene.esdf, scene.resolution, scene.origin)
 
     name = f"{scene_name}.v{spec.generator}"
-    return disk_cached("observation_inputs", name, build, depends=(__file__,))
+    code = (sim_node, dsg_node, dsgnav, __file__)
+    return disk_cached("observation_inputs", name, build, code=code)

@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage
 
+import dsgnav
+import sim_node
 from dsgnav.cache import disk_cached
 from dsgnav.labels import CLASS_IDS, TARGET_ROOM_CLASSES
 from sim_node import layout as lay_mod
@@ -323,7 +325,11 @@ def load_scene(name: str, generator: int = GENERATOR_VERSION) -> Scene:
     deterministic, cached in the process and on disk (`dsgnav.cache`: built once per
     version of the code)."""
     spec = parse_scene_name(name, generator)  # an unknown name fails before any cache
-    return disk_cached("scene", f"{name}.v{spec.generator}", lambda: _build_scene(name, spec))
+
+    def build() -> Scene:
+        return _build_scene(name, spec)
+
+    return disk_cached("scene", f"{name}.v{spec.generator}", build, code=(sim_node, dsgnav))
 
 
 def _build_scene(name: str, spec: SceneSpec) -> Scene:
