@@ -179,6 +179,97 @@ def test_a_runs_export_folder_gets_each_seeds_policy_log_and_config(made: dict) 
     assert plan.trains[("a", 0)].export is None
 
 
+def test_adopts_an_exported_training_and_evaluates_it_as_trained(
+    made: dict, tmp_path: Path, capsys, monkeypatch
+) -> None:
+    """A fresh job cache takes run b's exported folders (what models/ holds in a clone) as
+    its trainings, then evaluates them to the same episodes as the run that trained them."""
+    models = made["spec"].parent.parent / "models"
+    spec = tmp_path / "b.yaml"  # run b of the tiny spec, alone
+    spec.write_text(
+        textwrap.dedent(f"""\
+        runs:
+          b:
+            overrides:
+              ppo: {{total_steps: 2048, num_envs: 2, batch_size: 512, minibatch_size: 256,
+                    update_epochs: 1, learning_rate: 0.0005}}
+              env: {{scenes: [office-1]}}
+              checkpoint_every_steps: 512
+              torch_threads: 1
+              model: {{gcn_channels: 32}}
+            seeds: [0, 1]
+            export: {models}/{{run}}/seed{{seed}}
+        evals:
+          - {{name: b, policy: b, scenes: [office-5], episodes: 2, num_envs: 2}}
+        """)
+    )
+    runs, results = tmp_path / "runs", tmp_path / "results"
+    args = ["experiment", str(spec), "--runs", str(runs), "--results", str(results)]
+    p = experiment.plan(str(spec), runs)
+    adopted, lines = experiment.adopt_trainings(p, models, write=False)
+    assert adopted == {p.trains[("b", k)].key: models / "b" / f"seed{k}" for k in (0, 1)}
+    assert lines == [
+        f"experiment: would adopt {models / 'b' / f'seed{k}'} (uncommitted) as train b-seed{k}"
+        for k in (0, 1)
+    ]
+    assert not runs.exists(), "a dry run writes nothing"
+    # what is compared: the config, the step policy.pt was saved at, the log's last step
+    job = p.trains[("b", 0)]
+    bad = tmp_path / "bad"
+    for name in ("lr", "log", "short"):
+        (bad / name).mkdir(parents=True)
+        for f in experiment.RUN_EXPORT_FILES.values():
+            (bad / name / f).write_bytes((models / "b" / "seed0" / f).read_bytes())
+    cfg = bad / "lr" / "train_config.yaml"
+    cfg.write_text(cfg.read_text().replace("learning_rate: 0.0005", "learning_rate: 0.001"))
+    log = bad / "log" / "train_log.csv"
+    log.write_text("".join(log.read_text().splitlines(keepends=True)[:-1]))
+    (bad / "short" / "train_log.csv").unlink()
+    problems = {n: experiment.train_adoption_problems(job, bad / n) for n in ("lr", "log", "short")}
+    assert problems["lr"] == ["train_config.yaml: ppo.learning_rate: 0.001 -> 0.0005"]
+    assert problems["log"] == ["train_log.csv ends at step 1,536, policy.pt at step 2,048"]
+    assert problems["short"] == ["no train_log.csv"]
+    assert experiment.train_adoption_problems(job, models / "b" / "seed1") != []  # seed 1's
+    assert experiment.train_adoption_problems(job, models / "b" / "seed0", True) == [
+        "an evaluation of this spec reads its checkpoint.pt (`weights: checkpoint`), "
+        "which is not there"
+    ]
+
+    real = experiment.run_job
+
+    def no_training(job_dir: Path, quiet: bool = False) -> dict:
+        meta = json.loads((job_dir / "job.json").read_text())
+        assert meta["kind"] == "eval", "an adopted run was trained"
+        return real(job_dir, quiet)
+
+    monkeypatch.setattr(experiment, "run_job", no_training)
+    assert main([*args, "--adopt", str(models), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert f"experiment: adopted {models / 'b' / 'seed1'} (uncommitted) as train b-seed1" in err
+    p = experiment.plan(str(spec), runs)
+    first = experiment.plan(str(made["spec"]), made["runs"])
+    rows = []
+    for k in (0, 1):
+        job, theirs = p.trains[("b", k)], first.trains[("b", k)]
+        assert job.dir.parent == runs and experiment.job_state(job, "tiny").done
+        for f in ("policy.pt", "config.yaml", "train_log.csv"):
+            assert (job.dir / f).read_bytes() == (theirs.dir / f).read_bytes()
+        done = json.loads((job.dir / "done.json").read_text())
+        assert done["adopted_from"] == str(models / "b" / f"seed{k}") and done["cpu_s"] is None
+        log_wall = float((theirs.dir / "train_log.csv").read_text().splitlines()[-1].split(",")[2])
+        assert done["steps"] == 2048 and done["wall_s"] == log_wall
+        rows.append(f"| b | {k} | 2,048 | {experiment.duration(log_wall)} (its log) | - | ")
+        mine = json.loads((p.rows[0].evals[k].dir / "eval.json").read_text())
+        ran = json.loads((first.rows[1].evals[k].dir / "eval.json").read_text())
+        assert mine["policy"] == str(job.dir / "policy.pt")
+        assert mine["episodes"] == ran["episodes"] and mine["overall"] == ran["overall"]
+    page = (results / "b.md").read_text()
+    for k, row in enumerate(rows):
+        assert (
+            f"{row}adopted from {models / 'b' / f'seed{k}'} | uncommitted (policy.pt's) |" in page
+        )
+
+
 def test_page_checks_the_papers_orderings(made: dict) -> None:
     page = (made["results"] / "tiny.md").read_text()
     data = json.loads((made["results"] / "tiny.json").read_text())

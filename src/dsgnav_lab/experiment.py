@@ -1246,7 +1246,9 @@ def _candidate(job: Job, report: dict[str, Any]) -> bool:
     return same and sorted(map(str, scenes)) == sorted(job.inputs["scenes"])
 
 
-def adoption_problems(job: Job, report: dict[str, Any]) -> tuple[list[str], list[str]]:
+def adoption_problems(
+    job: Job, report: dict[str, Any], checkpoint: Path | None = None
+) -> tuple[list[str], list[str]]:
     """Why `report` (of the job's policy and scenes, `_candidate`) is not the result of
     evaluation `job`: empty when it is exactly, with notes on what differs without
     changing a result (a scripted policy's num_envs; a checkpoint known by its path only).
@@ -1257,7 +1259,8 @@ def adoption_problems(job: Job, report: dict[str, Any]) -> tuple[list[str], list
     random stream per episode, `dsgnav_lab.evaluate.run_episodes`), the checkpoint's
     sha256 and training generator where the report records them, and every episode:
     scene x episode_seed(seed, i) in order, its metrics, the report's actions digest and
-    every measure the results page reads."""
+    every measure the results page reads. `checkpoint`: the file the job's policy will be
+    (a training about to be adopted), where it is not there yet."""
     from dsgnav_lab.evaluate import EpisodeRecord, actions_digest, episode_seed
 
     s, want = report["settings"], job.inputs
@@ -1291,7 +1294,7 @@ def adoption_problems(job: Job, report: dict[str, Any]) -> tuple[list[str], list
                 "episodes do not depend on it)"
             )
     if _learned(job.work["policy"]):
-        ckpt = Path(job.work["policy"])
+        ckpt = checkpoint or Path(job.work["policy"])
         if not ckpt.is_file():
             problems.append(f"no checkpoint {ckpt} to compare")
         else:
@@ -1336,7 +1339,8 @@ def adoption_problems(job: Job, report: dict[str, Any]) -> tuple[list[str], list
 
 
 def adopt(p: Plan, source: str | Path, write: bool = True) -> tuple[dict[str, Path], list[str]]:
-    """Take the `dsgnav eval` reports in `source` (a report or a folder of them) as the
+    """Take the trainings exported in `source` (`adopt_trainings`), then the `dsgnav eval`
+    reports in it (a report or a folder of them) as the
     results of the evaluations of `p` that are not done and whose report one is exactly
     (`adoption_problems`): its bytes become the job's eval.json, with a done.json that
     records `adopted_from` (the file), `commit` (the commit that file was last committed
@@ -1348,8 +1352,7 @@ def adopt(p: Plan, source: str | Path, write: bool = True) -> tuple[dict[str, Pa
     with the reasons. The report does not record the office generator's parameters or
     the observation version: adopting takes them to be this code's (done.json says so)."""
     reports = _reports(Path(source))
-    adopted: dict[str, Path] = {}
-    lines = []
+    adopted, lines = adopt_trainings(p, source, write)
     for job in p.jobs:
         if job.kind != "eval" or job.key in adopted or job_state(job, p.name).done:
             continue
@@ -1357,8 +1360,12 @@ def adopt(p: Plan, source: str | Path, write: bool = True) -> tuple[dict[str, Pa
         if job.export is not None:
             found.sort(key=lambda c: c[0].resolve() != job.export.resolve())
         refused, match = [], None
+        dep = job.deps[0] if job.deps else None
+        ckpt = None  # a training adopted only in a dry run: its files are not copied yet
+        if dep is not None and dep.key in adopted and not write:
+            ckpt = adopted[dep.key] / Path(job.work["policy"]).name
         for f, r in found:
-            problems, notes = adoption_problems(job, r)
+            problems, notes = adoption_problems(job, r, ckpt)
             if not problems:
                 match = f, notes
                 break
@@ -1377,6 +1384,150 @@ def adopt(p: Plan, source: str | Path, write: bool = True) -> tuple[dict[str, Pa
             f"{job.name}" + "".join(f"; {n}" for n in notes)
         )
     return adopted, lines
+
+
+def _run_folders(source: Path) -> list[Path]:
+    """Every folder in `source` holding an exported training (policy.pt, train_config.yaml)."""
+    if not source.is_dir():
+        return []
+    found = {
+        f.parent for f in source.rglob("train_config.yaml") if (f.parent / "policy.pt").is_file()
+    }
+    return sorted(found)
+
+
+def _needs_checkpoint(p: Plan, train: Job) -> bool:
+    """Whether an evaluation not done yet reads this training's checkpoint.pt
+    (`weights: checkpoint`), which an export does not hold."""
+    return any(
+        train in j.deps
+        and Path(j.work["policy"]).name == "checkpoint.pt"
+        and not job_state(j, p.name).done
+        for j in p.jobs
+        if j.kind == "eval"
+    )
+
+
+def train_adoption_problems(job: Job, folder: Path, need_checkpoint: bool = False) -> list[str]:
+    """Why the training exported in `folder` (a run's `export`: policy.pt, train_config.yaml,
+    train_log.csv) is not the finished training `job`: empty when it is. Compared: the
+    config file and the config policy.pt records, each resolved by the one config system
+    and keyed as the job is (`keyed_train_config`); the step policy.pt was saved at
+    against the job's total_steps; the log's last step against that step."""
+    from dsgnav_lab.train_config import TrainConfig
+    from dsgnav_lab.train_log import read_train_log
+    from policy_node.policies import CheckpointError, load_checkpoint
+
+    missing = [b for b in RUN_EXPORT_FILES.values() if not (folder / b).is_file()]
+    if missing:
+        return [f"no {missing[0]}"]
+    if need_checkpoint and not (folder / "checkpoint.pt").is_file():
+        return [
+            "an evaluation of this spec reads its checkpoint.pt (`weights: checkpoint`), "
+            "which is not there"
+        ]
+    mine = job.inputs["train_config"]
+    problems = []
+    try:
+        cfg = keyed_train_config(to_dict(load_yaml(TrainConfig, folder / "train_config.yaml")))
+    except ConfigError as e:
+        return [f"train_config.yaml: {e}"]
+    if cfg != mine:
+        problems.append(f"train_config.yaml: {_changes(cfg, mine)}")
+    try:
+        ck = load_checkpoint(folder / "policy.pt")
+        recorded = keyed_train_config(to_dict(from_dict(TrainConfig, ck.raw["train_config"])))
+    except (CheckpointError, ConfigError, KeyError, TypeError) as e:
+        return [*problems, f"policy.pt: no training config recorded ({e})"]
+    if recorded != mine and cfg == mine:
+        problems.append(f"policy.pt was trained from another config: {_changes(recorded, mine)}")
+    step = int(ck.raw.get("global_step", 0))
+    if step < job.units:
+        problems.append(f"policy.pt saved at step {step:,}, before the job's {job.units:,}")
+    rows = read_train_log(folder / "train_log.csv")
+    last = int(float(rows[-1]["global_step"])) if rows else 0
+    if last != step:
+        problems.append(f"train_log.csv ends at step {last:,}, policy.pt at step {step:,}")
+    return problems
+
+
+def adopt_trainings(
+    p: Plan, source: str | Path, write: bool = True
+) -> tuple[dict[str, Path], list[str]]:
+    """Take the trainings exported in `source` (a run's `export` folder, e.g. the committed
+    models/) as the trainings of `p` that are not done and that one is exactly
+    (`train_adoption_problems`): its files are copied into the job's directory, with a
+    done.json that records `adopted_from` (the folder), `commit` (the commit its
+    policy.pt was last committed at, or `uncommitted`), the training's wall time its log
+    records and no CPU time (unknown). The job's export folder is preferred. Evaluations
+    of the adopted policy are then run, or adopted by `adopt`, as any other. Returns
+    {job key: the folder} and one line per adopted job and per refused candidate."""
+    folders = _run_folders(Path(source))
+    adopted: dict[str, Path] = {}
+    lines = []
+    for job in p.trains.values():
+        if job_state(job, p.name).done:
+            continue
+        cands = folders
+        if job.export is not None:
+            mine = [f for f in folders if f.resolve() == job.export.resolve()]
+            cands = mine + [f for f in folders if f not in mine]
+        need = _needs_checkpoint(p, job)
+        refused, match = [], None
+        for f in cands:
+            problems = train_adoption_problems(job, f, need)
+            if not problems:
+                match = f
+                break
+            if job.export is not None and f.resolve() == job.export.resolve():
+                refused.append(
+                    f"experiment: refused {f} for train {job.name}: {'; '.join(problems)}"
+                )
+        if match is None:
+            lines += refused
+            continue
+        commit = file_commit(match / "policy.pt")
+        if write:
+            _adopt_train(job, p.name, match, commit)
+        adopted[job.key] = match
+        where = "uncommitted" if commit == "uncommitted" else f"committed at {commit[:12]}"
+        lines.append(
+            f"experiment: {'adopted' if write else 'would adopt'} {match} ({where}) as train "
+            f"{job.name}"
+        )
+    return adopted, lines
+
+
+def _adopt_train(job: Job, experiment: str, folder: Path, commit: str) -> None:
+    from dsgnav_lab.train_log import read_train_log
+
+    _start(job, experiment)
+    copies = {b: a for a, b in RUN_EXPORT_FILES.items()}
+    if (folder / "checkpoint.pt").is_file():
+        copies["checkpoint.pt"] = "checkpoint.pt"
+    for theirs, mine in copies.items():
+        write_bytes_atomic(job.dir / mine, (folder / theirs).read_bytes())
+    rows = read_train_log(folder / "train_log.csv")
+    wall = rows[-1].get("wall_s") if rows else None
+    _write_json(
+        job.dir / "done.json",
+        {
+            "adopted_from": str(folder),
+            "commit": commit,
+            "adopted": datetime.now(UTC).isoformat(timespec="seconds"),
+            "sha256": _file_sha256(folder / "policy.pt"),
+            "wall_s": float(wall) if wall not in (None, "", "None") else None,
+            "wall_from": "train_log.csv (the training's own wall time, summed over segments)",
+            "cpu_s": None,
+            "units": job.units,
+            "work_units": 0,
+            "segments": 0,
+            "steps": int(float(rows[-1]["global_step"])) if rows else 0,
+            "assumed": "the export records neither the office generator's parameters nor "
+            "the observation version: taken to be those of the adopting code (inputs.versions "
+            "of job.json)",
+        },
+    )
 
 
 def _adopt(job: Job, experiment: str, report: Path, commit: str, notes: list[str]) -> None:
@@ -1519,13 +1670,20 @@ def row_result(p: Plan, row: Row) -> dict[str, Any]:
 
 
 def _adopted_commit(job: Job, done: dict[str, Any]) -> str:
-    """An adopted report's commit; one adopted `uncommitted` is looked up again in the
-    file it came from and in the job's export file, where either holds it unchanged."""
+    """An adopted report's (or training's policy.pt's) commit; one adopted `uncommitted`
+    is looked up again in the file it came from and in the job's export, where either
+    holds it unchanged."""
     commit = done.get("commit") or "uncommitted"
     if commit != "uncommitted":
         return commit
-    data = (job.dir / "eval.json").read_bytes()
-    for f in (Path(done["adopted_from"]), job.export):
+    if job.kind == "train":
+        data = (job.dir / "policy.pt").read_bytes()
+        places = [Path(done["adopted_from"]) / "policy.pt"]
+        places += [job.export / "policy.pt"] if job.export is not None else []
+    else:
+        data = (job.dir / "eval.json").read_bytes()
+        places = [Path(done["adopted_from"]), job.export]
+    for f in places:
         if f is not None and f.is_file() and f.read_bytes() == data:
             found = file_commit(f)
             if found != "uncommitted":
@@ -1698,10 +1856,11 @@ def _training_runs(p: Plan) -> list[dict[str, Any]]:
                 "seed": seed,
                 "dir": str(job.dir),
                 "steps": int(done.get("steps", done.get("units", 0))),
-                "wall_s": float(done.get("wall_s", 0.0)),
-                "cpu_s": float(done.get("cpu_s", 0.0)),
+                "wall_s": None if done.get("wall_s") is None else float(done["wall_s"]),
+                "cpu_s": None if done.get("cpu_s") is None else float(done["cpu_s"]),
                 "segments": int(done.get("segments", 1)),
                 "commit": str(done.get("commit", "")),
+                "adopted_from": done.get("adopted_from"),
             }
         )
     return out
@@ -1811,23 +1970,31 @@ def render(p: Plan, results_dir: str | Path = "docs/results") -> tuple[Path, Pat
         wall += f" (resumed {resumed}x)" if resumed else ""
         if r.get("adopted"):
             wall += " (adopted)"
-            commits += " (the report's)"
+            commits += " (an adopted job's: its files')"
         parts.append(f"| {_row_id(r)} | {scenes} | {steps} | {seeds} | {wall} | {commits} |")
     trainings = _training_runs(p)
     if trainings:
         parts += [
             "",
             "Training runs (wall and CPU time summed over a run's segments, its lost work "
-            "included):",
+            "included; an adopted run, `--adopt`: the wall time its train_log.csv records, "
+            "CPU time unknown):",
             "",
             "| run | seed | steps | wall time | CPU time | segments | commit |",
             "|---|---|---|---|---|---|---|",
         ]
         for t in trainings:
             commit = t["commit"][:12] + ("-dirty" if t["commit"].endswith("-dirty") else "")
+            wall = "-" if t["wall_s"] is None else duration(t["wall_s"])
+            cpu = "-" if t["cpu_s"] is None else duration(t["cpu_s"])
+            segments = str(t["segments"])
+            if t["adopted_from"]:  # its log's wall time; CPU time and segments unknown
+                wall += " (its log)"
+                segments = f"adopted from {t['adopted_from']}"
+                commit += " (policy.pt's)"
             parts.append(
-                f"| {t['run']} | {t['seed']} | {t['steps']:,} | {duration(t['wall_s'])} | "
-                f"{duration(t['cpu_s'])} | {t['segments']} | {commit} |"
+                f"| {t['run']} | {t['seed']} | {t['steps']:,} | {wall} | {cpu} | {segments} | "
+                f"{commit} |"
             )
     adopted = any(r.get("adopted") for r in rows)
     what = ", or, for an adopted row, the command of the same report" if adopted else ""

@@ -25,6 +25,10 @@ as the results of the evaluations that are not done, where a report is exactly t
 job's: the same policy (a checkpoint: the same file), scenes in order, episodes, seed,
 generator, greedy, observation overrides, num_envs for a learned policy, and every
 episode with its seed. One line per adopted job and per refused candidate, with why.
+It adopts trainings first: a folder in DIR holding a training's exported files
+(policy.pt, train_config.yaml, train_log.csv: a run's `export:`, e.g. the committed
+models/) whose config resolves to the job's, saved at its total_steps, so a fresh clone
+renders a page from the committed models (`--adopt models/`) without training again.
 With --dry-run it only says what it would adopt. A spec's `export:` copies each
 finished report to a file too (e.g. the committed docs/calibration/v2/office_gcn.json)."""
 
@@ -80,8 +84,8 @@ def register(root: Any) -> None:
     p.add_argument(
         "--adopt",
         metavar="DIR",
-        help="take matching `dsgnav eval --json` reports in DIR (recursively) as the "
-        "results of evaluations not done yet, instead of running them",
+        help="take the trainings exported in DIR (recursively) and matching `dsgnav eval "
+        "--json` reports in it as the results of jobs not done yet, instead of running them",
     )
     p.add_argument(
         "--results",
