@@ -270,6 +270,58 @@ def test_adopts_an_exported_training_and_evaluates_it_as_trained(
         )
 
 
+def test_an_adopted_trainings_checkpoint_row_is_adopted_from_its_report(
+    made: dict, tmp_path: Path
+) -> None:
+    """An export holds no checkpoint.pt: a training whose `weights: checkpoint` row is
+    still to run is refused (that row could not run), and adopted once that row's report
+    is there to be adopted too (a previous clone's export at the same paths)."""
+    import shutil
+
+    from dsgnav_lab.cli.eval import evaluate
+
+    source = tmp_path / "source"
+    for k in (0, 1):
+        shutil.copytree(made["spec"].parent.parent / "models" / "b" / f"seed{k}", source / f"b{k}")
+    spec = tmp_path / "ckpt.yaml"
+    spec.write_text(
+        textwrap.dedent(f"""\
+        runs:
+          b:
+            overrides:
+              ppo: {{total_steps: 2048, num_envs: 2, batch_size: 512, minibatch_size: 256,
+                    update_epochs: 1, learning_rate: 0.0005}}
+              env: {{scenes: [office-1]}}
+              checkpoint_every_steps: 512
+              torch_threads: 1
+              model: {{gcn_channels: 32}}
+            seeds: [0, 1]
+        evals:
+          - {{name: b_ckpt, policy: b, weights: checkpoint, scenes: [office-5], episodes: 2,
+              num_envs: 2, export: '{source}/reports/{{name}}_{{train_seed}}.json'}}
+        """)
+    )
+    p = experiment.plan(str(spec), tmp_path / "runs")
+    adopted, lines = experiment.adopt(p, source, write=False)
+    assert adopted == {}
+    reason = "reads its checkpoint.pt (`weights: checkpoint`), which is not there"
+    assert len(lines) == 2 and all(reason in line for line in lines), lines
+    first = experiment.plan(str(made["spec"]), made["runs"])
+    for k in (0, 1):  # the reports of checkpoint.pt as a clone at these paths wrote them
+        ckpt = first.trains[("b", k)].dir / "checkpoint.pt"
+        report = evaluate(str(ckpt), ["office-5"], episodes=2, num_envs=2, quiet=True)
+        report["policy"] = p.rows[0].evals[k].work["policy"]
+        p.rows[0].evals[k].export.parent.mkdir(exist_ok=True)
+        p.rows[0].evals[k].export.write_text(json.dumps(report))
+    adopted, lines = experiment.adopt(p, source)
+    assert len(adopted) == 4, lines
+    assert f"experiment: adopted {source / 'b1'} (uncommitted) as train b-seed1" in lines
+    note = "checkpoint.pt matched by its path (not kept by the adopted training)"
+    assert sum(note in line and "as eval b_ckpt-seed" in line for line in lines) == 2, lines
+    assert all(experiment.job_state(j, "ckpt").done for j in p.jobs)
+    assert not (p.trains[("b", 0)].dir / "checkpoint.pt").exists()
+
+
 def test_page_checks_the_papers_orderings(made: dict) -> None:
     page = (made["results"] / "tiny.md").read_text()
     data = json.loads((made["results"] / "tiny.json").read_text())
@@ -457,6 +509,7 @@ def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
         ("noise", 10),
         ("ablations", 35),
         ("table1", 24),
+        ("study_collision", 5),
     )
     for name, jobs in specs:
         assert main(["experiment", name, "--runs", str(tmp_path), "--dry-run"]) == 0
@@ -511,6 +564,47 @@ def test_parallel_jobs_stop_on_ctrl_c_and_resume(tmp_path: Path) -> None:
     assert main([*args, "--quiet"]) == 0
     for job in p.jobs:
         assert experiment.job_state(job, "tiny").done
+
+
+def test_parallel_jobs_count_a_trainings_threads(tmp_path: Path, monkeypatch) -> None:
+    """--jobs N is N CPUs: a training takes its torch_threads, so a 2-thread run never
+    shares 2 CPUs with another job (first fit: 1-CPU jobs go on beside each other)."""
+    spec = tmp_path / "cpus.yaml"
+    spec.write_text(
+        textwrap.dedent("""\
+        runs:
+          wide: {overrides: {torch_threads: 2, ppo: {total_steps: 2048}}}
+          thin: {overrides: {torch_threads: 1, ppo: {total_steps: 2048}}, seeds: [0, 1]}
+        evals: [{name: r, policy: random, scenes: [office-5], episodes: 1}]
+        """)
+    )
+    p = experiment.plan(str(spec), tmp_path / "runs")
+    names = {j.dir: j.name for j in p.jobs}
+    live: dict = {}
+    starts: list[list[str]] = []
+
+    class Proc:  # a job process that is done on its third poll
+        def __init__(self, argv: list[str], **kw) -> None:
+            self.dir, self.polls, self.returncode = Path(argv[-1]), 0, None
+            live[self] = names[self.dir]
+            starts.append(sorted(live.values()))
+
+        def poll(self) -> int | None:
+            self.polls += 1
+            if self.polls < 3:
+                return None
+            (self.dir / "done.json").write_text("{}")
+            live.pop(self, None)
+            self.returncode = 0
+            return 0
+
+    monkeypatch.setattr(experiment.subprocess, "Popen", Proc)
+    todo = experiment._results_first(p.jobs)
+    assert experiment._run_parallel(p, todo, 2, quiet=True) == []
+    cpus = {"r": 1, "thin-seed0": 1, "thin-seed1": 1, "wide-seed0": 2}
+    assert {n for live in starts for n in live} == set(cpus)  # every job ran
+    assert all(sum(cpus[n] for n in live) <= 2 for live in starts), starts
+    assert ["wide-seed0"] in starts and ["r", "thin-seed0"] in starts, starts
 
 
 def test_calibration_table_is_rendered_by_dsgnav_lab_calibration(tmp_path: Path) -> None:

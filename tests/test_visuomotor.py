@@ -64,6 +64,37 @@ def test_network_shapes_and_parameters() -> None:
     assert state.shape == (1, 3, 256)
 
 
+def test_bfloat16_cnn_matches_float32_and_keeps_the_rest_float32() -> None:
+    """`cnn_dtype: bfloat16` changes what the CNN computes in, not what it computes: its
+    features and every weight's gradient point the same way as in float32."""
+    torch.manual_seed(0)
+    f32 = AtariNetGRUPolicy(VisuomotorConfig(inputs="rgbd_sem"))
+    bf16 = AtariNetGRUPolicy(VisuomotorConfig(inputs="rgbd_sem", cnn_dtype="bfloat16"))
+    bf16.load_state_dict(f32.state_dict())
+    rng = np.random.default_rng(0)
+    obs = [
+        {
+            "image": rng.integers(0, 256, (5, 120, 160), dtype=np.uint8),
+            "pose": rng.normal(size=3).astype(np.float32),
+        }
+        for _ in range(4)
+    ]
+    x = collate_visual(obs)
+    grads = []
+    for model in (f32, bf16):
+        _, logp, _, value, state = model.get_action_and_value(x, torch.tensor([0, 1, 2, 0]))
+        assert value.dtype == state.dtype == logp.dtype == torch.float32
+        (logp.sum() + value.sum()).backward()
+        grads.append(torch.cat([p.grad.flatten() for p in model.parameters()]))
+        assert all(p.dtype == torch.float32 for p in model.parameters())
+    a, b = f32.features(x), bf16.features(x)
+    assert torch.nn.functional.cosine_similarity(a.flatten(), b.flatten(), dim=0) > 0.999
+    assert not torch.equal(a, b)  # it did compute in bfloat16
+    assert torch.nn.functional.cosine_similarity(grads[0], grads[1], dim=0) > 0.99
+    with pytest.raises(ValueError, match="cnn_dtype"):
+        VisuomotorConfig(cnn_dtype="float16")
+
+
 def test_one_recurrent_ppo_update_on_the_esdf_baseline() -> None:
     torch.manual_seed(0)
     cfg = PPOConfig(num_envs=2, batch_size=32, minibatch_size=16, update_epochs=1, seq_len=8)

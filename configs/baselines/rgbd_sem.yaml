@@ -29,5 +29,10 @@ env:
   sim:
     sensors: []
     generator: 2
-checkpoint_every_steps: 20480  # 40 updates: a killed run loses at most ~12 min (RGB-D + Sem. at 28 steps/s)
-torch_threads: 1
+checkpoint_every_steps: 20480  # 40 updates
+# computing: the CNN and its linear layer in bfloat16 (CPU autocast; weights, GRU, heads and
+# Adam in float32) and two torch threads, the run alone on the 2 cores (`dsgnav experiment
+# --jobs 2` counts a training's threads): issue 13's budget, measured in
+# `dsgnav bench train` (docs/results/table1.md lists it as a deviation)
+visuomotor: {cnn_dtype: bfloat16}
+torch_threads: 2

@@ -7,15 +7,18 @@ description: |
   (policy_node.atarinet: AtariNet CNN, linear 512, pose, GRU 256), every method trained for
   5 x 10^5 environment steps on the proposed model's task (configs/dsgnav_gcn.yaml:
   office-1..4 + gen-10000..gen-10999, generator v2). Proposed: 3 training seeds (the mean
-  over them [min, max of the per-seed means]); each image baseline: one seed (issue 13's
-  budget: about 1 h RGB, 1.4 h RGB-D + Sem, 0.3 h ESDF of CPU). The committed GCN
+  over them [min, max of the per-seed means]); each image baseline: one seed. The committed GCN
   (models/dsgnav_gcn) is an extra row with its own budget. Every row: office-5..7 x 50
   episodes, episode seed 0, stochastic actions.
   Deviations from the paper: 4 SGD epochs per batch instead of 8 (compute); 5 x 10^5
   steps for every method (the paper trained 10^6); our offices, renderer and ESDF crop,
   not the paper's Unity scenes; the semantic image enters as one channel of class ids /
   25 (the paper does not say how it encoded it); 16-step GRU training sequences replayed
-  from stored states.
+  from stored states; the image networks' CNN and linear layer computed in bfloat16 (CPU
+  autocast, weights and GRU float32; `visuomotor.cnn_dtype`) with two torch threads, for
+  the CPU budget. Every training and report is exported (models/table1, models/baselines),
+  so the table can be finished over several sessions: `--adopt models/` takes what an
+  earlier one committed.
 
 anchors:
   office: &office {scenes: [office-5, office-6, office-7], episodes: 50, seed: 0, generator: 2}
@@ -32,12 +35,13 @@ runs:
     config: configs/dsgnav_gcn.yaml
     seeds: [0, 1, 2]
     overrides: {ppo: {total_steps: 500000}}
+    export: models/table1/{run}/seed{seed}
   rgbd_sem: {config: configs/baselines/rgbd_sem.yaml, seeds: [0], export: 'models/baselines/{run}'}
   rgb: {config: configs/baselines/rgb.yaml, seeds: [0], export: 'models/baselines/{run}'}
   esdf: {config: configs/baselines/esdf.yaml, seeds: [0], export: 'models/baselines/{run}'}
 
 evals:
-  - {<<: *office, name: proposed, policy: proposed, label: Proposed (GCN 5 x 10^5)}
+  - {<<: *office, name: proposed, policy: proposed, label: Proposed (GCN 5 x 10^5), export: 'models/table1/{name}/seed{train_seed}/eval_office5-7.json'}
   - {<<: *office, name: rgbd_sem, policy: rgbd_sem, label: RGB-D + Sem., export: 'models/baselines/{name}/eval_office5-7.json'}
   - {<<: *office, name: rgb, policy: rgb, label: RGB, export: 'models/baselines/{name}/eval_office5-7.json'}
   - {<<: *office, name: esdf, policy: esdf, label: ESDF, export: 'models/baselines/{name}/eval_office5-7.json'}
@@ -49,12 +53,12 @@ evals:
   - {<<: *office, name: oracle, policy: oracle, label: oracle (privileged)}
   # float16 policy.pt (committed) against the float32 checkpoint.pt of the same training,
   # the same episode seeds and action draws: within noise, or the float32 weights get committed
-  - {<<: *val, name: rgbd_sem_val16, policy: rgbd_sem, label: "RGB-D + Sem., float16 policy.pt"}
-  - {<<: *val, name: rgbd_sem_val32, policy: rgbd_sem, weights: checkpoint, label: "RGB-D + Sem., float32 checkpoint.pt"}
-  - {<<: *val, name: rgb_val16, policy: rgb, label: "RGB, float16 policy.pt"}
-  - {<<: *val, name: rgb_val32, policy: rgb, weights: checkpoint, label: "RGB, float32 checkpoint.pt"}
-  - {<<: *val, name: esdf_val16, policy: esdf, label: "ESDF, float16 policy.pt"}
-  - {<<: *val, name: esdf_val32, policy: esdf, weights: checkpoint, label: "ESDF, float32 checkpoint.pt"}
+  - {<<: *val, name: rgbd_sem_val16, policy: rgbd_sem, label: "RGB-D + Sem., float16 policy.pt", export: models/baselines/rgbd_sem/eval_validation_float16.json}
+  - {<<: *val, name: rgbd_sem_val32, policy: rgbd_sem, weights: checkpoint, label: "RGB-D + Sem., float32 checkpoint.pt", export: models/baselines/rgbd_sem/eval_validation_float32.json}
+  - {<<: *val, name: rgb_val16, policy: rgb, label: "RGB, float16 policy.pt", export: models/baselines/rgb/eval_validation_float16.json}
+  - {<<: *val, name: rgb_val32, policy: rgb, weights: checkpoint, label: "RGB, float32 checkpoint.pt", export: models/baselines/rgb/eval_validation_float32.json}
+  - {<<: *val, name: esdf_val16, policy: esdf, label: "ESDF, float16 policy.pt", export: models/baselines/esdf/eval_validation_float16.json}
+  - {<<: *val, name: esdf_val32, policy: esdf, weights: checkpoint, label: "ESDF, float32 checkpoint.pt", export: models/baselines/esdf/eval_validation_float32.json}
 
 table:
   kind: metrics

@@ -1030,8 +1030,10 @@ def _is_main_thread() -> bool:
 
 
 def _run_parallel(p: Plan, todo: list[Job], n: int, quiet: bool) -> list[Job]:
-    """Each job in its own process (`python -m dsgnav_lab.experiment DIR`), at most `n` at
-    a time; a child dies with this process; Ctrl-C is passed on and awaited."""
+    """Each job in its own process (`python -m dsgnav_lab.experiment DIR`), using at most
+    `n` CPUs at a time (a training its `torch_threads`, `job_cpus`; one asking for more
+    than `n` runs alone), first fit in order; a child dies with this process; Ctrl-C is
+    passed on and awaited."""
     from tqdm import tqdm
 
     from dsgnav_lab.launch import _die_with_parent
@@ -1042,6 +1044,10 @@ def _run_parallel(p: Plan, todo: list[Job], n: int, quiet: bool) -> list[Job]:
     def finished(job: Job) -> bool:
         return (job.dir / "done.json").is_file()
 
+    def fits(job: Job) -> bool:
+        busy = sum(job_cpus(j) for j in running.values())
+        return not running or busy + job_cpus(job) <= n
+
     try:
         while waiting or running:
             # an evaluation whose trainings are done goes before any training: its row
@@ -1051,7 +1057,7 @@ def _run_parallel(p: Plan, todo: list[Job], n: int, quiet: bool) -> list[Job]:
                     waiting.remove(job)
                     failed.append(job)
                     bar.update(1)
-                elif len(running) < n and all(finished(d) for d in job.deps):
+                elif fits(job) and all(finished(d) for d in job.deps):
                     waiting.remove(job)
                     _start(job, p.name)
                     log = (job.dir / "log.txt").open("a")
@@ -1295,20 +1301,26 @@ def adoption_problems(
             )
     if _learned(job.work["policy"]):
         ckpt = checkpoint or Path(job.work["policy"])
-        if not ckpt.is_file():
-            problems.append(f"no checkpoint {ckpt} to compare")
-        else:
+        weights = ckpt.with_name("policy.pt")  # a checkpoint.pt row: its training's weights
+        if ckpt.is_file():
             sha = s.get("checkpoint_sha256")
             if sha is None:
                 notes.append("the checkpoint matched by its path (the report records no sha256)")
             elif sha != _file_sha256(ckpt):
                 problems.append(f"checkpoint_sha256 {sha[:12]}: another file than {ckpt}")
-            trained = s.get("trained_on_generator")
-            if trained is not None:
-                from policy_node.policies import load_checkpoint
+        elif ckpt.name == "checkpoint.pt" and weights.is_file() and "checkpoint_sha256" not in s:
+            # an adopted training keeps no checkpoint.pt (its export has none); its run
+            # directory, which the report names, is named by the training's key
+            notes.append(f"{ckpt} matched by its path (not kept by the adopted training)")
+            ckpt = weights
+        else:
+            problems.append(f"no checkpoint {ckpt} to compare")
+        trained = s.get("trained_on_generator")
+        if ckpt.is_file() and trained is not None:
+            from policy_node.policies import load_checkpoint
 
-                if trained != load_checkpoint(ckpt).generator:
-                    problems.append(f"trained_on_generator {trained}: another checkpoint")
+            if trained != load_checkpoint(ckpt).generator:
+                problems.append(f"trained_on_generator {trained}: another checkpoint")
     episodes = report["episodes"]
     n = len(want["scenes"]) * want["episodes"]
     expected = [
@@ -1398,11 +1410,13 @@ def _run_folders(source: Path) -> list[Path]:
 
 def _needs_checkpoint(p: Plan, train: Job) -> bool:
     """Whether an evaluation not done yet reads this training's checkpoint.pt
-    (`weights: checkpoint`), which an export does not hold."""
+    (`weights: checkpoint`), which an export does not hold, and has no exported report
+    to be adopted from."""
     return any(
         train in j.deps
         and Path(j.work["policy"]).name == "checkpoint.pt"
         and not job_state(j, p.name).done
+        and not (j.export is not None and j.export.is_file())
         for j in p.jobs
         if j.kind == "eval"
     )
@@ -1421,11 +1435,6 @@ def train_adoption_problems(job: Job, folder: Path, need_checkpoint: bool = Fals
     missing = [b for b in RUN_EXPORT_FILES.values() if not (folder / b).is_file()]
     if missing:
         return [f"no {missing[0]}"]
-    if need_checkpoint and not (folder / "checkpoint.pt").is_file():
-        return [
-            "an evaluation of this spec reads its checkpoint.pt (`weights: checkpoint`), "
-            "which is not there"
-        ]
     mine = job.inputs["train_config"]
     problems = []
     try:
@@ -1448,6 +1457,11 @@ def train_adoption_problems(job: Job, folder: Path, need_checkpoint: bool = Fals
     last = int(float(rows[-1]["global_step"])) if rows else 0
     if last != step:
         problems.append(f"train_log.csv ends at step {last:,}, policy.pt at step {step:,}")
+    if not problems and need_checkpoint and not (folder / "checkpoint.pt").is_file():
+        problems.append(
+            "an evaluation of this spec reads its checkpoint.pt (`weights: checkpoint`), "
+            "which is not there"
+        )
     return problems
 
 
@@ -1461,7 +1475,8 @@ def adopt_trainings(
     policy.pt was last committed at, or `uncommitted`), the training's wall time its log
     records and no CPU time (unknown). The job's export folder is preferred. Evaluations
     of the adopted policy are then run, or adopted by `adopt`, as any other. Returns
-    {job key: the folder} and one line per adopted job and per refused candidate."""
+    {job key: the folder} and one line per adopted job and per refused candidate (its
+    export folder, or a folder of its config)."""
     folders = _run_folders(Path(source))
     adopted: dict[str, Path] = {}
     lines = []
@@ -1479,8 +1494,9 @@ def adopt_trainings(
             if not problems:
                 match = f
                 break
-            if job.export is not None and f.resolve() == job.export.resolve():
-                refused.append(
+            mine = job.export is not None and f.resolve() == job.export.resolve()
+            if mine or not problems[0].startswith(("train_config.yaml", "no ")):
+                refused.append(  # its export, or a training of its config
                     f"experiment: refused {f} for train {job.name}: {'; '.join(problems)}"
                 )
         if match is None:

@@ -67,12 +67,19 @@ class VisuomotorConfig:
     gru: int = 256
     """GRU state size (paper: 256)"""
     num_actions: int = 3
+    cnn_dtype: Literal["float32", "bfloat16"] = "float32"
+    """what the CNN and its linear layer compute in: `bfloat16` runs them under CPU
+    autocast (weights, GRU, heads and the optimizer stay float32). On a CPU with
+    AVX512-BF16 that is ~1.8x the speed of their forward + backward pass, the learner's
+    cost (issue 13: RGB-D + Sem., 128 samples, one thread: 0.51 vs 0.93 s under load)."""
 
     def __post_init__(self) -> None:
         if self.inputs not in CHANNELS:
             raise ValueError(f"inputs: {self.inputs!r} is not one of {', '.join(CHANNELS)}")
         if min(self.image_height, self.image_width, self.esdf_cells, self.hidden, self.gru) < 1:
             raise ValueError("image sizes, hidden and gru must be >= 1")
+        if self.cnn_dtype not in ("float32", "bfloat16"):
+            raise ValueError(f"cnn_dtype: {self.cnn_dtype!r} is not float32 or bfloat16")
 
     @property
     def image_shape(self) -> tuple[int, int, int]:
@@ -198,7 +205,10 @@ class AtariNetGRUPolicy(nn.Module):
             memory_format=torch.channels_last
         )
         pose = x.pose / self.pose_scale
-        return torch.cat([self.linear(self.cnn(image)), pose], dim=1)
+        bf16 = self.config.cnn_dtype == "bfloat16"
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            seen = self.linear(self.cnn(image))
+        return torch.cat([seen.to(torch.float32), pose], dim=1)
 
     def memory(
         self, x: VisualBatch, state: torch.Tensor, episode_start: torch.Tensor

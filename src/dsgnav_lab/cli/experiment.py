@@ -65,8 +65,8 @@ def register(root: Any) -> None:
         type=int,
         default=1,
         metavar="N",
-        help="run up to N independent jobs as parallel processes (1: one after another, "
-        "in this process)",
+        help="run independent jobs as parallel processes on up to N CPUs (a training "
+        "takes its torch_threads, an evaluation one; 1: one after another, in this process)",
     )
     p.add_argument(
         "--ray",
