@@ -45,6 +45,13 @@ table:
   kind: metrics
   columns: [targets_found_pct, collisions, area_explored, path_length]
   diagnostics: true
+  note: |
+    Reading (2 seeds x 10^6 steps, against the study's gen_offices row): the penalty cuts
+    collisions five-fold (24.6 [18.9, 30.4] against 121.8 [119.6, 124.0]; blocked
+    collisions 17.3 per episode) and costs targets: 17.8 [17.1, 18.5]% against 20.6
+    [19.1, 22.1]%, the seeds' ranges apart, with less floor explored (59.4 against 66.0
+    m^2) and a shorter path (64.2 m). The policy learns to avoid walls by moving less, not
+    to search better; the paper's reward stays the default.
 
 figures:
   - {kind: curves, spread: true, runs: [collision_penalty], out: study_collision_curves.png}
