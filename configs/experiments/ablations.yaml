@@ -89,6 +89,13 @@ table:
     - {higher: no_occlusion_check, lower: proposed, measure: collisions}
   note: |
     "paper": the paper's agents on its own offices (not these), for the orderings.
+    Reading: here the hierarchy and the action layer matter most (removing either costs
+    about 12.7 points of the proposed model's 23.6), memory less (4.4 points, and without
+    it the policy collides less than half as often and covers more floor), and the
+    occlusion check is within noise. No Action Layer finds 10.9% (the paper's 8.7%) but,
+    unlike the paper's (377.9 collisions, 8.5 m^2), it still moves: 151.6 collisions and
+    35.9 m^2, below the scripted explorer's 39.3 m^2. Every learned row stays far below
+    the paper's numbers on these offices.
 
 figures:
   - {kind: curves, spread: true, runs: [proposed, no_hierarchy, no_memory, no_occlusion_check, no_action_layer], out: ablations_curves.png}

@@ -76,13 +76,15 @@ DEFAULT_COST = {
     "eval:oracle": 0.8,
     "eval:sweeper": 1.5,
     "eval:gcn": 0.5,
-    # the image baselines: end-to-end training steps/s of `dsgnav bench train` on the
-    # quiet 2-core machine, one torch thread (2026-12-15: RGB 45.5, RGB-D + Sem 28.1,
-    # ESDF 204.7 steps/s, i.e. 3.1 h, 4.9 h and 0.7 h per 5 x 10^5 steps; issue 13
-    # planned 1 h, 1.4 h and 0.3 h from the SGD cost alone)
-    "train:rgb": 1 / 45.5,
-    "train:rgbd_sem": 1 / 28.1,
-    "train:esdf": 1 / 204.7,
+    # the image baselines: end-to-end training steps/s of `dsgnav bench train --updates 2`
+    # on the quiet 2-core machine, side by side (2026-12-19): the committed configs
+    # (bfloat16 CNN, two torch threads, ~1.5 cores busy) RGB 158.4, RGB-D + Sem 98.7, ESDF
+    # 607.8 steps/s, i.e. 53 min, 84 min and 14 min of wall per 5 x 10^5 steps; float32 on
+    # one thread 72.6, 56.0 and 317.9 (2026-12-15, under other load: 45.5, 28.1, 204.7).
+    # CPU seconds per step: 1.5 / (steps/s)
+    "train:rgb": 1.5 / 158.4,
+    "train:rgbd_sem": 1.5 / 98.7,
+    "train:esdf": 1.5 / 607.8,
     "eval:rgb": 2.0,
     "eval:rgbd_sem": 2.5,
     "eval:esdf": 1.0,
@@ -1900,7 +1902,10 @@ def render(p: Plan, results_dir: str | Path = "docs/results") -> tuple[Path, Pat
         parts += [
             "Rows marked adopted are `dsgnav eval` reports made before (by the command listed "
             "for them) and taken as they are (`--adopt`): their settings and every episode's "
-            "seed match the row exactly; their commit is the one the report was committed at.",
+            "seed match the row exactly; their commit is the one the report was committed at. "
+            "An adopted training is a run's exported folder (its policy.pt saved at the "
+            "run's total steps from the run's config, with its log; the training runs "
+            "table names it).",
             "",
         ]
     if spec.table.kind == "calibration":
