@@ -145,6 +145,53 @@ def test_image_checkpoint_round_trip_in_float16_and_the_policy_keeps_its_state(t
     assert not policy.state.any()
 
 
+def test_image_evaluation_decides_for_its_environments_in_one_forward_pass(tmp_path) -> None:
+    """`dsgnav eval --num-envs 3` of an image policy: one GRU state per episode slot, one
+    forward pass per step for all of them, the same episodes as --num-envs 1."""
+    from dsg_node.observation import ObservationConfig
+    from dsgnav_lab.evaluate import episode_seed, run_episodes
+    from policy_node.policies import ImagePolicy, make_policy, save_checkpoint
+
+    torch.manual_seed(0)
+    model = AtariNetGRUPolicy(VisuomotorConfig(inputs="esdf", cnn_dtype="bfloat16"))
+    save_checkpoint(tmp_path / "esdf.pt", model, ObservationConfig(), half=True)
+    env = EnvConfig(scenes=("office-1",), visual="esdf", sim=SimConfig(sensors=(), max_steps=30))
+    seeds = [episode_seed(3, i) for i in range(3)]
+    forwards = []
+
+    def make() -> ImagePolicy:
+        policy = make_policy(str(tmp_path / "esdf.pt"))
+        memory = policy.model.memory
+        policy.model.memory = lambda x, *a: forwards.append(len(x)) or memory(x, *a)
+        return policy
+
+    one = run_episodes(make, "office-1", seeds, env, num_envs=1)
+    assert forwards == [1] * sum(len(r.actions) for r in one)
+    forwards.clear()
+    many = run_episodes(make, "office-1", seeds, env, num_envs=3)
+    assert forwards[0] == 3 and len(forwards) == max(len(r.actions) for r in many)
+    assert [r.actions for r in one] == [r.actions for r in many]
+    assert [r.metrics for r in one] == [r.metrics for r in many]
+
+    # each slot keeps its own state: a group of two equals each alone
+    a = make_policy(str(tmp_path / "esdf.pt"))
+    b, solo_a, solo_b = a.sibling(), a.sibling(), a.sibling()
+    sim = OfficeSim(SimConfig(generator=2))
+    obs = []
+    for seed in (0, 1):
+        sim.reset("office-1", seed)
+        obs.append(pack_observation("esdf", sim.render(("esdf_crop",)), sim.pose))
+    for _ in range(3):
+        ImagePolicy.act_group([a, b], obs, [np.random.default_rng(0)] * 2)
+        solo_a.act(obs[0], np.random.default_rng(0))
+        solo_b.act(obs[1], np.random.default_rng(0))
+    torch.testing.assert_close(a.state, solo_a.state, atol=1e-3, rtol=0)
+    torch.testing.assert_close(b.state, solo_b.state, atol=1e-3, rtol=0)
+    assert not torch.allclose(a.state, b.state)
+    with pytest.raises(ValueError, match="share one network"):
+        ImagePolicy.act_group([a, make_policy(str(tmp_path / "esdf.pt"))], obs, [None, None])
+
+
 def test_a_gcn_checkpoint_cannot_warm_start_an_image_run(tmp_path) -> None:
     from dsg_node.observation import ObservationConfig
     from dsgnav.config import ConfigError, replace

@@ -75,12 +75,20 @@ def run_episodes(
     """Run one episode per seed on `scene`, `num_envs` at a time; records in seed order.
 
     A policy with `act_batch` (the GNN) is asked once per step for all running episodes;
-    scripted policies keep per-episode state, so each slot gets its own from `make()`.
+    an image policy keeps a GRU state per episode, so each slot gets a `sibling` over the
+    same network and `act_group` decides for them in one forward pass; scripted policies
+    keep per-episode state, so each slot gets its own from `make()`.
     """
     num_envs = max(1, min(num_envs, len(seeds)))
     first = make()
     batched = hasattr(first, "act_batch")
-    policies = [first] + [first if batched else make() for _ in range(num_envs - 1)]
+    grouped = hasattr(first, "act_group")
+    if batched:
+        policies = [first] * num_envs
+    elif grouped:
+        policies = [first] + [first.sibling() for _ in range(num_envs - 1)]
+    else:
+        policies = [first] + [make() for _ in range(num_envs - 1)]
     envs = [ObjectSearchEnv(env_config) for _ in range(num_envs)]
     records: dict[int, EpisodeRecord] = {}
     slots: list[dict[str, Any] | None] = [None] * num_envs
@@ -112,6 +120,12 @@ def run_episodes(
                 [slots[i]["obs"] for i in active],
                 [slots[i]["rng"] for i in active],
                 [slots[i]["collided"] for i in active],
+            )
+        elif grouped:
+            acts = first.act_group(
+                [policies[i] for i in active],
+                [slots[i]["obs"] for i in active],
+                [slots[i]["rng"] for i in active],
             )
         else:
             acts = [

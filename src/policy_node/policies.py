@@ -23,6 +23,7 @@ import math
 import os
 import tempfile
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -221,7 +222,9 @@ class ImagePolicy:
 
     Its observations are `policy_node.atarinet.pack_observation` of the sensor images and
     pose; `visual` names the input (`rgb`, `rgbd_sem`, `esdf`), so a driver knows what to
-    render or subscribe to.
+    render or subscribe to. `sibling` gives another slot over the same network, and
+    `act_group` decides for several slots in one forward pass (the evaluation's batch);
+    `act` is `act_group` of one, so a single-environment run is the same in every driver.
     """
 
     name = "visuomotor"
@@ -234,20 +237,41 @@ class ImagePolicy:
         self.last_probs = np.full(3, np.nan, np.float32)
         self.last_value = math.nan
 
+    def sibling(self) -> ImagePolicy:
+        """Another episode slot sharing this network (its own GRU state)."""
+        return ImagePolicy(self.model, self.greedy)
+
     def reset(self, seed: int) -> None:
         self.state = self.model.initial_state(1)
 
+    @staticmethod
     @torch.inference_mode()
+    def act_group(
+        group: Sequence[ImagePolicy],
+        obs_list: Sequence[dict[str, np.ndarray]],
+        rngs: Sequence[np.random.Generator],
+    ) -> list[int]:
+        """One forward pass for the slots of `group` (one network), each slot's GRU state
+        carried in its own policy."""
+        model = group[0].model
+        if any(p.model is not model for p in group):
+            raise ValueError("act_group: the policies do not share one network")
+        x = collate_visual(list(obs_list))
+        state = torch.cat([p.state for p in group], dim=1)
+        hidden, state = model.memory(x, state, torch.zeros(len(group), dtype=torch.bool))
+        probs = torch.softmax(model.actor(hidden), dim=-1).numpy()
+        values = model.critic(hidden).reshape(-1).numpy()
+        actions = []
+        for i, (p, rng) in enumerate(zip(group, rngs, strict=True)):
+            p.state = state[:, i : i + 1].clone()
+            p.last_probs, p.last_value = probs[i], float(values[i])
+            actions.append(int(np.argmax(probs[i])) if p.greedy else sample_action(probs[i], rng))
+        return actions
+
     def act(
         self, obs: dict[str, np.ndarray], rng: np.random.Generator, collided: bool = False
     ) -> int:
-        x = collate_visual([obs])
-        hidden, self.state = self.model.memory(x, self.state, torch.zeros(1, dtype=torch.bool))
-        probs = torch.softmax(self.model.actor(hidden), dim=-1)[0].numpy()
-        self.last_probs, self.last_value = probs, float(self.model.critic(hidden)[0, 0])
-        if self.greedy:
-            return int(np.argmax(probs))
-        return sample_action(probs, rng)
+        return self.act_group([self], [obs], [rng])[0]
 
 
 POLICY_NAMES = (*BASELINES, "explorer")
