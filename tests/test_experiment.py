@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from dsgnav_lab import experiment, stats
 from dsgnav_lab.cli import main
@@ -216,7 +217,7 @@ def test_adopts_an_exported_training_and_evaluates_it_as_trained(
     # what is compared: the config, the step policy.pt was saved at, the log's last step
     job = p.trains[("b", 0)]
     bad = tmp_path / "bad"
-    for name in ("lr", "log", "short"):
+    for name in ("lr", "log", "short", "v1"):
         (bad / name).mkdir(parents=True)
         for f in experiment.RUN_EXPORT_FILES.values():
             (bad / name / f).write_bytes((models / "b" / "seed0" / f).read_bytes())
@@ -225,10 +226,16 @@ def test_adopts_an_exported_training_and_evaluates_it_as_trained(
     log = bad / "log" / "train_log.csv"
     log.write_text("".join(log.read_text().splitlines(keepends=True)[:-1]))
     (bad / "short" / "train_log.csv").unlink()
-    problems = {n: experiment.train_adoption_problems(job, bad / n) for n in ("lr", "log", "short")}
+    # a checkpoint from before the generator versions: its config reads today's default
+    raw = torch.load(bad / "v1" / "policy.pt", weights_only=False)
+    del raw["generator_version"]
+    torch.save(raw, bad / "v1" / "policy.pt")
+    names = ("lr", "log", "short", "v1")
+    problems = {n: experiment.train_adoption_problems(job, bad / n) for n in names}
     assert problems["lr"] == ["train_config.yaml: ppo.learning_rate: 0.001 -> 0.0005"]
     assert problems["log"] == ["train_log.csv ends at step 1,536, policy.pt at step 2,048"]
     assert problems["short"] == ["no train_log.csv"]
+    assert problems["v1"] == ["policy.pt was trained on office generator v1, the job's is v2"]
     assert experiment.train_adoption_problems(job, models / "b" / "seed1") != []  # seed 1's
     assert experiment.train_adoption_problems(job, models / "b" / "seed0", True) == [
         "an evaluation of this spec reads its checkpoint.pt (`weights: checkpoint`), "
@@ -515,6 +522,22 @@ def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
         assert main(["experiment", name, "--runs", str(tmp_path), "--dry-run"]) == 0
         out = capsys.readouterr().out
         assert f"{jobs} jobs, {jobs} to run" in out and "estimated CPU time" in out
+
+
+def test_every_committed_training_is_exported() -> None:
+    """`runs/` is not committed, so a training counts across sessions only once it is
+    exported (and committed): a spec run without `export:` would be retrained."""
+    from dsgnav_lab.experiment import SPEC_DIR, load_spec
+
+    specs = sorted(SPEC_DIR.glob("*.yaml"))
+    assert len(specs) >= 7
+    missing = [
+        f"{path.stem}.{name}"
+        for path in specs
+        for name, run in load_spec(path).runs.items()
+        if not run.export
+    ]
+    assert not missing, f"runs without export: {missing}"
 
 
 def test_evaluations_run_as_soon_as_their_trainings_are_done(tmp_path: Path, monkeypatch) -> None:

@@ -1,7 +1,9 @@
 # dsgnav experiment study: the learner study of issue 12 on the calibrated task (office
 # generator v2). Each setting adds one change to the one above it, 2 training seeds x 10^6
 # steps each; settings are compared on the validation offices gen-3000..gen-3009 only
-# (10 episodes each, episode seed 0), never on office-5..7.
+# (10 episodes each, episode seed 0), never on office-5..7. Every training and its report
+# are exported to models/study/{run}/seed{seed}, so a later session adopts them
+# (`--adopt models/`).
 title: Learner study on the calibrated task (validation offices gen-3000..3009)
 description: |
   The committed GCN's config (configs/gcn_default.yaml: the paper's network, PPO preset
@@ -29,36 +31,45 @@ anchors:
     generator: 2
 
 runs:
-  paper_features: {config: configs/gcn_default.yaml, seeds: [0, 1], overrides: *v2}
+  paper_features:
+    config: configs/gcn_default.yaml
+    seeds: [0, 1]
+    overrides: *v2
+    export: models/study/{run}/seed{seed}
   onehot_class:
     config: configs/gcn_default.yaml
     seeds: [0, 1]
     overrides: {env: {sim: {generator: 2}}, model: *onehot}
+    export: models/study/{run}/seed{seed}
   unit_scaling:
     config: configs/gcn_default.yaml
     seeds: [0, 1]
     overrides: {env: {sim: {generator: 2}}, model: *unit}
+    export: models/study/{run}/seed{seed}
   gen_offices:
     config: configs/gcn_default.yaml
     seeds: [0, 1]
     overrides: {env: *pool, model: *unit}
+    export: models/study/{run}/seed{seed}
   entropy_anneal:
     config: configs/gcn_default.yaml
     seeds: [0, 1]
     overrides: {env: *pool, model: *unit, ppo: {ent_coef_final: 0.003}}
+    export: models/study/{run}/seed{seed}
   # a variant only (the paper's reward, no collision term, stays the default): a penalty
   # of -0.05 per colliding step on top of gen_offices
   collision_penalty:
     config: configs/gcn_default.yaml
     seeds: [0, 1]
     overrides: {env: {<<: *pool, collision_reward: -0.05}, model: *unit}
+    export: models/study/{run}/seed{seed}
 evals:
-  - {<<: *val, name: paper_features, policy: paper_features, label: "paper's features (raw class id)"}
-  - {<<: *val, name: onehot_class, policy: onehot_class, label: "+ one-hot class"}
-  - {<<: *val, name: unit_scaling, policy: unit_scaling, label: "+ unit feature scaling"}
-  - {<<: *val, name: gen_offices, policy: gen_offices, label: "+ 1,000 generated training offices"}
-  - {<<: *val, name: entropy_anneal, policy: entropy_anneal, label: "+ entropy 0.03 -> 0.003"}
-  - {<<: *val, name: collision_penalty, policy: collision_penalty, label: "gen_offices + collision penalty -0.05 (variant)"}
+  - {<<: *val, name: paper_features, policy: paper_features, label: "paper's features (raw class id)", export: 'models/study/{name}/seed{train_seed}/eval_validation.json'}
+  - {<<: *val, name: onehot_class, policy: onehot_class, label: "+ one-hot class", export: 'models/study/{name}/seed{train_seed}/eval_validation.json'}
+  - {<<: *val, name: unit_scaling, policy: unit_scaling, label: "+ unit feature scaling", export: 'models/study/{name}/seed{train_seed}/eval_validation.json'}
+  - {<<: *val, name: gen_offices, policy: gen_offices, label: "+ 1,000 generated training offices", export: 'models/study/{name}/seed{train_seed}/eval_validation.json'}
+  - {<<: *val, name: entropy_anneal, policy: entropy_anneal, label: "+ entropy 0.03 -> 0.003", export: 'models/study/{name}/seed{train_seed}/eval_validation.json'}
+  - {<<: *val, name: collision_penalty, policy: collision_penalty, label: "gen_offices + collision penalty -0.05 (variant)", export: 'models/study/{name}/seed{train_seed}/eval_validation.json'}
   - {<<: *val, name: explorer, policy: explorer, label: explorer (baseline)}
   - {<<: *val, name: sweeper, policy: sweeper, label: sweeper}
 

@@ -1452,6 +1452,13 @@ def train_adoption_problems(job: Job, folder: Path, need_checkpoint: bool = Fals
         return [*problems, f"policy.pt: no training config recorded ({e})"]
     if recorded != mine and cfg == mine:
         problems.append(f"policy.pt was trained from another config: {_changes(recorded, mine)}")
+    # a config written before a field existed reads that field's new default: the generator
+    # an old checkpoint records (version 1 when it records none) is what it was trained on
+    wanted = int(mine.get("env", {}).get("sim", {}).get("generator", ck.generator))
+    if ck.generator != wanted:
+        problems.append(
+            f"policy.pt was trained on office generator v{ck.generator}, the job's is v{wanted}"
+        )
     step = int(ck.raw.get("global_step", 0))
     if step < job.units:
         problems.append(f"policy.pt saved at step {step:,}, before the job's {job.units:,}")
