@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -275,6 +276,16 @@ def test_adopts_an_exported_training_and_evaluates_it_as_trained(
         assert (
             f"{row}adopted from {models / 'b' / f'seed{k}'} | uncommitted (policy.pt's) |" in page
         )
+    # a report names its policy by the job cache it was made in (runs/<job>/policy.pt):
+    # a clone run with --runs elsewhere adopts it too, the training's key and file the same
+    shared = tmp_path / "shared"
+    shutil.copytree(models / "b", shared / "b")
+    for k in (0, 1):
+        report = (p.rows[0].evals[k].dir / "eval.json").read_bytes()
+        (shared / "b" / f"seed{k}" / "eval.json").write_bytes(report)
+    elsewhere = experiment.plan(str(spec), tmp_path / "elsewhere")
+    adopted, lines = experiment.adopt(elsewhere, shared, write=False)
+    assert {elsewhere.rows[0].evals[k].key for k in (0, 1)} <= set(adopted), lines
 
 
 def test_an_adopted_trainings_checkpoint_row_is_adopted_from_its_report(

@@ -1248,10 +1248,26 @@ def _candidate(job: Job, report: dict[str, Any]) -> bool:
     if not isinstance(policy, str) or not isinstance(scenes, list):
         return False
     if _learned(mine):
-        same = _learned(policy) and Path(policy).resolve() == Path(mine).resolve()
+        same = _learned(policy) and _same_checkpoint(job, Path(policy))
     else:
         same = policy == mine
     return same and sorted(map(str, scenes)) == sorted(job.inputs["scenes"])
+
+
+def _same_checkpoint(job: Job, theirs: Path) -> bool:
+    """Whether a report's checkpoint path is the job's: the same file, or the same file of a
+    training of the job's key in another job cache (`--runs`): a report names its policy
+    by the cache it was made in (`runs/<job directory>/policy.pt`), and a training's job
+    directory ends in its key. The file's sha256 is compared after (`adoption_problems`)."""
+    mine = Path(job.work["policy"])
+    if theirs.resolve() == mine.resolve():
+        return True
+    train = job.deps[0] if job.deps else None
+    return (
+        train is not None
+        and theirs.name == mine.name
+        and theirs.parent.name.endswith(f"-{train.key[:12]}")
+    )
 
 
 def adoption_problems(
