@@ -45,7 +45,7 @@ evals:
   - {<<: *office, name: rgbd_sem, policy: rgbd_sem, label: RGB-D + Sem., export: 'models/baselines/{name}/eval_office5-7.json'}
   - {<<: *office, name: rgb, policy: rgb, label: RGB, export: 'models/baselines/{name}/eval_office5-7.json'}
   - {<<: *office, name: esdf, policy: esdf, label: ESDF, export: 'models/baselines/{name}/eval_office5-7.json'}
-  - {<<: *office, name: gcn_committed, policy: models/dsgnav_gcn/policy.pt, label: GCN committed (models/dsgnav_gcn; its own budget)}
+  - {<<: *office, name: gcn_committed, policy: models/dsgnav_gcn/policy.pt, label: "GCN committed (models/dsgnav_gcn: its own budget, 2 x 10^6 steps)"}
   - {<<: *office, name: explorer, policy: explorer, label: explorer (scripted)}
   - {<<: *office, name: bump, policy: bump, label: bump (scripted)}
   - {<<: *office, name: random, policy: random, label: random}
