@@ -3,6 +3,8 @@ environment, the AtariNet + GRU network and one recurrent PPO update on it."""
 
 from __future__ import annotations
 
+import zipfile
+
 import numpy as np
 import pytest
 import torch
@@ -123,6 +125,8 @@ def test_image_checkpoint_round_trip_in_float16_and_the_policy_keeps_its_state(t
     save_checkpoint(tmp_path / "f16.pt", model, ObservationConfig(), half=True)
     f32, f16 = (tmp_path / "f32.pt").stat().st_size, (tmp_path / "f16.pt").stat().st_size
     assert f16 < 0.55 * f32
+    with zipfile.ZipFile(tmp_path / "f16.pt") as z:  # deflated too (torch stores entries)
+        assert {e.compress_type for e in z.infolist()} == {zipfile.ZIP_DEFLATED}
     ck = load_checkpoint(tmp_path / "f16.pt")
     assert ck.raw["model_kind"] == "visuomotor" and ck.model.config.inputs == "esdf"
     for (name, a), b in zip(

@@ -12,7 +12,8 @@ was trained on (`generator_version`), and the training state for `--resume`. The
 `model_kind` is `gcn` (the paper's GNN, `GraphPolicy`; a checkpoint without the field is
 one) or `visuomotor` (an image baseline, `policy_node.atarinet.AtariNetGRUPolicy`, whose
 `model_config` is a `VisuomotorConfig`); weights may be stored in float16
-(`save_checkpoint(..., half=True)`: committed image baselines) and load as float32.
+(`save_checkpoint(..., half=True)`: committed image baselines, their zip entries
+deflated as well) and load as float32.
 `load_checkpoint` raises `CheckpointError` with one line for a corrupt file or a wrong
 format.
 """
@@ -23,6 +24,7 @@ import math
 import os
 import tempfile
 import warnings
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -76,7 +78,9 @@ def save_checkpoint(
     half: bool = False,
 ) -> None:
     """Write a checkpoint atomically (temp file + rename: never a half-written file);
-    `half` stores floating-point weights in float16 (half the bytes; they load as float32)."""
+    `half` stores floating-point weights in float16 (half the bytes; they load as float32)
+    in deflated zip entries (another ~8% for trained image weights: the committed RGB
+    baselines stay under the repository's 20 MB per file); `torch.load` reads either."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     state = model.state_dict()
@@ -94,11 +98,27 @@ def save_checkpoint(
     os.close(fd)
     try:
         torch.save(payload, tmp)
+        if half:
+            _deflate(tmp)
         give_umask_mode(tmp)  # mkstemp made it 0600
         os.replace(tmp, path)
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def _deflate(path: str | Path) -> None:
+    """Rewrite torch's zip file with deflated entries, in place (torch stores them
+    uncompressed, aligned for `torch.load(mmap=True)`, which a deflated file cannot do)."""
+    packed = f"{path}.deflate"
+    try:
+        with zipfile.ZipFile(path) as src, zipfile.ZipFile(packed, "w") as dst:
+            for entry in src.infolist():
+                dst.writestr(entry.filename, src.read(entry), zipfile.ZIP_DEFLATED, 9)
+        os.replace(packed, path)
+    finally:
+        if os.path.exists(packed):
+            os.unlink(packed)
 
 
 @dataclass
