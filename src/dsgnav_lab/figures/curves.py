@@ -18,25 +18,41 @@ def _read(run: Path) -> dict[str, np.ndarray]:
     return cols
 
 
-def _smooth(y: np.ndarray, k: int = 5) -> np.ndarray:
+def smoothed(steps: np.ndarray, y: np.ndarray, k: int = 5) -> tuple[np.ndarray, np.ndarray]:
+    """(steps, moving average over `k` logged values) at the updates that logged a value.
+
+    An update in which no episode finished logs no targets found or return: with 8
+    environments and 400-step episodes an image baseline's updates log one in six. A
+    window over updates would then average one value and leave gaps (the line falls
+    apart into dashes), so the window runs over the logged values only."""
     ok = np.isfinite(y)
-    if ok.sum() < k:
-        return y
-    x = np.where(ok, y, 0.0)
-    w = np.convolve(ok.astype(float), np.ones(k), "same")
-    return np.where(w > 0, np.convolve(x, np.ones(k), "same") / np.maximum(w, 1), np.nan)
+    x, v = steps[ok], y[ok]
+    if len(v) < k:
+        return x, v
+    c = np.concatenate([[0.0], np.cumsum(v)])
+    lo = np.clip(np.arange(len(v)) - k // 2, 0, None)
+    hi = np.clip(np.arange(len(v)) + k - k // 2, None, len(v))
+    return x, (c[hi] - c[lo]) / (hi - lo)
 
 
 def _seed_band(cols: list[dict[str, np.ndarray]], key: str) -> tuple[np.ndarray, ...]:
-    """(steps, mean, min, max) of a smoothed column over seeds, on the shortest run's steps
-    (seeds of one config log at the same steps)."""
+    """(steps, mean, min, max) over seeds of a smoothed column, each seed's curve read
+    at the shortest run's logged steps (NaN outside the steps a seed logged)."""
     import warnings
 
     n = min(len(c["global_step"]) for c in cols)
-    ys = np.stack([_smooth(c[key])[:n] for c in cols])
-    with warnings.catch_warnings():  # an update with no finished episode in any seed: NaN
+    grid = cols[0]["global_step"][:n]
+    ys = []
+    for c in cols:
+        x, y = smoothed(c["global_step"], c[key]) if key != "sps" else (c["global_step"], c[key])
+        if len(x) == 0:
+            ys.append(np.full(n, np.nan))
+            continue
+        ys.append(np.where((grid >= x[0]) & (grid <= x[-1]), np.interp(grid, x, y), np.nan))
+    with warnings.catch_warnings():  # a step outside every seed's logged range: NaN
         warnings.simplefilter("ignore", RuntimeWarning)
-        return cols[0]["global_step"][:n], np.nanmean(ys, 0), np.nanmin(ys, 0), np.nanmax(ys, 0)
+        ys_ = np.stack(ys)
+        return grid, np.nanmean(ys_, 0), np.nanmin(ys_, 0), np.nanmax(ys_, 0)
 
 
 def plot_learning_curves(
@@ -69,8 +85,12 @@ def plot_learning_curves(
             label = f"{name} ({wall:.0f} min)" if key == keys[0] else name
             if groups is None:
                 c = cols[0]
-                y = c[key] if key == "sps" else _smooth(c[key])
-                ax.plot(c["global_step"], y, label=label)
+                x, y = (
+                    (c["global_step"], c[key])
+                    if key == "sps"
+                    else smoothed(c["global_step"], c[key])
+                )
+                ax.plot(x, y, label=label)
                 continue
             x, mean, lo, hi = _seed_band(cols, key)
             (line,) = ax.plot(x, mean, label=f"{label}, {len(cols)} seeds")
