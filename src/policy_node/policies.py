@@ -113,8 +113,9 @@ def _deflate(path: str | Path) -> None:
     packed = f"{path}.deflate"
     try:
         with zipfile.ZipFile(path) as src, zipfile.ZipFile(packed, "w") as dst:
-            for entry in src.infolist():
-                dst.writestr(entry.filename, src.read(entry), zipfile.ZIP_DEFLATED, 9)
+            for entry in src.infolist():  # its own time stamp: the same input, the same bytes
+                info = zipfile.ZipInfo(entry.filename, entry.date_time)
+                dst.writestr(info, src.read(entry), zipfile.ZIP_DEFLATED, 9)
         os.replace(packed, path)
     finally:
         if os.path.exists(packed):
