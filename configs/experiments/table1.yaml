@@ -78,5 +78,18 @@ table:
     "paper": the paper's agents on its own offices (not these), for the ordering
     (proposed > RGB-D + Sem. > RGB > ESDF).
 
+    **Does the paper's ordering hold here?** At its top, yes: the proposed scene-graph
+    policy finds the most targets of the learned agents (about twice RGB-D + Sem.'s, with
+    all 3 of its training seeds above every baseline), and RGB-D + Sem. finds more than
+    RGB. At its bottom, no: RGB < ESDF, reversed. After 5 x 10^5 steps at the paper's
+    learning rate (1e-5) our RGB policy finds no more targets than the random walk: it
+    learned to avoid walls (fewer collisions than random, more floor) and turns in place
+    two steps of three, but not to search; ESDF, trained at 1e-4, finds twice as many.
+    One training seed per image baseline: the RGB > ESDF reversal is one seed each, the
+    proposed > RGB-D + Sem. gap is larger than the proposed policy's seed-to-seed spread.
+    Every number here is below the paper's: these offices are harder (the privileged
+    oracle, which knows every target, finds under 80%), and every method got half the
+    paper's steps.
+
 figures:
   - {kind: curves, spread: true, runs: [proposed, rgbd_sem, rgb, esdf], out: table1_curves.png}
