@@ -600,6 +600,35 @@ def test_parallel_jobs_stop_on_ctrl_c_and_resume(tmp_path: Path) -> None:
         assert experiment.job_state(job, "tiny").done
 
 
+LONG_EVAL = """\
+title: long
+evals:
+  - {name: random, policy: random, scenes: [office-5, office-6], episodes: 300}
+"""
+
+
+def test_a_background_experiment_stops_its_evaluation_at_once(tmp_path: Path) -> None:
+    """Started with SIGINT ignored (a script's `dsgnav experiment ... &`), SIGTERM stops
+    it: the parent asks its jobs to stop with SIGINT, and an evaluation must take that
+    too (it ignored it and ran on: the parent killed it 60 s later)."""
+    spec = write_spec(tmp_path / "spec", LONG_EVAL)
+    runs = tmp_path / "runs"
+    args = ["experiment", str(spec), "--runs", str(runs), "--results", str(tmp_path / "out")]
+
+    def ignore_sigint() -> None:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    proc = cli(*args, "--jobs", "2", "--quiet", preexec_fn=ignore_sigint)
+    first = wait_for("eval/random-*/scenes/office-5.json", runs, proc)
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=60) == 130
+    assert time.monotonic() - t0 < 5.0  # the old code: office-6 to its end (~10 s), or 60 s
+    progress = json.loads((first.parent.parent / "progress.json").read_text())
+    assert progress["segments"][-1]["end"] == "interrupted"
+    assert not (first.parent.parent / "done.json").exists() and first.is_file()
+
+
 def test_parallel_jobs_count_a_trainings_threads(tmp_path: Path, monkeypatch) -> None:
     """--jobs N is N CPUs: a training takes its torch_threads, so a 2-thread run never
     shares 2 CPUs with another job (first fit: 1-CPU jobs go on beside each other)."""

@@ -1178,7 +1178,12 @@ def _run_ray(p: Plan, todo: list[Job], options: Any, quiet: bool) -> list[Job]:
 
 
 def _worker(argv: list[str]) -> int:
-    """`python -m dsgnav_lab.experiment JOB_DIR`: one job, quietly (SIGTERM = Ctrl-C)."""
+    """`python -m dsgnav_lab.experiment JOB_DIR`: one job, quietly (SIGTERM = Ctrl-C).
+
+    SIGINT is the parent's stop request, so the job takes it even where it was started
+    with SIGINT ignored (an experiment launched in the background by a script inherits
+    that, and an evaluation ran on until the parent killed it a minute later)."""
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     signal.signal(signal.SIGTERM, _interrupt)
     try:
         run_job(Path(argv[0]), quiet=True)
