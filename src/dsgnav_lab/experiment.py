@@ -85,9 +85,11 @@ DEFAULT_COST = {
     "train:rgb": 1.5 / 158.4,
     "train:rgbd_sem": 1.5 / 98.7,
     "train:esdf": 1.5 / 607.8,
-    "eval:rgb": 2.0,
-    "eval:rgbd_sem": 2.5,
-    "eval:esdf": 1.0,
+    # batched evaluation (`ImagePolicy.act_group`, --num-envs 8), CPU-s per 400-step
+    # episode, two at a time (2026-12-20: RGB 4.1, RGB-D + Sem 3.6; ESDF 1.4 alone)
+    "eval:rgb": 4.0,
+    "eval:rgbd_sem": 3.6,
+    "eval:esdf": 1.5,
 }
 """CPU seconds per unit (a training step, an evaluation episode) until one was measured."""
 RELATIVE_COST = {"train:gcn_unpruned": ("train:gcn", 1.5), "eval:gcn_unpruned": ("eval:gcn", 1.5)}
