@@ -103,6 +103,13 @@ RUN_EXPORT_FILES = {"policy.pt": "policy.pt", "config.yaml": "train_config.yaml"
                     "train_log.csv": "train_log.csv"}  # fmt: skip
 """a training's files a run's `export` folder receives (file in the run -> name there;
 the log last), with `learning_curve.png` drawn from the log"""
+DIAGNOSTICS_NOTE = (
+    "Diagnostics (`sim_node.metrics`): *target floor covered* is the share of the target "
+    "rooms' floor the agent brought within collection range, the targets found % to expect "
+    "of an agent that does not know where the targets are (the privileged oracle, which "
+    "walks to them, finds more than it covers); *targets per m^2 explored* is how well "
+    "exploring paid off."
+)
 EXPORT_FIELDS = ("name", "label", "group", "generator", "seed", "episodes", "train_seed")
 """what an `export` pattern may name: the row's fields, its training seed ("-" if none)"""
 
@@ -1960,6 +1967,8 @@ def render(p: Plan, results_dir: str | Path = "docs/results") -> tuple[Path, Pat
             "over the seeds [min, max of the per-seed means].",
             "",
         ]
+        if spec.table.diagnostics:
+            parts += [DIAGNOSTICS_NOTE, ""]
     if spec.table.note:
         parts += [spec.table.note.strip(), ""]
     orderings = ordering_results(p, rows)
