@@ -35,6 +35,11 @@ def smoothed(steps: np.ndarray, y: np.ndarray, k: int = 5) -> tuple[np.ndarray, 
     return x, (c[hi] - c[lo]) / (hi - lo)
 
 
+def _curve(c: dict[str, np.ndarray], key: str) -> tuple[np.ndarray, np.ndarray]:
+    """A column as drawn: steps/s as logged, an episode measure `smoothed`."""
+    return (c["global_step"], c[key]) if key == "sps" else smoothed(c["global_step"], c[key])
+
+
 def _seed_band(cols: list[dict[str, np.ndarray]], key: str) -> tuple[np.ndarray, ...]:
     """(steps, mean, min, max) over seeds of a smoothed column, each seed's curve read
     at the shortest run's logged steps (NaN outside the steps a seed logged)."""
@@ -42,17 +47,15 @@ def _seed_band(cols: list[dict[str, np.ndarray]], key: str) -> tuple[np.ndarray,
 
     n = min(len(c["global_step"]) for c in cols)
     grid = cols[0]["global_step"][:n]
-    ys = []
-    for c in cols:
-        x, y = smoothed(c["global_step"], c[key]) if key != "sps" else (c["global_step"], c[key])
-        if len(x) == 0:
-            ys.append(np.full(n, np.nan))
-            continue
-        ys.append(np.where((grid >= x[0]) & (grid <= x[-1]), np.interp(grid, x, y), np.nan))
+    ys = np.full((len(cols), n), np.nan)
+    for row, c in zip(ys, cols, strict=True):
+        x, y = _curve(c, key)
+        if len(x):
+            inside = (grid >= x[0]) & (grid <= x[-1])
+            row[inside] = np.interp(grid[inside], x, y)
     with warnings.catch_warnings():  # a step outside every seed's logged range: NaN
         warnings.simplefilter("ignore", RuntimeWarning)
-        ys_ = np.stack(ys)
-        return grid, np.nanmean(ys_, 0), np.nanmin(ys_, 0), np.nanmax(ys_, 0)
+        return grid, np.nanmean(ys, 0), np.nanmin(ys, 0), np.nanmax(ys, 0)
 
 
 def plot_learning_curves(
@@ -84,13 +87,7 @@ def plot_learning_curves(
         for ax, key in zip(axes, keys, strict=True):
             label = f"{name} ({wall:.0f} min)" if key == keys[0] else name
             if groups is None:
-                c = cols[0]
-                x, y = (
-                    (c["global_step"], c[key])
-                    if key == "sps"
-                    else smoothed(c["global_step"], c[key])
-                )
-                ax.plot(x, y, label=label)
+                ax.plot(*_curve(cols[0], key), label=label)
                 continue
             x, mean, lo, hi = _seed_band(cols, key)
             (line,) = ax.plot(x, mean, label=f"{label}, {len(cols)} seeds")
