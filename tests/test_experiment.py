@@ -521,7 +521,7 @@ def test_unknown_spec_name_lists_the_known(capsys, monkeypatch) -> None:
 def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
     monkeypatch.chdir(REPO)
     specs = (
-        ("baselines", 6),
+        ("baselines", 7),
         ("calibration", 24),
         ("study", 26),
         ("noise", 10),
