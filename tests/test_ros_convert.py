@@ -358,6 +358,8 @@ def test_lockstep_messages_read_from_their_bytes(episode):
     from sim_node import ros_convert as conv
     from sim_node.sim import OfficeSim
 
+    fields = [f for f in EpisodeStatus.get_fields_and_field_types() if f != "header"]
+    assert StatusView._fields == ("stamp_ns", *fields)  # the view's fields are the .msg's
     sim = OfficeSim()
     sim.reset(SCENE, SEED)
     ret = 0.0
@@ -370,9 +372,9 @@ def test_lockstep_messages_read_from_their_bytes(episode):
         sent = deserialize_message(serialize_message(msg), EpisodeStatus)  # float32 rounded
         for given in (conv.episode_status_cdr(*args), serialize_message(msg), sent):
             s = episode_status(given)
+            assert type(s) is StatusView
             assert s.stamp_ns == stamp and conv.metrics_from_status(s) == r.metrics
-            for f in StatusView.__slots__[1:]:
-                assert getattr(s, f) == getattr(sent, f), f
+            assert s[1:] == tuple(getattr(sent, f) for f in fields), fields
     for probs, value in (((0.25, 0.5, 0.25), -1.5), ((), math.nan)):
         data = discrete_command_cdr(5_000_000_001, 7, 12, 2, np.asarray(probs, np.float32), value)
         ref = DiscreteCommand(episode_id=7, step=12, action=2, action_probs=list(probs))
@@ -386,6 +388,8 @@ def test_lockstep_messages_read_from_their_bytes(episode):
         for given in (data, serialize_message(ref), ref):
             c = discrete_command(given)
             assert (c.stamp_ns, c.episode_id, c.step, c.action) == (5_000_000_001, 7, 12, 2)
+            assert c.action_probs == tuple(np.float32(probs).tolist())
+            assert c.value == value or (math.isnan(value) and math.isnan(c.value))
     b = ObservationBuilder(ObservationConfig(prune=False))
     b.reset(episode.graph, episode.fs, SEED)
     full = b.observe(*episode.sim.pose)
@@ -457,6 +461,51 @@ def test_fixed_layouts_are_the_cdr_writers_bytes(episode):
         == episode_status(conv.episode_status_msg(*args))
     )
     assert isinstance(msg, EpisodeStatus)
+
+
+# a value per primitive type that fills its range (float32: exact in float32)
+_SAMPLES = {
+    "bool": (True, False),
+    "uint8": (255, 7),
+    "uint16": (65535, 300),
+    "uint32": (2**32 - 1, 70_000),
+    "uint64": (2**64 - 1, 2**40 + 3),
+    "float32": (-1.5, 2.0**100),
+    "float64": (1.0 / 3.0, -(2.0**-40)),
+}
+
+
+def test_generated_lockstep_layouts_are_rclpys_serialisation():
+    """The layouts generated from the installed EpisodeStatus and DiscreteCommand .msg:
+    their fields are the generated class's, in order; `pack` of sample values of every
+    field (each type's extremes) is the message rclpy serialises, for several frame ids
+    and sequence lengths, and `read` of rclpy's bytes is `view_of` the message."""
+    import dsgnav_msgs.msg
+    from rclpy.serialization import serialize_message
+
+    from dsgnav.ros_convert import command_layout, status_layout, time_msg
+
+    for layout in (status_layout(), command_layout()):
+        cls = getattr(dsgnav_msgs.msg, layout.type_name.rsplit("/", 1)[-1])
+        fields = [f for f in cls.get_fields_and_field_types() if f != "header"]
+        assert layout.names == tuple(fields) and layout.view._fields == ("stamp_ns", *fields)
+        for k, (frame, n) in enumerate((("map", 3), ("", 0), ("a", 1), ("base_link", 5))):
+            values = {  # a sequence's n elements as a tuple, as the view holds them
+                f.name: (_SAMPLES[f.type][k % 2],) * n if f.array == "" else _SAMPLES[f.type][k % 2]
+                for f in layout.fields[1:]
+            }
+            stamp = 2**31 * 1_000_000_000 - 1 - k  # the largest int32 second, nanosec 999...
+            msg = cls(**values)
+            msg.header.stamp, msg.header.frame_id = time_msg(stamp), frame
+            ours = (
+                layout
+                if frame == layout.frame_id
+                else type(layout)(layout.type_name, layout.fields, frame)
+            )
+            _same_message(ours.pack(stamp, **values), msg, cls)
+            got = layout.read(serialize_message(msg))  # another frame id read too
+            assert got == layout.view_of(msg) == (stamp, *(values[f] for f in fields))
+            assert type(got) is layout.view
 
 
 def test_render_without_copy_is_the_same_images(episode):

@@ -16,7 +16,9 @@ such bytes back, for the fields a callback needs from a message that rclpy would
 longer to build as a Python object (nav_msgs/Odometry: 16 nested messages; the lockstep's
 status, observation and command). `FixedLayout` packs a message whose frame id and field
 offsets never change (odometry, IMU, status, an image's head) in one `struct` call: the
-same bytes as `CdrWriter`, without its per-field Python. Nothing here imports rclpy.
+same bytes as `CdrWriter`, without its per-field Python; the lockstep's status and command
+layouts are generated from their .msg files (`dsgnav.msgdef.MessageLayout`), not written
+here. Nothing here imports rclpy.
 """
 
 from __future__ import annotations

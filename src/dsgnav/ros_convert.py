@@ -12,14 +12,13 @@ without the interface packages (offline bag tools).
 from __future__ import annotations
 
 import array
-import struct
-from dataclasses import dataclass
+from functools import cache
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from dsgnav import topics
-from dsgnav.cdr import ENCAPSULATION, CdrReader, FixedLayout
+from dsgnav.msgdef import MessageLayout, message_layout
 
 if TYPE_CHECKING:
     from builtin_interfaces.msg import Time
@@ -108,108 +107,65 @@ def esdf_slice_msg(
     return msg
 
 
-# ---- the lockstep's small per-step messages as CDR bytes (dsgnav.cdr) ---------------------
+# ---- the lockstep's small per-step messages as CDR bytes (dsgnav.msgdef) ----------------
 # EpisodeStatus goes from sim_node to dsg_node, policy_node and the launcher, and
 # DiscreteCommand from policy_node to sim_node, every step: each reader takes the bytes
 # (a raw subscription) and reads the fields it needs here, rather than having rclpy build
 # the Python message (its generated setters check every field: about as much CPU as a
-# node's own work on a step, `dsgnav bench loop`).
-
-STATUS_IDS = struct.Struct("<QIB")  # episode_id, step, action
-STATUS_MID = struct.Struct("<ffHH??xxI")  # reward, return, targets, flags, (pad), collisions
-STATUS_F64_2 = struct.Struct("<2d")
-STATUS_U32_4 = struct.Struct("<4I")
-COMMAND_IDS = struct.Struct("<QIB")  # episode_id, step, action
-STATUS_LAYOUT = FixedLayout(
-    topics.MAP_FRAME,
-    (),
-    ("QIB", 8),  # STATUS_IDS
-    ("ffHH??xxI", 4),  # STATUS_MID
-    ("2d", 8),  # area_explored, path_length
-    ("4I", 4),  # STATUS_U32_4
-    ("2d", 8),  # target_floor, target_floor_covered
-)
-"""The whole EpisodeStatus in the map frame (as sim_node stamps it), in one struct call
-(writing: sim_node; reading: `episode_status`)"""
-_F32 = struct.Struct("<f")
+# node's own work on a step, `dsgnav bench loop`). Their layouts, and the views read from
+# them (`StatusView`, `CommandView`: the .msg's field names), are generated from the
+# installed .msg files at first use: a field edited there is a field edited here.
 
 
-@dataclass(frozen=True, slots=True)
-class StatusView:
-    """The fields of one dsgnav_msgs/EpisodeStatus under the message's names (what
-    `metrics_from_status` and the lockstep read), and its header stamp in ns."""
+@cache
+def status_layout() -> MessageLayout:
+    """dsgnav_msgs/EpisodeStatus in the map frame, as sim_node stamps it (writing:
+    `sim_node.ros_convert.episode_status_cdr`; reading: `episode_status`)."""
+    return message_layout("dsgnav_msgs/msg/EpisodeStatus", topics.MAP_FRAME)
 
-    stamp_ns: int
-    episode_id: int
-    step: int
-    action: int
-    reward: float
-    episode_return: float
-    targets_found: int
-    targets_total: int
-    collision: bool
-    done: bool
-    collisions: int
-    area_explored: float
-    path_length: float
-    turns: int
-    target_room_steps: int
-    collisions_slide: int
-    collisions_blocked: int
-    target_floor: float
-    target_floor_covered: float
+
+@cache
+def command_layout() -> MessageLayout:
+    """dsgnav_msgs/DiscreteCommand in base_link, as policy_node stamps it (writing:
+    `discrete_command_cdr`; reading: `discrete_command`)."""
+    return message_layout("dsgnav_msgs/msg/DiscreteCommand", topics.BASE_FRAME)
+
+
+if TYPE_CHECKING:
+    StatusView = Any  # status_layout().view: stamp_ns, then EpisodeStatus's fields
+    CommandView = Any  # command_layout().view: stamp_ns, then DiscreteCommand's fields
+
+
+def __getattr__(name: str) -> Any:
+    """`StatusView` and `CommandView`, generated from the installed .msg at first use (so
+    that this module imports without the interface packages)."""
+    if name == "StatusView":
+        return status_layout().view
+    if name == "CommandView":
+        return command_layout().view
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _view(layout: MessageLayout, msg: Any) -> Any:
+    """The view of a message of `layout`: its CDR bytes (a raw subscription's message,
+    read without building the Python message, in one struct call for the layout's frame
+    id) or the message itself (rclpy reads bytes in another encapsulation)."""
+    if isinstance(msg, bytes | bytearray | memoryview):
+        view = layout.read(msg)
+        if view is not None:
+            return view
+        msg = _deserialize(bytes(msg), layout.type_name.rsplit("/", 1)[-1])
+    return layout.view_of(msg)
 
 
 def episode_status(msg: Any) -> StatusView:
-    """The StatusView of an EpisodeStatus: its CDR bytes (a raw subscription's message,
-    read without building the Python message) or the message itself."""
-    if isinstance(msg, bytes | bytearray | memoryview):
-        msg = bytes(msg)
-        v = STATUS_LAYOUT.unpack(msg)  # sim_node's frame id: one struct call
-        if v is not None:
-            return StatusView(v[1] * 1_000_000_000 + v[2], *v[4:])
-        if msg[:4] == ENCAPSULATION:
-            r = CdrReader(msg)
-            stamp, _ = r.header()
-            return StatusView(
-                stamp,
-                *r.unpack(STATUS_IDS, 8),
-                *r.unpack(STATUS_MID, 4),
-                *r.unpack(STATUS_F64_2, 8),
-                *r.unpack(STATUS_U32_4, 4),
-                *r.unpack(STATUS_F64_2, 8),
-            )
-        msg = _deserialize(msg, "EpisodeStatus")
-    return StatusView(
-        stamp_ns(msg.header.stamp),
-        *(getattr(msg, f) for f in StatusView.__slots__[1:]),
-    )
-
-
-@dataclass(frozen=True, slots=True)
-class CommandView:
-    """The lockstep fields of one dsgnav_msgs/DiscreteCommand."""
-
-    stamp_ns: int
-    episode_id: int
-    step: int
-    action: int
+    """The StatusView of an EpisodeStatus (`_view`: its bytes or the message)."""
+    return _view(status_layout(), msg)
 
 
 def discrete_command(msg: Any) -> CommandView:
-    """The CommandView of a DiscreteCommand: its CDR bytes or the message itself."""
-    if isinstance(msg, bytes | bytearray | memoryview):
-        msg = bytes(msg)
-        if msg[:4] == ENCAPSULATION:
-            r = CdrReader(msg)
-            stamp, _ = r.header()
-            return CommandView(stamp, *r.unpack(COMMAND_IDS, 8))
-        msg = _deserialize(msg, "DiscreteCommand")
-    return CommandView(stamp_ns(msg.header.stamp), msg.episode_id, msg.step, msg.action)
-
-
-_COMMAND_HEAD = FixedLayout(topics.BASE_FRAME, (), ("QIB", 8), ("I", 4))
-"""DiscreteCommand up to its action_probs' length; float32 probs and value need no padding"""
+    """The CommandView of a DiscreteCommand (`_view`: its bytes or the message)."""
+    return _view(command_layout(), msg)
 
 
 def discrete_command_cdr(
@@ -217,9 +173,14 @@ def discrete_command_cdr(
 ) -> bytes:
     """dsgnav_msgs/DiscreteCommand (frame base_link, stamp in ns) serialised, as rclpy
     would serialise the message of these fields (`probs`: float32 values, may be empty)."""
-    p = np.ascontiguousarray(probs, dtype="<f4").reshape(-1)
-    head = _COMMAND_HEAD.pack(stamp, int(episode_id), int(step), int(action), p.size)
-    return b"".join((head, memoryview(p).cast("B"), _F32.pack(float(value))))
+    return command_layout().pack(
+        stamp,
+        episode_id=int(episode_id),
+        step=int(step),
+        action=int(action),
+        action_probs=probs,
+        value=float(value),
+    )
 
 
 def _deserialize(data: bytes, type_name: str) -> Any:

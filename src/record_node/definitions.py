@@ -5,7 +5,8 @@ A channel of a Jazzy bag names its type `pkg/msg/Type`, carries a `ros2msg` sche
 text is the full .msg definition with every dependency appended (so any reader can build a
 decoder without our packages), and in its metadata the RIHS01 type hash and the
 publisher's offered QoS profiles as YAML. The definitions come from the installed
-interface files (`share/<pkg>/msg/`), found under the venv and AMENT_PREFIX_PATH.
+interface files (`share/<pkg>/msg/`, under the venv and AMENT_PREFIX_PATH), found and
+parsed by `dsgnav.msgdef` (the one finder, which the lockstep's layouts also read).
 
 A recorded topic name is fully qualified (`/ns/odom`); `dsgnav.topics` spells names
 relative (`odom`), so `topic_matches` is the one rule between the two.
@@ -14,38 +15,18 @@ relative (`odom`), so `topic_matches` is the one rule between the two.
 from __future__ import annotations
 
 import json
-import os
-import re
-import sys
 from dataclasses import dataclass
 from functools import cache
-from pathlib import Path
 from typing import Any
 
 import yaml
 
+from dsgnav import msgdef
 from dsgnav import topics as T
 from record_node.bag import BagError
 
 DELIMITER = "=" * 80
 
-_PRIMITIVES = {
-    "bool",
-    "byte",
-    "char",
-    "float32",
-    "float64",
-    "int8",
-    "uint8",
-    "int16",
-    "uint16",
-    "int32",
-    "uint32",
-    "int64",
-    "uint64",
-    "string",
-    "wstring",
-}
 # rosbag2 writes "infinite" durations as this (sec, nsec) pair
 _INFINITE = {"sec": 9223372036, "nsec": 854775807}
 
@@ -64,48 +45,13 @@ class TopicRecord:
 # ---- message definitions ---------------------------------------------------------------
 
 
-def _share_dirs() -> list[Path]:
-    dirs = [Path(sys.prefix) / "share"]
-    for p in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep):
-        if p:
-            dirs.append(Path(p) / "share")
-    return dirs
-
-
-def _interface_file(type_name: str, suffix: str) -> Path:
-    pkg, kind, name = normalize_type(type_name).split("/")
-    for share in _share_dirs():
-        f = share / pkg / kind / f"{name}{suffix}"
-        if f.is_file():
-            return f
-    raise BagError(f"{type_name}: no {suffix} definition found under {_share_dirs()[0]}")
-
-
 def normalize_type(type_name: str) -> str:
-    """`pkg/Type` or `pkg/msg/Type` -> `pkg/msg/Type` (the rosbag2 spelling)."""
-    parts = type_name.split("/")
-    if len(parts) == 2:
-        return f"{parts[0]}/msg/{parts[1]}"
-    if len(parts) == 3:
-        return type_name
-    raise BagError(f"{type_name}: not a ROS type name (expected pkg/msg/Type)")
-
-
-def _dependencies(pkg: str, text: str) -> list[str]:
-    """Field types of a .msg text that are messages, as `pkg/msg/Type`, in field order."""
-    out = []
-    for line in text.splitlines():
-        line = line.split("#", 1)[0].strip()
-        if not line:
-            continue
-        tok = line.split()[0]
-        if "=" in line.split(None, 1)[-1] and tok in _PRIMITIVES:
-            continue  # constant
-        base = re.sub(r"\[.*\]$", "", tok).split("<=")[0]
-        if base in _PRIMITIVES:
-            continue
-        out.append(normalize_type(base if "/" in base else f"{pkg}/{base}"))
-    return out
+    """`pkg/Type` or `pkg/msg/Type` -> `pkg/msg/Type` (the rosbag2 spelling; the rule is
+    `dsgnav.msgdef`'s, a bad name a BagError here)."""
+    try:
+        return msgdef.normalize_type(type_name)
+    except msgdef.DefinitionError as e:
+        raise BagError(str(e)) from None
 
 
 @cache
@@ -117,16 +63,19 @@ def message_definition(type_name: str) -> str:
 
     def visit(t: str) -> None:
         seen.add(t)
-        text = _interface_file(t, ".msg").read_text()
+        text = msgdef.interface_file(t, ".msg").read_text()
         if t != root:
             parts.append(f"{DELIMITER}\nMSG: {t}\n{text.rstrip()}")
         else:
             parts.insert(0, text.rstrip())
-        for dep in _dependencies(t.split("/")[0], text):
+        for dep in msgdef.dependencies(t.split("/")[0], text):
             if dep not in seen:
                 visit(dep)
 
-    visit(root)
+    try:
+        visit(root)
+    except msgdef.DefinitionError as e:  # not installed, or a .msg we cannot read
+        raise BagError(str(e)) from None
     return "\n".join(parts) + "\n"
 
 
@@ -135,8 +84,8 @@ def type_hash(type_name: str) -> str:
     """The RIHS01 type description hash (as Jazzy advertises it), or '' if not installed."""
     t = normalize_type(type_name)
     try:
-        data = json.loads(_interface_file(t, ".json").read_text())
-    except (BagError, ValueError):
+        data = json.loads(msgdef.interface_file(t, ".json").read_text())
+    except ValueError:  # not installed (msgdef.DefinitionError), or not JSON
         return ""
     for h in data.get("type_hashes", []):
         if h.get("type_name") == t:

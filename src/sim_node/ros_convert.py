@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from dsgnav_msgs.msg import EpisodeInfo, EpisodeStatus
@@ -26,7 +28,7 @@ from sensor_msgs.msg import Image, Imu
 
 from dsgnav import topics
 from dsgnav.cdr import CdrWriter, FixedLayout
-from dsgnav.ros_convert import STATUS_LAYOUT, packed, time_msg
+from dsgnav.ros_convert import packed, status_layout, time_msg
 from sim_node.metrics import EpisodeMetrics
 from sim_node.sim import EpisodeStart, ImuSample, SimConfig
 from sim_node.sim import Odometry as SimOdometry
@@ -121,7 +123,8 @@ def episode_info_msg(
     return msg
 
 
-def episode_status_msg(
+def fill_episode_status(
+    build: Callable[..., Any],
     episode_id: int,
     action: int,
     reward: float,
@@ -130,30 +133,45 @@ def episode_status_msg(
     done: bool,
     metrics: EpisodeMetrics,
     stamp_ns: int,
-) -> EpisodeStatus:
-    """dsgnav_msgs/EpisodeStatus after a step (action NO_ACTION for the reset's status)."""
-    msg = EpisodeStatus()
+) -> Any:
+    """EpisodeStatus after a step, by field name, made by `build` (the layout's `pack` for
+    the bytes, `_status_message` for the rclpy message): the one place that says which
+    value travels in which field. A field of EpisodeStatus.msg that is not named here (or
+    one named here that the .msg lost) is a TypeError of `pack` naming it."""
+    return build(
+        stamp_ns,  # positional: cheaper to bind than a keyword (timeit: ~1 us per call)
+        episode_id=int(episode_id),
+        step=int(metrics.steps),
+        action=int(action),
+        reward=float(reward),
+        episode_return=float(episode_return),
+        targets_found=int(metrics.targets_found),
+        targets_total=int(metrics.num_targets),
+        collision=bool(collision),
+        done=bool(done),
+        collisions=int(metrics.collisions),
+        area_explored=float(metrics.area_explored_m2),
+        path_length=float(metrics.path_length_m),
+        turns=int(metrics.turns),
+        target_room_steps=int(metrics.target_room_steps),
+        collisions_slide=int(metrics.collisions_slide),
+        collisions_blocked=int(metrics.collisions_blocked),
+        target_floor=float(metrics.target_floor_m2),
+        target_floor_covered=float(metrics.target_floor_covered_m2),
+    )
+
+
+def _status_message(stamp_ns: int, **fields: Any) -> EpisodeStatus:
+    msg = EpisodeStatus(**fields)
     msg.header.stamp = time_msg(stamp_ns)
-    msg.header.frame_id = topics.MAP_FRAME
-    msg.episode_id = int(episode_id)
-    msg.step = int(metrics.steps)
-    msg.action = int(action)
-    msg.reward = float(reward)
-    msg.episode_return = float(episode_return)
-    msg.targets_found = int(metrics.targets_found)
-    msg.targets_total = int(metrics.num_targets)
-    msg.collision = bool(collision)
-    msg.done = bool(done)
-    msg.collisions = int(metrics.collisions)
-    msg.area_explored = float(metrics.area_explored_m2)
-    msg.path_length = float(metrics.path_length_m)
-    msg.turns = int(metrics.turns)
-    msg.target_room_steps = int(metrics.target_room_steps)
-    msg.collisions_slide = int(metrics.collisions_slide)
-    msg.collisions_blocked = int(metrics.collisions_blocked)
-    msg.target_floor = float(metrics.target_floor_m2)
-    msg.target_floor_covered = float(metrics.target_floor_covered_m2)
+    msg.header.frame_id = status_layout().frame_id
     return msg
+
+
+def episode_status_msg(*step: Any) -> EpisodeStatus:
+    """dsgnav_msgs/EpisodeStatus after a step (the arguments of `fill_episode_status`
+    after `build`; action NO_ACTION for the reset's status)."""
+    return fill_episode_status(_status_message, *step)
 
 
 # ---- the same messages as CDR bytes (dsgnav.cdr) ------------------------------------------
@@ -245,41 +263,12 @@ def image_cdr(sensor: str, image: np.ndarray, stamp_ns: int) -> bytes:
     return b"".join((head.pack(stamp_ns), rest, pixels))
 
 
-def episode_status_cdr(
-    episode_id: int,
-    action: int,
-    reward: float,
-    episode_return: float,
-    collision: bool,
-    done: bool,
-    metrics: EpisodeMetrics,
-    stamp_ns: int,
-) -> bytes:
-    """`episode_status_msg(...)` of the same arguments serialised."""
-    return STATUS_LAYOUT.pack(
-        stamp_ns,
-        int(episode_id),
-        int(metrics.steps),
-        int(action),
-        float(reward),
-        float(episode_return),
-        int(metrics.targets_found),
-        int(metrics.num_targets),
-        bool(collision),
-        bool(done),
-        int(metrics.collisions),
-        float(metrics.area_explored_m2),
-        float(metrics.path_length_m),
-        int(metrics.turns),
-        int(metrics.target_room_steps),
-        int(metrics.collisions_slide),
-        int(metrics.collisions_blocked),
-        float(metrics.target_floor_m2),
-        float(metrics.target_floor_covered_m2),
-    )
+def episode_status_cdr(*step: Any) -> bytes:
+    """`episode_status_msg(...)` of the same arguments serialised (one struct call)."""
+    return fill_episode_status(status_layout().pack, *step)
 
 
-def metrics_from_status(msg) -> EpisodeMetrics:
+def metrics_from_status(msg: Any) -> EpisodeMetrics:
     """The EpisodeMetrics an EpisodeStatus carries (any object with the message's fields);
     exactly those of `OfficeSim.metrics` (areas and path length travel as float64)."""
     return EpisodeMetrics(
