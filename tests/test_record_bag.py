@@ -340,46 +340,72 @@ def test_chunks_are_zstd_at_rosbag2s_level(tmp_path):
     assert [m.data for m in read_raw(tmp_path / "bag")] == datas
 
 
-def test_chunk_builder_writes_what_mcaps_writes(tmp_path, monkeypatch):
-    """The bag writer's own chunk builder (`record_node.writer._ChunkBuilder`) gives a file
-    byte for byte that of mcap's ChunkBuilder: full chunks, flushed chunks, every record."""
-    from mcap._chunk_builder import ChunkBuilder
+# Run in a fresh interpreter (`python -c`): malloc one block of SIZE bytes and free it,
+# with or without `keep_freed_memory()` first; glibc's mallinfo2 says whether the block was
+# mmapped and how much the heap held while it lived and after it was freed.
+_MALLOC_PROBE = """
+import ctypes, json, sys
 
-    import record_node.writer as writer
+from record_node.node import keep_freed_memory
 
-    def bag(out):
-        w = writer.BagWriter(out, chunk_size=20_000)
-        for name in ("/a", "/b"):
-            w.add_topic(name, "std_msgs/msg/String", [])
-        for i in range(300):
-            w.write(
-                "/a" if i % 3 else "/b", bytes([i % 251]) * (i * 37 % 900), 10 * i + 10, 10 * i + 7
-            )
-            if i % 97 == 0:
-                w.flush()
-        w.close()
-        return (out / f"{out.name}_0.mcap").read_bytes()
 
-    ours = bag(tmp_path / "ours" / "bag")  # the same name: metadata holds it
-    monkeypatch.setattr(writer, "_ChunkBuilder", ChunkBuilder)
-    assert ours == bag(tmp_path / "mcaps" / "bag")
+class Mallinfo2(ctypes.Structure):
+    _fields_ = [(f, ctypes.c_size_t) for f in ("arena", "ordblks", "smblks", "hblks",
+        "hblkhd", "usmblks", "fsmblks", "uordblks", "fordblks", "keepcost")]
+
+
+libc = ctypes.CDLL(None)
+libc.mallinfo2.restype = Mallinfo2
+libc.malloc.restype, libc.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
+libc.free.argtypes = [ctypes.c_void_p]
+kept = keep_freed_memory() if sys.argv[1] == "keep" else None
+size = int(sys.argv[2])
+before = libc.mallinfo2()
+block = libc.malloc(size)
+held = libc.mallinfo2()
+libc.free(block)
+after = libc.mallinfo2()
+print(json.dumps({"kept": kept, "mmapped": held.hblks - before.hblks,
+    "heap_held": held.arena - before.arena, "heap_after_free": after.arena - before.arena}))
+"""
+
+
+def _malloc_probe(mode: str, size: int) -> dict:
+    r = subprocess.run(
+        [sys.executable, "-c", _MALLOC_PROBE, mode, str(size)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
 
 
 def test_recorder_keeps_freed_memory():
-    """On glibc the recorder raises malloc's mmap and trim thresholds (fewer page faults)."""
+    """On glibc, after `keep_freed_memory()` a block of two chunks' size (what the bag
+    writer allocates per chunk: the joined records of a chunk that overshot its size, its
+    compressed copy) comes from the heap and stays there once freed; without the call
+    glibc maps such a block afresh and unmaps it on free (the probe must see that too)."""
     import platform
 
-    from record_node.node import keep_freed_memory
+    from record_node.writer import DEFAULT_CHUNK_SIZE
 
-    if platform.libc_ver()[0] != "glibc":
-        pytest.skip("not glibc")
-    assert keep_freed_memory()
+    libc, version = platform.libc_ver()
+    if libc != "glibc" or tuple(map(int, version.split(".")[:2])) < (2, 33):
+        pytest.skip("not glibc 2.33 or later (mallinfo2)")
+    size = 2 * DEFAULT_CHUNK_SIZE
+    default = _malloc_probe("default", size)
+    assert default["mmapped"] == 1, default  # else the probe cannot tell the two apart
+    kept = _malloc_probe("keep", size)
+    assert kept["kept"] is True, kept
+    assert kept["mmapped"] == 0 and kept["heap_held"] >= size, kept  # from the heap
+    assert kept["heap_after_free"] >= size, kept  # not trimmed back to the OS
 
 
 def test_write_batch_writes_the_same_file_as_write(tmp_path):
-    """The recorder's writer thread appends each batch with `BagWriter.write_batch` (mcap's
-    bookkeeping done in one loop): byte for byte the bag of `write`, message by message,
-    across chunks closed by size and by `flush`, with and without publish times."""
+    """The recorder's writer thread appends each batch with `BagWriter.write_batch` (one
+    loop, the open chunk's state in locals): byte for byte the bag of `write`, message by
+    message, across chunks closed by size and by `flush`, with and without publish times."""
     from record_node.writer import BagWriter
 
     topics = {"/odom": 700, "/camera/color/image_raw": 57_700, "/episode/status": 130}

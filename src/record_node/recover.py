@@ -17,9 +17,8 @@ from pathlib import Path
 
 from record_node.bag import METADATA_FILE, BagError
 from record_node.definitions import channel_qos
-from record_node.writer import BagWriter
+from record_node.writer import MCAP_MAGIC, BagWriter
 
-MCAP_MAGIC = b"\x89MCAP0\r\n"
 BACKUP_SUFFIX = ".truncated"
 
 

@@ -8,17 +8,45 @@ Writing is incremental: each chunk is written to the file as soon as it is full 
 `flush()` forces it), so a recorder that is killed outright (SIGKILL) leaves every
 completed chunk on disk; `record_node.recover` turns such a truncated file back into a
 complete bag.
+
+The file is laid out here at mcap's records level (the `mcap.records` dataclasses
+written through `mcap.data_stream.RecordBuilder`), not by `mcap.writer.Writer`, which
+compresses at zstd's level 3 with no option for another and copies each message into its
+chunk through seven small writes and a seek back. Here a chunk's Message records are packed
+as the MCAP spec lays them out and joined once when the chunk ends, and zstd is called at
+rosbag2's level; the records, their order and the summary are those `mcap.writer.Writer`
+writes (tests/test_record_writer.py compares the two byte for byte). Nothing of mcap is
+patched or reached into, so another mcap in the same process writes as it always does.
 """
 
 from __future__ import annotations
 
 import os
 import struct
-from collections.abc import Iterable
+import zlib
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
 import yaml
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    McapRecord,
+    MessageIndex,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 
 from record_node.bag import BagError, write_metadata_yaml
 from record_node.definitions import (
@@ -32,124 +60,65 @@ from record_node.definitions import (
 ROSBAG2_VERSION = 9  # Jazzy
 ROS_DISTRO = "jazzy"
 DEFAULT_CHUNK_SIZE = 1 << 20  # bytes of uncompressed messages per chunk (as rosbag2's mcap)
-# rosbag2's mcap writer compresses at mcap's CompressionLevel::Default, zstd level 1 (the
-# python mcap writer's zstandard.compress defaults to 3: a third more CPU per chunk for
-# bags about 6% smaller, on a recorder that shares two cores with the loop it records)
+# rosbag2's mcap writer compresses at mcap's CompressionLevel::Default, zstd level 1
+# (level 3, zstandard's default, costs a third more CPU per chunk for bags about 6% smaller,
+# on a recorder that shares two cores with the loop it records)
 ZSTD_LEVEL = 1
+COMPRESSIONS = ("zstd", "lz4", "none")
+
+MCAP_MAGIC = b"\x89MCAP0\r\n"  # the MCAP spec's magic, at both ends of the file
+# A Message record: opcode, record length, then channel id, sequence, log time, publish
+# time, data (the MCAP spec's layout, which `mcap.records.Message.write` writes too)
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+_MESSAGE = int(Opcode.MESSAGE)
+_MESSAGE_FIELDS = _MESSAGE_HEAD.size - 9  # bytes of a Message's fields before its data
 
 
-class _ZstdAtLevel:
-    """Stands in for the `zstandard` module in `mcap.writer`, which calls only
-    `zstandard.compress(data)`: the same call at `ZSTD_LEVEL`."""
+def _compressor(compression: str) -> tuple[str, Callable[[bytes], bytes]]:
+    """The Chunk record's compression name and the function that compresses a chunk."""
+    if compression == "zstd":
+        import zstandard
 
-    def __init__(self, module, level: int) -> None:
-        self.module, self.level = module, level
+        # one compressor per writer (its context reused chunk after chunk); a frame is the
+        # same bytes as `zstandard.compress(data, ZSTD_LEVEL)`
+        return "zstd", zstandard.ZstdCompressor(level=ZSTD_LEVEL).compress
+    if compression == "lz4":
+        import lz4.frame
 
-    def compress(self, data: bytes) -> bytes:
-        return self.module.compress(data, self.level)
-
-    def __getattr__(self, name: str):
-        return getattr(self.module, name)
-
-
-def _zstd_level() -> None:
-    """Make mcap's writer compress chunks at ZSTD_LEVEL (once per process)."""
-    import mcap.writer
-
-    z = getattr(mcap.writer, "zstandard", None)
-    if z is not None and not isinstance(z, _ZstdAtLevel):
-        mcap.writer.zstandard = _ZstdAtLevel(z, ZSTD_LEVEL)
+        return "lz4", lz4.frame.compress
+    if compression == "none":
+        return "", lambda records: records
+    raise BagError(f"compression {compression!r}: expected one of {', '.join(COMPRESSIONS)}")
 
 
-_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
-_MESSAGE_OPCODE = 0x05
-_MESSAGE_FIELDS = 22  # bytes of a Message record's fields before its data
+def _record(record: McapRecord) -> bytes:
+    """One record's bytes, as mcap serialises it."""
+    builder = RecordBuilder()
+    record.write(builder)
+    return builder.end()
 
 
-class _ChunkBuilder:
-    """Stands in for `mcap._chunk_builder.ChunkBuilder` in `mcap.writer.Writer`: the same
-    records and message indices, but a message is one packed header and its data appended
-    to a list, joined once when the chunk ends, rather than seven small writes (and a
-    seek back) into a growing BytesIO: about a fifth of the bag writer's CPU."""
+class _OpenChunk:
+    """The chunk being filled: its records (a list joined once when it ends), their size,
+    the log times it spans and, per channel, each message's (log time, offset)."""
+
+    __slots__ = ("parts", "size", "start", "end", "messages", "index")
 
     def __init__(self) -> None:
-        from mcap.records import MessageIndex
-
-        self._index_type = MessageIndex
-        self.message_indices: dict[int, Any] = {}
+        self.parts: list[bytes] = []
+        self.index: dict[int, list[tuple[int, int]]] = {}
         self.reset()
 
-    @property
-    def count(self) -> int:
-        """Bytes of records in the chunk so far."""
-        return self._count
-
-    def end(self) -> bytes:
-        """The chunk's records; the builder starts over (its indices stay until reset)."""
-        data = b"".join(self._parts)
-        self._parts, self._count = [], 0
-        return data
-
-    def _add_record(self, record: Any) -> None:
-        from mcap.data_stream import RecordBuilder
-
-        rb = RecordBuilder()
-        record.write(rb)
-        data = rb.end()
-        self._parts.append(data)
-        self._count += len(data)
-
-    def add_channel(self, channel: Any) -> None:
-        self._add_record(channel)
-
-    def add_schema(self, schema: Any) -> None:
-        self._add_record(schema)
-
-    def add_message(self, message: Any) -> None:
-        self.add(
-            message.channel_id,
-            message.sequence,
-            message.log_time,
-            message.publish_time,
-            message.data,
-        )
-
-    def add(
-        self, channel_id: int, sequence: int, log_time: int, publish_time: int, data: bytes
-    ) -> None:
-        """`add_message` of a Message of these fields, without building the Message."""
-        if self.num_messages == 0:
-            self.message_start_time = log_time
-        else:
-            self.message_start_time = min(self.message_start_time, log_time)
-        self.message_end_time = max(self.message_end_time, log_time)
-        index = self.message_indices.get(channel_id)
-        if index is None:
-            index = self.message_indices[channel_id] = self._index_type(
-                channel_id=channel_id, records=[]
-            )
-        index.records.append((log_time, self._count))
-        self.num_messages += 1
-        self._parts.append(
-            _MESSAGE_HEAD.pack(
-                _MESSAGE_OPCODE,
-                _MESSAGE_FIELDS + len(data),
-                channel_id,
-                sequence,
-                log_time,
-                publish_time,
-            )
-        )
-        self._parts.append(data)
-        self._count += 9 + _MESSAGE_FIELDS + len(data)
-
     def reset(self) -> None:
-        self.message_end_time = 0
-        self.message_start_time = 0
-        self.message_indices.clear()
-        self._parts: list[bytes] = []
-        self._count = 0
-        self.num_messages = 0
+        """Empty (in place: the lists stay the same objects)."""
+        self.parts.clear()
+        self.index.clear()
+        self.size = self.start = self.end = self.messages = 0
+
+    def add(self, record: bytes) -> None:
+        """A non-message record (schema, channel): it goes with the chunk's messages."""
+        self.parts.append(record)
+        self.size += len(record)
 
 
 class BagWriter:
@@ -165,123 +134,171 @@ class BagWriter:
         compression: str = "zstd",
         mcap_name: str | None = None,
     ):
-        from mcap.writer import CompressionType, Writer
+        from dsgnav import __version__ as ver
 
-        _zstd_level()
+        self._compression, self._compress = _compressor(compression)
         self.path = Path(path)
         if self.path.exists():
             raise BagError(f"{self.path}: already exists (one bag per run)")
         self.path.mkdir(parents=True)
         self.mcap_name = mcap_name or f"{self.path.name}_0.mcap"
         self._file = open(self.path / self.mcap_name, "wb")  # noqa: SIM115 (closed in close)
-        comp = {
-            "zstd": CompressionType.ZSTD,
-            "lz4": CompressionType.LZ4,
-            "none": CompressionType.NONE,
-        }[compression]
-        self._writer = Writer(self._file, chunk_size=chunk_size, compression=comp)
-        self._builder: _ChunkBuilder | None = None
-        if getattr(self._writer, "_Writer__chunk_builder", None) is not None:
-            self._builder = _ChunkBuilder()
-            self._writer._Writer__chunk_builder = self._builder  # mcap has no option for it
-        self._stats = getattr(self._writer, "_Writer__statistics", None)
-        self._finalize = getattr(self._writer, "_Writer__finalize_chunk", None)
         self._chunk_size = chunk_size
-        from dsgnav import __version__ as ver
-
-        self._writer.start(profile="ros2", library=f"dsgnav {ver} (rosbag2 mcap layout)")
+        self._chunk = _OpenChunk()
         self.topics: dict[str, TopicRecord] = {}
-        self._schemas: dict[str, int] = {}
-        self.start_ns: int | None = None
-        self.end_ns: int | None = None
+        self._schemas: dict[str, Schema] = {}  # by type name
+        self._channels: list[Channel] = []  # channel id k + 1 at k
+        self._first_message: list[int] = []  # channel ids, in the order of their first message
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._start: int | None = None  # log times of the messages in closed chunks
+        self._end = 0
         self._closed = False
-        self._written = 0
+        self._file.write(MCAP_MAGIC)
+        self._file.write(_record(Header(Profile.ROS2, f"dsgnav {ver} (rosbag2 mcap layout)")))
 
     def add_topic(self, name: str, type_name: str, qos: list[dict[str, Any]]) -> int:
         """Register a topic (once); returns its channel id."""
         if name in self.topics:
             return self.topics[name].channel_id
         t = normalize_type(type_name)
-        if t not in self._schemas:
-            self._schemas[t] = self._writer.register_schema(
-                name=t, encoding="ros2msg", data=message_definition(t).encode()
+        schema = self._schemas.get(t)
+        if schema is None:
+            schema = self._schemas[t] = Schema(
+                id=len(self._schemas) + 1,
+                name=t,
+                encoding=SchemaEncoding.ROS2,
+                data=message_definition(t).encode(),
             )
-        cid = self._writer.register_channel(
+            self._chunk.add(_record(schema))
+        channel = Channel(
+            id=len(self._channels) + 1,
             topic=name,
-            message_encoding="cdr",
-            schema_id=self._schemas[t],
+            message_encoding=MessageEncoding.CDR,
+            schema_id=schema.id,
             metadata=channel_metadata(t, qos),
         )
-        self.topics[name] = TopicRecord(name, t, qos, channel_id=cid)
-        return cid
+        self._channels.append(channel)
+        self._chunk.add(_record(channel))
+        self.topics[name] = TopicRecord(name, t, qos, channel_id=channel.id)
+        return channel.id
 
     def write(self, name: str, data: bytes, log_time: int, publish_time: int = 0) -> None:
         """Append one serialized (CDR) message of a registered topic."""
-        rec = self.topics[name]
-        self._writer.add_message(
-            rec.channel_id,
-            log_time=log_time,
-            data=data,
-            publish_time=publish_time or log_time,
-            sequence=rec.count,
-        )
-        rec.count += 1
-        self.start_ns = log_time if self.start_ns is None else min(self.start_ns, log_time)
-        self.end_ns = log_time if self.end_ns is None else max(self.end_ns, log_time)
-        self._written += 1
+        self.write_batch(((name, data, log_time, publish_time),))
 
     def write_batch(self, items: Iterable[tuple[str, bytes, int, int]]) -> None:
-        """`write(name, data, log_time, publish_time)` of each item, in one loop that does
-        mcap's `Writer.add_message` bookkeeping itself (its statistics, the chunk, closing a
-        full chunk): the same file, for about half the Python per message of the
-        recorder's writer thread."""
-        stats, builder, finalize = self._stats, self._builder, self._finalize
-        if stats is None or builder is None or finalize is None:  # another mcap: its API
-            for item in items:
-                self.write(*item)
+        """`write(name, data, log_time, publish_time)` of each item (publish time 0: the log
+        time), in one loop: the recorder's writer thread appends each wake-up's messages."""
+        topics, first, chunk = self.topics, self._first_message, self._chunk
+        chunk_size = self._chunk_size
+        parts, index = chunk.parts, chunk.index
+        pack, head_size = _MESSAGE_HEAD.pack, _MESSAGE_HEAD.size
+        size, start, end, messages = chunk.size, chunk.start, chunk.end, chunk.messages
+        try:
+            for name, data, log_time, publish_time in items:
+                rec = topics[name]
+                cid, sequence, n = rec.channel_id, rec.count, len(data)
+                head = pack(
+                    _MESSAGE, _MESSAGE_FIELDS + n, cid, sequence, log_time, publish_time or log_time
+                )
+                # nothing below raises: the chunk and the counts stay consistent
+                if sequence == 0:
+                    first.append(cid)
+                rec.count = sequence + 1
+                if messages == 0 or log_time < start:
+                    start = log_time
+                if log_time > end:
+                    end = log_time
+                offsets = index.get(cid)
+                if offsets is None:
+                    offsets = index[cid] = []
+                offsets.append((log_time, size))
+                parts.append(head)
+                parts.append(data)
+                size += head_size + n
+                messages += 1
+                if size > chunk_size:
+                    chunk.size, chunk.start, chunk.end, chunk.messages = size, start, end, messages
+                    self._close_chunk()
+                    size = start = end = messages = 0
+        finally:
+            chunk.size, chunk.start, chunk.end, chunk.messages = size, start, end, messages
+
+    def _close_chunk(self) -> None:
+        """Compress the open chunk and write it with its message indexes (a chunk of no
+        messages stays open: its schemas and channels go with the next messages)."""
+        chunk = self._chunk
+        if chunk.messages == 0:
             return
-        topics, counts, chunk_size = self.topics, stats.channel_message_counts, self._chunk_size
-        add = builder.add
-        n = 0
-        for name, data, log_time, publish_time in items:
-            rec = topics[name]
-            if stats.message_count == 0:
-                stats.message_start_time = log_time
-            elif log_time < stats.message_start_time:
-                stats.message_start_time = log_time
-            if log_time > stats.message_end_time:
-                stats.message_end_time = log_time
-            cid = rec.channel_id
-            counts[cid] += 1
-            stats.message_count += 1
-            add(cid, rec.count, log_time, publish_time or log_time, data)
-            if builder.count > chunk_size:
-                finalize()
-            rec.count += 1
-            if self.start_ns is None or log_time < self.start_ns:
-                self.start_ns = log_time
-            if self.end_ns is None or log_time > self.end_ns:
-                self.end_ns = log_time
-            n += 1
-        self._written += n
+        records = b"".join(chunk.parts)
+        compressed = self._compress(records)
+        offset = self._file.tell()
+        record = _record(
+            Chunk(
+                compression=self._compression,
+                data=compressed,
+                message_start_time=chunk.start,
+                message_end_time=chunk.end,
+                uncompressed_crc=zlib.crc32(records),
+                uncompressed_size=len(records),
+            )
+        )
+        builder = RecordBuilder()
+        index_offsets: dict[int, int] = {}
+        index_start = offset + len(record)
+        for cid, entries in chunk.index.items():
+            index_offsets[cid] = index_start + builder.count
+            MessageIndex(channel_id=cid, records=entries).write(builder)
+        indexes = builder.end()
+        self._file.write(record)
+        self._file.write(indexes)
+        self._chunk_indexes.append(
+            ChunkIndex(
+                message_start_time=chunk.start,
+                message_end_time=chunk.end,
+                chunk_start_offset=offset,
+                chunk_length=len(record),
+                message_index_offsets=index_offsets,
+                message_index_length=len(indexes),
+                compression=self._compression,
+                compressed_size=len(compressed),
+                uncompressed_size=len(records),
+            )
+        )
+        self._start = chunk.start if self._start is None else min(self._start, chunk.start)
+        self._end = max(self._end, chunk.end)
+        chunk.reset()
 
     def flush(self) -> None:
         """Close the open chunk (if any) and hand everything to the OS (survives SIGKILL)."""
-        if self._written:
-            finalize = getattr(self._writer, "_Writer__finalize_chunk", None)
-            if finalize is not None:  # mcap has no public "close this chunk" call
-                finalize()
-            self._written = 0
+        self._close_chunk()
         self._file.flush()
 
     @property
     def message_count(self) -> int:
         return sum(t.count for t in self.topics.values())
 
+    @property
+    def start_ns(self) -> int | None:
+        """The earliest log time written (None before the first message)."""
+        chunk = self._chunk
+        if chunk.messages == 0:
+            return self._start
+        return chunk.start if self._start is None else min(self._start, chunk.start)
+
+    @property
+    def end_ns(self) -> int | None:
+        """The latest log time written (None before the first message)."""
+        if self._start is None and self._chunk.messages == 0:
+            return None
+        return max(self._end, self._chunk.end)
+
     def metadata(self) -> dict[str, Any]:
         """The `rosbag2_bagfile_information` mapping of metadata.yaml."""
         start = self.start_ns or 0
-        duration = (self.end_ns - start) if self.end_ns is not None else 0
+        end = self.end_ns
+        duration = (end - start) if end is not None else 0
         return {
             "version": ROSBAG2_VERSION,
             "storage_identifier": "mcap",
@@ -316,21 +333,76 @@ class BagWriter:
             "ros_distro": ROS_DISTRO,
         }
 
+    def _statistics(self) -> Statistics:
+        """The summary's Statistics record (per-channel counts in first-message order, as
+        mcap's Writer keeps them, so the two files stay byte for byte the same)."""
+        return Statistics(
+            message_count=self.message_count,
+            schema_count=len(self._schemas),
+            channel_count=len(self._channels),
+            attachment_count=0,
+            metadata_count=len(self._metadata_indexes),
+            chunk_count=len(self._chunk_indexes),
+            message_start_time=self.start_ns or 0,
+            message_end_time=self.end_ns or 0,
+            channel_message_counts={
+                cid: self.topics[self._channels[cid - 1].topic].count for cid in self._first_message
+            },
+        )
+
+    def _summary(self, start: int) -> tuple[bytes, int]:
+        """The summary section at file offset `start` (schemas, channels, statistics, the
+        chunk, attachment and metadata indexes, then a SummaryOffset per group) and the file
+        offset of its first SummaryOffset."""
+        builder = RecordBuilder()
+        groups: list[SummaryOffset] = []
+        for opcode, records in (
+            (Opcode.SCHEMA, list(self._schemas.values())),
+            (Opcode.CHANNEL, self._channels),
+            (Opcode.STATISTICS, [self._statistics()]),
+            (Opcode.CHUNK_INDEX, self._chunk_indexes),
+            (Opcode.ATTACHMENT_INDEX, []),
+            (Opcode.METADATA_INDEX, self._metadata_indexes),
+        ):
+            group_start = builder.count
+            for r in records:
+                r.write(builder)
+            groups.append(SummaryOffset(opcode, start + group_start, builder.count - group_start))
+        offsets_start = start + builder.count
+        for g in groups:
+            g.write(builder)
+        return builder.end(), offsets_start
+
     def close(self) -> None:
-        """Write the rosbag2 metadata record, the MCAP summary and metadata.yaml."""
+        """Write the rosbag2 metadata record, the last chunk, the MCAP summary and
+        metadata.yaml (the records in the order `mcap.writer.Writer` gives them)."""
         if self._closed:
             return
         self._closed = True
         info = self.metadata()
-        self._writer.add_metadata(
-            "rosbag2",
-            {
-                "serialized_metadata": yaml.safe_dump(info, sort_keys=False),
-                "ROS_DISTRO": ROS_DISTRO,
-            },
+        f = self._file
+        meta = _record(
+            Metadata(
+                name="rosbag2",
+                metadata={
+                    "serialized_metadata": yaml.safe_dump(info, sort_keys=False),
+                    "ROS_DISTRO": ROS_DISTRO,
+                },
+            )
         )
-        self._writer.finish()
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
+        self._metadata_indexes.append(MetadataIndex(f.tell(), len(meta), "rosbag2"))
+        f.write(meta)
+        self._close_chunk()
+        f.write(_record(DataEnd(data_section_crc=0)))  # 0: no data section CRC
+        summary_start = f.tell()
+        summary, offsets_start = self._summary(summary_start)
+        # the footer's CRC covers the summary and the footer up to the CRC itself
+        footer = _record(Footer(summary_start, offsets_start, 0))[:-4]
+        crc = zlib.crc32(footer, zlib.crc32(summary))
+        f.write(summary)
+        f.write(footer + struct.pack("<I", crc))
+        f.write(MCAP_MAGIC)
+        f.flush()
+        os.fsync(f.fileno())
+        f.close()
         write_metadata_yaml(self.path, info)
