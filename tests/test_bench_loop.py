@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
 
-from dsgnav.steptime import StepTimes, read_breakdown
+from dsgnav.steptime import ENV, PROFILE_ENV, StepTimes, read_breakdown
 
 
 def _spin(ns: int) -> None:
@@ -42,13 +45,40 @@ def test_step_times_add_up_to_the_wall_time(tmp_path):
     assert parts == pytest.approx(b["total"], abs=0.01)
 
 
-def test_step_times_are_a_no_op_when_disabled(tmp_path):
-    t = StepTimes(None)
-    with t.phase("x"):
-        pass
-    t.step()
-    t.dump("role")
-    assert not t.enabled and t.steps == 0 and not list(tmp_path.iterdir())
+_NODE = """
+from dsgnav import steptime
+steptime.step()
+with steptime.phase("work"):
+    sum(range(10_000))
+steptime.step()
+steptime.dump("role")
+"""
+"""What a node process does with the module-level timer: two steps, one phase, dump."""
+
+
+def _node_process(cwd: Path, times: str | None, profile: str | None = None) -> None:
+    """Run `_NODE` in a fresh process from `cwd`, with the bench's environment variables
+    set as given (None: unset), as `dsgnav bench loop` launches the nodes."""
+    env = {k: v for k, v in os.environ.items() if k not in (ENV, PROFILE_ENV)}
+    env.update({k: v for k, v in ((ENV, times), (PROFILE_ENV, profile)) if v is not None})
+    cwd.mkdir()
+    subprocess.run([sys.executable, "-c", _NODE], cwd=cwd, env=env, check=True, timeout=60)
+
+
+def test_step_times_follow_the_environment_of_a_node_process(tmp_path):
+    """With DSGNAV_STEP_TIMES (and DSGNAV_PROFILE) naming folders, a process writes
+    ROLE.json (and ROLE.prof) there; unset or empty, it writes nothing anywhere."""
+    times, prof = tmp_path / "times", tmp_path / "prof"
+    _node_process(tmp_path / "on", str(times), str(prof))
+    assert sorted(p.name for p in times.iterdir()) == ["role.json"]
+    assert json.loads((times / "role.json").read_text())["steps"] == 1
+    assert {"work", "other", "wait", "total", "process_cpu"} == set(read_breakdown(times)["role"])
+    assert sorted(p.name for p in prof.iterdir()) == ["role.prof"]
+    for name, value in (("unset", None), ("empty", "")):
+        _node_process(tmp_path / name, value, str(prof / name))
+        assert not list((tmp_path / name).iterdir()), name  # not even in the working dir
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["empty", "on", "prof", "times", "unset"]
+    assert sorted(p.name for p in prof.iterdir()) == ["role.prof"]  # profile needs times too
 
 
 def test_relay_keeps_each_topics_message_nearest_its_mean_size(tmp_path):

@@ -3,6 +3,9 @@ penalty variant, unit feature scaling and the entropy schedule."""
 
 from __future__ import annotations
 
+import gc
+import weakref
+
 import numpy as np
 import pytest
 import torch
@@ -14,7 +17,7 @@ from dsgnav_lab.ppo import PPOConfig, entropy_coef_at
 from dsgnav_lab.synthetic import synthetic_observations
 from policy_node.gcn import batch_graphs
 from policy_node.model import NODE_CATEGORIES, POSITION_SCALE_M, GraphPolicy, ModelConfig
-from sim_node.scene import expand_scene_names
+from sim_node.scene import expand_scene_names, load_scene
 from sim_node.sim import SCENES_KEPT, OfficeSim, SimConfig
 
 
@@ -40,14 +43,20 @@ def test_scene_ranges_are_spelled_out_in_order() -> None:
 
 
 def _scene_sequence(cfg: EnvConfig, episodes: int) -> list[tuple[str, int]]:
-    """(scene, seed) of the first `episodes` episodes of vector env slot 0."""
+    """(scene, seed) of the first `episodes` episodes that vector env slot 0 plays, as its
+    simulator started them (each start read after the reset or the autoreset)."""
     venv = ObjectSearchVectorEnv(1, cfg)
-    venv.reset(seed=5)
-    out = [(venv.envs[0].scene_name, venv.envs[0].episode_seed)]
-    while len(out) < episodes:
-        _, info = venv._next_episode(0)
-        out.append((info["scene"], info["seed"]))
-    return out
+    _, infos = venv.reset(seed=5)
+    out: list[tuple[str, int]] = []
+    while True:
+        start = venv.envs[0].sim.episode
+        assert start is not None and start.seed == infos["episode_seed"][0]
+        out.append((start.scene, start.seed))
+        if len(out) == episodes:
+            return out
+        term = trunc = np.zeros(1, bool)
+        while not (term[0] or trunc[0]):  # turn in place until the step limit
+            _, _, term, trunc, infos = venv.step(np.array([1]))
 
 
 def test_scene_repeat_keeps_a_drawn_scene_for_k_episodes() -> None:
@@ -112,8 +121,19 @@ def test_entropy_schedule_is_linear_from_first_to_last_update() -> None:
 
 
 def test_a_simulator_keeps_only_its_latest_scenes() -> None:
+    """A simulator cycling through a pool of offices holds on to its last SCENES_KEPT
+    scenes only: once the process-wide scene cache lets go too, the older ones are freed
+    (a pool of 1,000 offices must not pile up in each environment)."""
     sim = OfficeSim(SimConfig(sensors=(), max_steps=5))
     names = [f"gen-{k}" for k in range(SCENES_KEPT + 2)]
+    held = []
     for n in names:
         sim.reset(n, 0)
-    assert list(sim._scenes) == names[-SCENES_KEPT:]
+        held.append(weakref.ref(sim.scene))
+    load_scene.cache_clear()  # now only the simulator can keep a scene alive
+    gc.collect()
+    alive = [ref() is not None for ref in held]
+    assert alive == [False] * 2 + [True] * SCENES_KEPT
+    again, fresh = sim.reset(names[0], 0), OfficeSim(sim.config).reset(names[0], 0)
+    assert (again.x, again.y, again.yaw) == (fresh.x, fresh.y, fresh.yaw)  # reloads alike
+    np.testing.assert_array_equal(again.target_positions, fresh.target_positions)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from dsgnav.config import ConfigError, from_dict, to_dict
+from dsgnav.config import ConfigError, from_dict, replace, to_dict
 from dsgnav_lab.ppo import (
     PPOConfig,
     RolloutBuffer,
@@ -15,9 +15,9 @@ from dsgnav_lab.ppo import (
     hyperparameter_table,
     learning_rate_at,
     make_optimizer,
-    ppo_config,
     ppo_update,
 )
+from dsgnav_lab.train_config import TrainConfig, train_config
 
 
 def test_gae_matches_hand_computation() -> None:
@@ -141,7 +141,7 @@ def test_collector_rejects_next_step_autoreset() -> None:
 
 def test_named_configs_and_validation() -> None:
     """`paper` carries the paper's numbers; configs round-trip through dsgnav.config."""
-    p = ppo_config("paper")
+    p = train_config("paper").ppo
     assert (p.learning_rate, p.batch_size, p.minibatch_size, p.update_epochs) == (
         1e-4,
         4096,
@@ -156,13 +156,26 @@ def test_named_configs_and_validation() -> None:
         25.0,
         0.01,
     )
-    assert from_dict(PPOConfig, to_dict(ppo_config("default"))) == ppo_config("default")
-    assert ppo_config("paper", seed=3).seed == 3
+    default = train_config("default").ppo
+    assert default == TrainConfig().ppo == PPOConfig()  # the field defaults are `default`
+    assert from_dict(PPOConfig, to_dict(default)) == default
+    assert replace(p, seed=3).seed == 3
     assert "|clip_coef|0.3|" in hyperparameter_table(p).splitlines()
-    with pytest.raises(ValueError, match="unknown PPO config"):
-        ppo_config("fast")
+    with pytest.raises(ConfigError, match="neither a preset"):
+        train_config("fast")
     with pytest.raises(ConfigError, match="num_envs"):
         from_dict(PPOConfig, {"batch_size": 100, "num_envs": 8})
+
+
+def test_each_train_config_owns_its_ppo_config() -> None:
+    """Changing one run's PPO config in place changes neither another run's nor a preset."""
+    a, b = TrainConfig(), TrainConfig()
+    a.ppo.learning_rate = 1.0
+    assert b.ppo.learning_rate == PPOConfig().learning_rate
+    assert TrainConfig().ppo.learning_rate == PPOConfig().learning_rate
+    paper = train_config("paper")
+    paper.ppo.seed = 7
+    assert train_config("paper").ppo.seed == 0
 
 
 def test_linear_learning_rate_anneal() -> None:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -67,26 +69,57 @@ def test_bad_scene_name_is_a_cli_error(tmp_path):
         _run(["scene", "list", "--generator", "0"])
 
 
+def _bench_sim(capsys, steps: int, render_steps: int, repeats: int) -> dict:
+    """`dsgnav bench sim --json` in office-1 through the parser: its last line, parsed."""
+    argv = ["bench", "sim", "--json", "--scene", "office-1", "--steps", str(steps)]
+    argv += ["--render-steps", str(render_steps), "--repeats", str(repeats)]
+    assert _run(argv) == 0
+    return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+
+
 def test_bench_sim_prints_json_last(capsys):
-    """bench sim prints one JSON line last with both rates."""
-    assert (
-        _run(
-            [
-                "bench",
-                "sim",
-                "--json",
-                "--steps",
-                "500",
-                "--render-steps",
-                "50",
-                "--repeats",
-                "1",
-                "--scene",
-                "office-1",
-            ]
-        )
-        == 0
-    )
-    last = capsys.readouterr().out.strip().splitlines()[-1]
-    r = json.loads(last)
-    assert r["steps_per_s"] > 0 and r["steps_per_s_render"] > 0
+    """bench sim prints one JSON line last: what was asked, finite rates, and the derived
+    fields (us per step, the goals' verdict) consistent with them."""
+    r = _bench_sim(capsys, 500, 50, 1)
+    assert (r["scene"], r["steps"], r["render_steps"], r["repeats"]) == ("office-1", 500, 50, 1)
+    for rate, us in (("steps_per_s", "us_per_step"), ("steps_per_s_render", "us_per_step_render")):
+        assert math.isfinite(r[rate]) and r[rate] > 0, r
+        assert r[us] == pytest.approx(1e6 / r[rate], rel=1e-3), r
+    goals = (r["goal_steps_per_s"], r["goal_steps_per_s_render"])
+    want = r["steps_per_s"] >= goals[0] and r["steps_per_s_render"] >= goals[1]
+    assert r["meets_goals"] is want
+
+
+def test_bench_sim_rates_are_the_steps_over_their_time(capsys, monkeypatch):
+    """Under a clock that moves only when the simulator steps (40 us) or renders (960 us),
+    the bench reports exactly 25,000 and 1,000 steps/s, times the steps it was asked for,
+    and renders in (only) the rendered run: a bench that skips the rendering, miscounts
+    steps or times the wrong span reports other numbers, whatever the machine's load."""
+    from dsgnav_lab.bench import sim as bench_sim
+    from sim_node.sim import OfficeSim
+
+    clock = {"us": 0, "steps": 0, "renders": 0}
+    reads: list[tuple[int, int]] = []  # (steps, renders) so far at each clock read
+
+    def costing(method, count: str, us: int):
+        def timed(self, *args, **kwargs):
+            clock["us"] += us
+            clock[count] += 1
+            return method(self, *args, **kwargs)
+
+        return timed
+
+    def perf_counter() -> float:
+        reads.append((clock["steps"], clock["renders"]))
+        return clock["us"] / 1e6
+
+    monkeypatch.setattr(OfficeSim, "step", costing(OfficeSim.step, "steps", 40))
+    monkeypatch.setattr(OfficeSim, "render", costing(OfficeSim.render, "renders", 960))
+    monkeypatch.setattr(bench_sim, "time", SimpleNamespace(perf_counter=perf_counter))
+    r = _bench_sim(capsys, 300, 40, 2)
+    assert (r["steps_per_s"], r["us_per_step"]) == (25_000.0, 40.0)
+    assert (r["steps_per_s_render"], r["us_per_step_render"]) == (1_000.0, 1_000.0)
+    assert r["scene_load_s"] == 0.0 and r["meets_goals"] is False
+    # the timed spans, between consecutive clock reads: per repeat 300 plain, 40 rendered
+    spans = [(b[0] - a[0], b[1] - a[1]) for a, b in zip(reads[::2], reads[1::2], strict=True)]
+    assert spans[-4:] == [(300, 0), (40, 40)] * 2, spans

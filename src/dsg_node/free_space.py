@@ -16,25 +16,10 @@ and y in [oy + r*res, oy + (r+1)*res). Points outside the grid read `OUTSIDE_DIS
 
 from __future__ import annotations
 
-from typing import Protocol
-
 import numpy as np
 from numba import njit
 
 OUTSIDE_DISTANCE = -1.0  # metres: what a query outside the grid reads
-
-
-class FreeSpace(Protocol):
-    """What the DSG sources and the observation need to know about free space."""
-
-    def distance(self, xy: np.ndarray) -> np.ndarray:
-        """Signed distance to the nearest obstacle at points xy float[M, 2] -> float32[M]
-        (compare it with a threshold in float32: `d > np.float32(t)`)."""
-        ...
-
-    def segment_free(self, a: np.ndarray, b: np.ndarray, threshold: float) -> np.ndarray:
-        """bool[M]: every Bresenham cell from a[m] to b[m] has distance > threshold."""
-        ...
 
 
 @njit(cache=True)
@@ -174,12 +159,15 @@ class EsdfFreeSpace:
         return cls(dist, resolution, origin)
 
     def distance(self, xy: np.ndarray) -> np.ndarray:
+        """Signed distance to the nearest obstacle at points xy float[M, 2] -> float32[M]
+        (compare it with a threshold in float32: `d > np.float32(t)`)."""
         xy = np.ascontiguousarray(np.atleast_2d(xy)[:, :2], dtype=np.float64)
         out = np.empty(xy.shape[0], dtype=np.float32)
         _distance_at(self.esdf, self.resolution, *self.origin, xy, out)
         return out
 
     def segment_free(self, a: np.ndarray, b: np.ndarray, threshold: float) -> np.ndarray:
+        """bool[M]: every Bresenham cell from a[m] to b[m] has distance > threshold."""
         a = np.atleast_2d(a)[:, :2]
         b = np.atleast_2d(b)[:, :2]
         a, b = np.broadcast_arrays(a, b)

@@ -64,8 +64,3 @@ TARGET_ROOM_CLASS_IDS: tuple[int, ...] = tuple(CLASS_IDS[n] for n in TARGET_ROOM
 def class_id(name: str) -> int:
     """The class id of one of our class names; `unknown` (0) for anything else."""
     return CLASS_IDS.get(name, UNKNOWN_ID)
-
-
-def class_name(label: int) -> str:
-    """The name of a class id; `unknown` for ids outside the table."""
-    return CLASS_NAMES[label] if 0 <= label < len(CLASS_NAMES) else UNKNOWN

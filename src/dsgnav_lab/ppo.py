@@ -148,13 +148,6 @@ PPO_CONFIGS: dict[str, PPOConfig] = {
 }
 
 
-def ppo_config(name: str, **overrides: Any) -> PPOConfig:
-    """A named config (`paper`, `default`) with field overrides."""
-    if name not in PPO_CONFIGS:
-        raise ValueError(f"unknown PPO config {name!r} (known: {', '.join(PPO_CONFIGS)})")
-    return replace(PPO_CONFIGS[name], **overrides)
-
-
 def hyperparameter_table(config: PPOConfig) -> str:
     """The config as a markdown table, logged once as TensorBoard text."""
     rows = "\n".join(f"|{k}|{v}|" for k, v in to_dict(config).items())

@@ -44,7 +44,7 @@ class BCConfig:
 class TrainConfig:
     """Everything one training run needs (a YAML file of these fields, or a preset name)."""
 
-    ppo: PPOConfig = field(default_factory=lambda: PPO_CONFIGS["default"])
+    ppo: PPOConfig = field(default_factory=lambda: _preset("default"))
     """PPO hyperparameters (presets: `paper`, `default`)."""
     model: ModelConfig = field(default_factory=ModelConfig)
     """The GNN (defaults: the paper's network)."""
@@ -61,10 +61,16 @@ class TrainConfig:
     """Behaviour cloning for `dsgnav train CONFIG --offline FILE` (dsgnav_lab.offline)."""
 
 
+def _preset(name: str) -> PPOConfig:
+    """A copy of a PPO preset: each run owns its config, so changing one run's `ppo`
+    changes neither another run's nor the preset itself."""
+    return replace(PPO_CONFIGS[name])
+
+
 def train_config(spec: str) -> TrainConfig:
     """A preset name (`paper`, `default`) or the path of a TrainConfig YAML file."""
     if spec in PPO_CONFIGS:
-        return TrainConfig(ppo=PPO_CONFIGS[spec])
+        return TrainConfig(ppo=_preset(spec))
     if not Path(spec).is_file():
         raise ConfigError(f"{spec}: neither a preset ({', '.join(PPO_CONFIGS)}) nor a config file")
     return load_yaml(TrainConfig, spec)
