@@ -20,11 +20,11 @@ from policy_node.policies import (
     CheckpointError,
     GnnPolicy,
     load_checkpoint,
-    make_policy,
     policy_rng,
     sample_action,
     save_checkpoint,
 )
+from policy_node.spec import PolicySpecError, resolve_policy
 from sim_node.sim import SimConfig
 
 BIN = Path(sys.executable).parent
@@ -87,8 +87,8 @@ def test_policy_sampling_is_seeded():
 def test_run_episodes_batched_equals_single_for_scripted():
     """Scripted policies give the same episodes whatever --num-envs is."""
     seeds = [episode_seed(2, i) for i in range(3)]
-    one = run_episodes(lambda: make_policy("bump"), "office-1", seeds, SHORT, num_envs=1)
-    many = run_episodes(lambda: make_policy("bump"), "office-1", seeds, SHORT, num_envs=3)
+    one = run_episodes(resolve_policy("bump").make, "office-1", seeds, SHORT, num_envs=1)
+    many = run_episodes(resolve_policy("bump").make, "office-1", seeds, SHORT, num_envs=3)
     assert [r.actions for r in one] == [r.actions for r in many]
     assert [r.metrics for r in one] == [r.metrics for r in many]
     report = evaluation_report("bump", one)
@@ -120,9 +120,11 @@ def test_checkpoint_round_trip_and_refusals(tmp_path):
     bad.write_bytes(b"not a checkpoint")
     with pytest.raises(CheckpointError, match="not a readable checkpoint"):
         load_checkpoint(bad)
-    with pytest.raises(CheckpointError, match="neither a policy name"):
-        make_policy(str(tmp_path / "missing.pt"))
-    assert isinstance(make_policy(str(path)), GnnPolicy)
+    with pytest.raises(PolicySpecError, match="neither a policy name"):
+        resolve_policy(str(tmp_path / "missing.pt"))
+    with pytest.raises(PolicySpecError, match="a directory, not a checkpoint file"):
+        resolve_policy(str(tmp_path))
+    assert isinstance(resolve_policy(str(path)).make(), GnnPolicy)
 
 
 def test_eval_cli_writes_report_and_rejects_bad_input(tmp_path):
@@ -169,7 +171,7 @@ def test_eval_of_a_checkpoint_names_its_training_generator(tmp_path, capsys):
     """`dsgnav eval` of a checkpoint writes the version it was trained on beside the one it
     ran under, with one stderr note when they differ (none when they agree)."""
     from dsgnav_lab.cli import build_parser
-    from dsgnav_lab.cli.options import note_generator
+    from dsgnav_lab.evaluate import generator_note
 
     ck, out = tmp_path / "old.pt", tmp_path / "r.json"
     save_checkpoint(ck, GraphPolicy(ModelConfig()), ObservationConfig())  # old: version 1
@@ -182,9 +184,8 @@ def test_eval_of_a_checkpoint_names_its_training_generator(tmp_path, capsys):
     assert err.count("trained on generator version 1, evaluated on version 2") == 1
     settings = json.loads(out.read_text())["settings"]
     assert (settings["generator"], settings["trained_on_generator"]) == (2, 1)
-    note_generator(1, 1)
-    note_generator(None, 2)  # a named policy was trained on nothing
-    assert capsys.readouterr().err == ""
+    assert generator_note(1, 1) is None
+    assert generator_note(None, 2) is None  # a named policy was trained on nothing
 
 
 def test_train_smoke_and_resume(tmp_path):

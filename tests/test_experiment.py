@@ -24,6 +24,8 @@ import torch
 
 from dsgnav_lab import experiment, stats
 from dsgnav_lab.cli import main
+from dsgnav_lab.experiment import runner
+from dsgnav_lab.experiment.report import row_name
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -243,14 +245,14 @@ def test_adopts_an_exported_training_and_evaluates_it_as_trained(
         "which is not there"
     ]
 
-    real = experiment.run_job
+    real = runner.run_job
 
     def no_training(job_dir: Path, quiet: bool = False) -> dict:
         meta = json.loads((job_dir / "job.json").read_text())
         assert meta["kind"] == "eval", "an adopted run was trained"
         return real(job_dir, quiet)
 
-    monkeypatch.setattr(experiment, "run_job", no_training)
+    monkeypatch.setattr(runner, "run_job", no_training)
     assert main([*args, "--adopt", str(models), "--quiet"]) == 0
     err = capsys.readouterr().err
     assert f"experiment: adopted {models / 'b' / 'seed1'} (uncommitted) as train b-seed1" in err
@@ -296,7 +298,8 @@ def test_an_adopted_trainings_checkpoint_row_is_adopted_from_its_report(
     is there to be adopted too (a previous clone's export at the same paths)."""
     import shutil
 
-    from dsgnav_lab.cli.eval import evaluate
+    from dsgnav_lab.evaluate import evaluate
+    from policy_node.spec import resolve_policy
 
     source = tmp_path / "source"
     for k in (0, 1):
@@ -327,7 +330,9 @@ def test_an_adopted_trainings_checkpoint_row_is_adopted_from_its_report(
     first = experiment.plan(str(made["spec"]), made["runs"])
     for k in (0, 1):  # the reports of checkpoint.pt as a clone at these paths wrote them
         ckpt = first.trains[("b", k)].dir / "checkpoint.pt"
-        report = evaluate(str(ckpt), ["office-5"], episodes=2, num_envs=2, quiet=True)
+        report = evaluate(
+            resolve_policy(str(ckpt)), ["office-5"], episodes=2, num_envs=2, quiet=True
+        )
         report["policy"] = p.rows[0].evals[k].work["policy"]
         p.rows[0].evals[k].export.parent.mkdir(exist_ok=True)
         p.rows[0].evals[k].export.write_text(json.dumps(report))
@@ -380,11 +385,14 @@ def test_difference_ci_counts_the_spread_over_training_seeds() -> None:
 
 
 def test_the_eval_json_is_what_dsgnav_eval_writes(made: dict) -> None:
-    from dsgnav_lab.cli.eval import evaluate
+    from dsgnav_lab.evaluate import evaluate
+    from policy_node.spec import resolve_policy
 
     job = experiment.plan(str(made["spec"]), made["runs"]).rows[2].evals[None]
     cached = json.loads((job.dir / "eval.json").read_text())
-    fresh = evaluate("random", ["office-5", "office-6"], episodes=1, seed=0, quiet=True)
+    fresh = evaluate(
+        resolve_policy("random"), ["office-5", "office-6"], episodes=1, seed=0, quiet=True
+    )
     assert cached == json.loads(json.dumps(fresh))
 
 
@@ -416,7 +424,7 @@ def test_a_checkpoint_weights_row_evaluates_the_runs_checkpoint(made: dict) -> N
 
 def test_second_call_trains_and_evaluates_nothing(made: dict, monkeypatch, capsys) -> None:
     calls = []
-    monkeypatch.setattr(experiment, "run_job", lambda *a, **k: calls.append(a))
+    monkeypatch.setattr(runner, "run_job", lambda *a, **k: calls.append(a))
     before = (made["results"] / "tiny.json").read_text()
     assert main([*made["args"], "--quiet"]) == 0
     assert calls == []
@@ -552,11 +560,12 @@ def test_every_committed_training_is_exported() -> None:
 
 
 def test_evaluations_run_as_soon_as_their_trainings_are_done(tmp_path: Path, monkeypatch) -> None:
-    from dsgnav_lab.experiment import _results_first, plan
+    from dsgnav_lab.experiment import plan
+    from dsgnav_lab.experiment.runner import results_first
 
     monkeypatch.chdir(REPO)
     jobs = plan("ablations", tmp_path).jobs
-    order = [f"{j.kind} {j.name}" for j in _results_first(jobs)]
+    order = [f"{j.kind} {j.name}" for j in results_first(jobs)]
     assert sorted(order) == sorted(f"{j.kind} {j.name}" for j in jobs)
     assert order[:2] == ["eval explorer", "eval sweeper"]  # need no training
     assert order[2:8] == [
@@ -661,9 +670,9 @@ def test_parallel_jobs_count_a_trainings_threads(tmp_path: Path, monkeypatch) ->
             self.returncode = 0
             return 0
 
-    monkeypatch.setattr(experiment.subprocess, "Popen", Proc)
-    todo = experiment._results_first(p.jobs)
-    assert experiment._run_parallel(p, todo, 2, quiet=True) == []
+    monkeypatch.setattr(runner.subprocess, "Popen", Proc)
+    todo = runner.results_first(p.jobs)
+    assert runner.run_jobs(p, todo, runner.SubprocessBackend(2), quiet=True) == []
     cpus = {"r": 1, "thin-seed0": 1, "thin-seed1": 1, "wide-seed0": 2}
     assert {n for live in starts for n in live} == set(cpus)  # every job ran
     assert all(sum(cpus[n] for n in live) <= 2 for live in starts), starts
@@ -730,7 +739,7 @@ def test_adopts_a_matching_report_and_exports_it(
     def no_run(*a, **k):
         raise AssertionError("an adopted evaluation was run")
 
-    monkeypatch.setattr(experiment, "run_job", no_run)
+    monkeypatch.setattr(runner, "run_job", no_run)
     assert main([*args, *adopt, "--quiet"]) == 0
     err = capsys.readouterr().err
     assert f"experiment: adopted {report} (uncommitted) as eval r\n" in err
@@ -829,10 +838,10 @@ def test_a_new_field_at_its_neutral_value_keeps_the_cached_key(tmp_path: Path) -
 
 
 def test_a_privileged_row_is_labelled_so_once() -> None:
-    assert experiment._name({"label": "sweeper", "privileged": True}) == "sweeper (privileged)"
+    assert row_name({"label": "sweeper", "privileged": True}) == "sweeper (privileged)"
     spec_says = {"label": "sweeper (privileged)", "privileged": True}
-    assert experiment._name(spec_says) == "sweeper (privileged)"
-    assert experiment._name({"label": "explorer", "privileged": False}) == "explorer"
+    assert row_name(spec_says) == "sweeper (privileged)"
+    assert row_name({"label": "explorer", "privileged": False}) == "explorer"
 
 
 def test_a_run_without_the_action_layer_is_estimated_as_unpruned(tmp_path: Path) -> None:

@@ -134,3 +134,19 @@ def test_cycle_finder_finds_a_cycle() -> None:
     graph.add_import(importer="a.y", imported="a.x")
     graph.add_import(importer="a.y", imported="a.z")
     assert _cycles(graph) == [["a.x", "a.y"]]
+
+
+def test_the_architecture_page_names_every_module_of_the_lab() -> None:
+    """docs/architecture.md lists what `dsgnav_lab` holds module by module: each of its
+    top-level modules and sub-packages appears in that row, so a new one is placed on the
+    page when it is written (the page had lost six)."""
+    page = (SRC.parent / "docs" / "architecture.md").read_text()
+    row = next(line for line in page.splitlines() if line.startswith("| 4 | `dsgnav_lab` |"))
+    names = {
+        p.stem if p.is_file() else p.name
+        for p in (SRC / "dsgnav_lab").iterdir()
+        if (p.suffix == ".py" and p.stem != "__init__") or (p / "__init__.py").is_file()
+    }
+    assert "experiment" in names and "cli" in names
+    missing = sorted(n for n in names if f"`{n}" not in row)
+    assert not missing, f"docs/architecture.md's dsgnav_lab row does not name {missing}"

@@ -18,7 +18,8 @@ from dsgnav_lab.evaluate import episode_seed, run_episodes
 from dsgnav_lab.node_graph import RunSpec, run_node_graph
 from dsgnav_lab.stats import DIAGNOSTICS, METRICS
 from policy_node.model import GraphPolicy, ModelConfig
-from policy_node.policies import make_policy, save_checkpoint
+from policy_node.policies import save_checkpoint
+from policy_node.spec import resolve_policy
 from sim_node.sim import SimConfig
 
 pytestmark = pytest.mark.ros
@@ -106,13 +107,14 @@ def test_run_equals_in_process_for_a_gnn_checkpoint(tmp_path):
     ck = tmp_path / "gnn.pt"
     save_checkpoint(ck, GraphPolicy(ModelConfig()), ObservationConfig())
     sim_params = {"max_steps": 150}
+    policy = resolve_policy(str(ck))
     spec = RunSpec(
-        policy=str(ck), scene="office-2", episodes=2, seed=7, extra_params={"sim_node": sim_params}
+        policy=policy, scene="office-2", episodes=2, seed=7, extra_params={"sim_node": sim_params}
     )
     ros = run_node_graph(spec)
     env = EnvConfig(scenes=("office-2",), sim=SimConfig(sensors=(), max_steps=150))
     seeds = [episode_seed(7, i) for i in range(2)]
-    local = run_episodes(lambda: make_policy(str(ck)), "office-2", seeds, env, num_envs=1)
+    local = run_episodes(policy.make, "office-2", seeds, env, num_envs=1)
     assert [r.actions for r in ros] == [r.actions for r in local]
     assert [r.metrics for r in ros] == [r.metrics for r in local]
     assert len(set(ros[0].actions)) > 1  # sampled, not a constant
@@ -132,18 +134,15 @@ def test_run_equals_in_process_for_an_image_policy(tmp_path):
         ck, AtariNetGRUPolicy(VisuomotorConfig(inputs="esdf")), ObservationConfig(), half=True
     )
     sim_params = {"max_steps": 120}
+    policy = resolve_policy(str(ck))
+    assert policy.visual == "esdf"
     spec = RunSpec(
-        policy=str(ck),
-        scene="office-2",
-        episodes=2,
-        seed=7,
-        visual="esdf",
-        extra_params={"sim_node": sim_params},
+        policy=policy, scene="office-2", episodes=2, seed=7, extra_params={"sim_node": sim_params}
     )
     ros = run_node_graph(spec)
     env = EnvConfig(scenes=("office-2",), sim=SimConfig(sensors=(), max_steps=120), visual="esdf")
     seeds = [episode_seed(7, i) for i in range(2)]
-    local = run_episodes(lambda: make_policy(str(ck)), "office-2", seeds, env, num_envs=1)
+    local = run_episodes(policy.make, "office-2", seeds, env, num_envs=1)
     assert [r.actions for r in ros] == [r.actions for r in local]
     assert [r.metrics for r in ros] == [r.metrics for r in local]
     assert len(set(ros[0].actions)) > 1  # sampled, not a constant

@@ -21,6 +21,7 @@ from dsgnav_lab.offline import (
 )
 from dsgnav_lab.train_config import BCConfig
 from policy_node.explorer import ExplorerPolicy
+from policy_node.spec import resolve_policy
 from record_node.definitions import qos_profiles
 from record_node.writer import BagWriter
 from sim_node.sim import SimConfig
@@ -35,7 +36,7 @@ def recording(tmp_path_factory) -> tuple[Path, list]:
     bag = tmp_path_factory.mktemp("offline") / "bag"
     records = run_node_graph(
         RunSpec(
-            policy="explorer",
+            policy=resolve_policy("explorer"),
             scene=SCENE,
             episodes=1,
             seed=SEED,
@@ -206,10 +207,12 @@ def test_trajectories_replayed_from_an_eval_report_match_its_metrics(tmp_path, c
     file that is no report is one line."""
     import json
 
-    from dsgnav_lab.cli.eval import evaluate
+    from dsgnav_lab.evaluate import evaluate
     from dsgnav_lab.figures.trajectory import report_trajectories
 
-    report = evaluate("bump", ["office-5", "office-6"], episodes=1, seed=3, quiet=True)
+    report = evaluate(
+        resolve_policy("bump"), ["office-5", "office-6"], episodes=1, seed=3, quiet=True
+    )
     path = tmp_path / "bump.json"
     path.write_text(json.dumps(report))
     trs = report_trajectories(path, [0, 1], "bump")

@@ -6,18 +6,13 @@ import numpy as np
 import pytest
 
 from dsgnav.actions import Action
-from policy_node.baselines import (
-    BumpConfig,
-    BumpPolicy,
-    Policy,
-    RandomPolicy,
-    make_baseline,
-)
+from policy_node.baselines import BumpConfig, BumpPolicy, Policy, RandomPolicy
+from policy_node.spec import PolicySpecError, resolve_policy
 
 
 def test_random_policy_uses_only_the_given_rng() -> None:
     """Same seed, same actions; all three actions occur about equally often."""
-    p = make_baseline("random")
+    p = resolve_policy("random").make()
     assert isinstance(p, Policy) and isinstance(p, RandomPolicy)
     p.reset(0)
     a = [p.act(None, np.random.default_rng(5)) for _ in range(3)]
@@ -58,8 +53,8 @@ def test_bump_reset_clears_a_pending_turn() -> None:
 
 def test_unknown_baseline_and_bad_config() -> None:
     """Unknown names and impossible turn ranges are refused with a clear message."""
-    with pytest.raises(ValueError, match="unknown baseline"):
-        make_baseline("explorer2")
+    with pytest.raises(PolicySpecError, match="neither a policy name"):
+        resolve_policy("explorer2")
     with pytest.raises(ValueError, match="min_turns"):
         BumpConfig(min_turns=5, max_turns=2)
 

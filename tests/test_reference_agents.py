@@ -11,10 +11,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from dsgnav_lab.agents import build_policy
 from dsgnav_lab.env import EnvConfig
 from dsgnav_lab.evaluate import run_episodes
-from dsgnav_lab.reference import PRIVILEGED, disc_gain, make_reference
-from policy_node.policies import make_policy, policy_rng
+from dsgnav_lab.reference import AGENTS, disc_gain, make_reference
+from policy_node.policies import policy_rng
+from policy_node.spec import PRIVILEGED, PolicySpecError, resolve_policy
 from sim_node.sim import OfficeSim, SimConfig
 
 
@@ -48,7 +50,7 @@ def test_oracle_beats_the_sweeper_which_beats_random_on_the_same_seeds():
         for s in range(3):
             _episode(sim, agent, "office-5", s)
             found[name][s] = sim.metrics.targets_found
-    rand = make_policy("random")
+    rand = resolve_policy("random").make()
     found["random"] = []
     for s in range(3):
         sim.reset("office-5", s)
@@ -78,13 +80,8 @@ def test_sweeper_covers_at_least_as_much_target_floor_as_the_explorer():
     seeds = [0, 1]
     cov = {}
     for name in ("sweeper", "explorer"):
-
-        def make(n=name):
-            return make_reference(n) if n in PRIVILEGED else make_policy(n)
-
-        obs_cfg = getattr(make(), "observation_config", None)
-        env_cfg = cfg if obs_cfg is None else EnvConfig(cfg.scenes, cfg.sim, obs_cfg)
-        recs = run_episodes(make, "office-5", seeds, env_cfg)
+        make, obs_cfg = build_policy(resolve_policy(name), False, {})
+        recs = run_episodes(make, "office-5", seeds, EnvConfig(cfg.scenes, cfg.sim, obs_cfg))
         cov[name] = [r.metrics["target_floor_covered_pct"] for r in recs]
     for s, (a, b) in enumerate(zip(cov["sweeper"], cov["explorer"], strict=True)):
         assert a >= b, f"seed {seeds[s]}: sweeper {a:.1f}% < explorer {b:.1f}%"
@@ -93,9 +90,12 @@ def test_sweeper_covers_at_least_as_much_target_floor_as_the_explorer():
 def test_privileged_agents_are_refused_where_a_robot_would_run_them(capsys):
     from dsgnav_lab.cli import main
 
+    assert tuple(AGENTS) == PRIVILEGED  # every privileged name has its agent, and no other
     for name in PRIVILEGED:
-        with pytest.raises(ValueError, match="privileged"):
-            make_policy(name)  # what policy_node builds its policy with
+        spec = resolve_policy(name)
+        assert spec.privileged and not spec.learned
+        with pytest.raises(PolicySpecError, match="privileged"):
+            spec.make()  # what policy_node builds its policy with
     assert main(["run", "--policy", "oracle"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "privileged" in err[0] and "dsgnav eval" in err[0]

@@ -37,17 +37,17 @@ SIM_TOPICS = ("odom", "esdf/slice", "episode/info", "episode/status", "dsg/groun
 
 
 def _spec(bag: Path | None = None) -> RunSpec:
-    from policy_node.policies import make_policy, required_observation
+    from policy_node.spec import resolve_policy
 
-    obs = required_observation(make_policy("explorer"))  # as `dsgnav run` configures it
+    policy = resolve_policy("explorer")
     return RunSpec(
-        policy="explorer",
+        policy=policy,
         scene="office-5",
         generator=1,  # not the default: the launcher must pass it on to sim_node
         episodes=1,
         seed=4,
         record=bag,
-        observation=obs,
+        observation=policy.observation,  # as `dsgnav run` configures it
         extra_params={"sim_node": {"max_steps": MAX_STEPS}},
     )
 

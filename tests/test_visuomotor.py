@@ -117,7 +117,8 @@ def test_one_recurrent_ppo_update_on_the_esdf_baseline() -> None:
 
 def test_image_checkpoint_round_trip_in_float16_and_the_policy_keeps_its_state(tmp_path) -> None:
     from dsg_node.observation import ObservationConfig
-    from policy_node.policies import ImagePolicy, load_checkpoint, make_policy, save_checkpoint
+    from policy_node.policies import ImagePolicy, load_checkpoint, save_checkpoint
+    from policy_node.spec import PolicyKind, resolve_policy
 
     torch.manual_seed(0)
     model = AtariNetGRUPolicy(VisuomotorConfig(inputs="esdf"))
@@ -134,7 +135,9 @@ def test_image_checkpoint_round_trip_in_float16_and_the_policy_keeps_its_state(t
     ):
         assert b.dtype == a.dtype, name  # loads as float32
         torch.testing.assert_close(b, a.half().to(a.dtype), rtol=0, atol=0)
-    policy = make_policy(str(tmp_path / "f16.pt"))
+    spec = resolve_policy(str(tmp_path / "f16.pt"))
+    assert spec.kind is PolicyKind.IMAGE and spec.visual == "esdf" and spec.observation is None
+    policy = spec.make()
     assert isinstance(policy, ImagePolicy) and policy.visual == "esdf"
     sim = OfficeSim(SimConfig(generator=2))
     sim.reset("office-1", 0)
@@ -154,7 +157,8 @@ def test_image_evaluation_decides_for_its_environments_in_one_forward_pass(tmp_p
     forward pass per step for all of them, the same episodes as --num-envs 1."""
     from dsg_node.observation import ObservationConfig
     from dsgnav_lab.evaluate import episode_seed, run_episodes
-    from policy_node.policies import ImagePolicy, make_policy, save_checkpoint
+    from policy_node.policies import ImagePolicy, save_checkpoint
+    from policy_node.spec import resolve_policy
 
     torch.manual_seed(0)
     model = AtariNetGRUPolicy(VisuomotorConfig(inputs="esdf", cnn_dtype="bfloat16"))
@@ -164,7 +168,7 @@ def test_image_evaluation_decides_for_its_environments_in_one_forward_pass(tmp_p
     forwards = []
 
     def make() -> ImagePolicy:
-        policy = make_policy(str(tmp_path / "esdf.pt"))
+        policy = resolve_policy(str(tmp_path / "esdf.pt")).make()
         memory = policy.model.memory
         policy.model.memory = lambda x, *a: forwards.append(len(x)) or memory(x, *a)
         return policy
@@ -178,7 +182,7 @@ def test_image_evaluation_decides_for_its_environments_in_one_forward_pass(tmp_p
     assert [r.metrics for r in one] == [r.metrics for r in many]
 
     # each slot keeps its own state: a group of two equals each alone
-    a = make_policy(str(tmp_path / "esdf.pt"))
+    a = resolve_policy(str(tmp_path / "esdf.pt")).make()
     b, solo_a, solo_b = a.sibling(), a.sibling(), a.sibling()
     sim = OfficeSim(SimConfig(generator=2))
     obs = []
@@ -193,7 +197,9 @@ def test_image_evaluation_decides_for_its_environments_in_one_forward_pass(tmp_p
     torch.testing.assert_close(b.state, solo_b.state, atol=1e-3, rtol=0)
     assert not torch.allclose(a.state, b.state)
     with pytest.raises(ValueError, match="share one network"):
-        ImagePolicy.act_group([a, make_policy(str(tmp_path / "esdf.pt"))], obs, [None, None])
+        ImagePolicy.act_group(
+            [a, resolve_policy(str(tmp_path / "esdf.pt")).make()], obs, [None, None]
+        )
 
 
 def test_a_gcn_checkpoint_cannot_warm_start_an_image_run(tmp_path) -> None:

@@ -111,6 +111,50 @@ class ObservationConfig:
             raise ValueError("reveal_fov_deg must be in (0, 360]")
 
 
+OBS_FLAGS = {
+    "no_hierarchy": "places only: no objects or rooms (No Hierarchy)",
+    "no_memory": "only what is visible now, no visited flag (No Memory)",
+    "no_occlusion_check": "action-layer edges without free-space checks (No Occ. Check)",
+    "no_action_layer": "no action nodes (No Action Layer; needs a mean_pool policy)",
+}
+"""The switches of the paper's ablations, as `ObservationConfig` fields: name -> what it does."""
+OBS_VALUES = {
+    "position_noise_sd": ("per-node position noise SD, m (noise study: 0.5 .. 2)", 0.0, math.inf),
+    "label_corruption": ("fraction of object/room labels corrupted (0 .. 1)", 0.0, 1.0),
+    "delayed_rooms": (
+        "a room appears once this fraction of its places was seen (paper: 0.5)",
+        0.0,
+        1.0,
+    ),
+    "reveal_fov_deg": ("reveal field of view, deg (default 90)", 0.0, 360.0),
+    "max_range": ("reveal range limit, m (0 = none)", 0.0, math.inf),
+}
+"""The noise and reveal settings of the paper's studies: name -> (what it does, lowest,
+highest); `reveal_fov_deg` excludes its lowest (a field of view of 0 sees nothing)."""
+_OPEN_BELOW = ("reveal_fov_deg",)
+
+
+def check_override(name: str, value: object) -> None:
+    """One observation override of a command line or an experiment row, checked where it
+    is given (ObservationConfig would take a negative noise SD or range as a silent no-op):
+    ValueError naming what is wrong, without the name (the caller says which flag or key)."""
+    if name in OBS_FLAGS:
+        if not isinstance(value, bool):
+            raise ValueError(f"expected true/false, got {value!r}")
+        return
+    if name not in OBS_VALUES:
+        raise ValueError(f"unknown (known: {', '.join([*OBS_FLAGS, *OBS_VALUES])})")
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise ValueError(f"expected a number, got {value!r}")
+    _, lo, hi = OBS_VALUES[name]
+    low_ok = value > lo if name in _OPEN_BELOW else value >= lo
+    if not (low_ok and value <= hi):
+        if math.isinf(hi):
+            raise ValueError(f"must be >= {lo:g}, got {value}")
+        bracket = "(" if name in _OPEN_BELOW else "["
+        raise ValueError(f"must be in {bracket}{lo:g}, {hi:g}], got {value}")
+
+
 @dataclass
 class GraphObservation:
     """One step's graph observation (docs/interfaces.md; the ROS message mirrors it)."""

@@ -8,8 +8,10 @@ the rename.
 
 from __future__ import annotations
 
+import json
 import os
 from pathlib import Path
+from typing import Any
 
 
 def current_umask() -> int:
@@ -46,3 +48,17 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def write_json_atomic(path: str | Path, obj: Any) -> None:
+    """`obj` as JSON (indent 1) by `write_bytes_atomic`: a reader sees the old file or the
+    new one, never half."""
+    write_bytes_atomic(path, json.dumps(obj, indent=1).encode())
+
+
+def read_json(path: str | Path) -> Any:
+    """The JSON in `path`; None when it is missing or not (yet, or no longer) JSON."""
+    try:
+        return json.loads(Path(path).read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None

@@ -14,10 +14,10 @@ from pathlib import Path
 from typing import Any
 
 from dsgnav_lab import stats
+from policy_node.spec import is_privileged
 
 AGENTS = ("oracle", "sweeper", "gcn", "explorer", "bump", "random")
 """Rows, the privileged reference agents first."""
-PRIVILEGED_ROWS = ("oracle", "sweeper")
 SCENE_SETS = {"office": "office-5..7 x 50 episodes", "gen": "gen-2000..2019 x 10 episodes"}
 COLUMNS = (
     "targets_found_pct",
@@ -58,7 +58,7 @@ def agents_table(root: Path, versions: tuple[int, ...], scenes: str) -> str:
             rep = load(root, v, agent, scenes)
             if rep is None:
                 continue
-            name = f"{agent} (privileged)" if agent in PRIVILEGED_ROWS else agent
+            name = f"{agent} (privileged)" if is_privileged(agent) else agent
             o = rep["overall"]
             found = o["targets_found_pct"]
             lo, hi = found["ci95"]

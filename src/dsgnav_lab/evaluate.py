@@ -1,8 +1,9 @@
 """Evaluation: fixed per-episode seeds, episodes run with any policy, the paper's statistics.
 
 The per-episode records (`EpisodeRecord`) and the report (`evaluation_report`,
-`report_markdown`) are shared by both drivers: `dsgnav eval` fills them in-process here,
-`dsgnav run` fills them from the node graph's `episode/status` messages. The statistics
+`report_markdown`) are shared by both drivers: `evaluate` (`dsgnav eval`, the evaluations
+of `dsgnav experiment`) fills them in-process here, `dsgnav run` fills them from the node
+graph's `episode/status` messages. The statistics
 are `dsgnav_lab.stats` (mean and 95% bootstrap CI).
 
 Episode `i` of an evaluation with base seed `S` has seed `episode_seed(S, i)`; that seed
@@ -12,6 +13,7 @@ sampling (`policy_rng(seed)`), so any driver replays the same episode.
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -21,7 +23,8 @@ import numpy as np
 from dsgnav_lab import stats
 from dsgnav_lab.env import EnvConfig, ObjectSearchEnv
 from policy_node.baselines import Policy
-from policy_node.policies import PRIVILEGED, policy_rng
+from policy_node.policies import policy_rng
+from policy_node.spec import PolicySpec, is_privileged
 from sim_node.metrics import EpisodeMetrics
 
 SEEDS_PER_BASE = 100_000
@@ -149,16 +152,17 @@ def run_episodes(
 def evaluation_report(
     policy: str, records: Sequence[EpisodeRecord], settings: dict[str, Any] | None = None
 ) -> dict[str, Any]:
-    """The JSON report: per scene and overall mean + 95% CI of the paper's measures and
-    the diagnostics, settings, every episode."""
+    """The JSON report of either driver (what `--json` writes): per scene and overall
+    mean + 95% CI of the paper's measures and the diagnostics, the settings with the
+    digest of every episode's actions (`actions_digest`), every episode."""
     keys = (*stats.METRICS, *stats.DIAGNOSTICS)
     by_scene: dict[str, list[dict[str, float]]] = {}
     for r in records:
         by_scene.setdefault(r.scene, []).append(r.metrics)
     return {
         "policy": policy,
-        "privileged": policy in PRIVILEGED,
-        "settings": settings or {},
+        "privileged": is_privileged(policy),
+        "settings": {**(settings or {}), "actions_digest": actions_digest(records)},
         "overall": stats.summarize([r.metrics for r in records], keys),
         "scenes": {s: stats.summarize(ms, keys) for s, ms in by_scene.items()},
         "episodes": [asdict(r) for r in records],
@@ -185,3 +189,91 @@ def actions_digest(records: Sequence[EpisodeRecord]) -> str:
         h.update(f"{r.scene}:{r.seed}:".encode())
         h.update(np.asarray(r.actions, np.uint8).tobytes())
     return h.hexdigest()[:16]
+
+
+def generator_note(trained_on: int | None, generator: int) -> str | None:
+    """A note when a checkpoint meets offices of another generator version than its own."""
+    if trained_on is None or trained_on == generator:
+        return None
+    return (
+        f"note: the policy was trained on generator version {trained_on}, "
+        f"evaluated on version {generator}"
+    )
+
+
+def evaluate(
+    policy: PolicySpec,
+    scenes: Sequence[str],
+    episodes: int = 50,
+    seed: int = 0,
+    generator: int | None = None,
+    num_envs: int = 8,
+    greedy: bool = False,
+    overrides: dict[str, Any] | None = None,
+    quiet: bool = False,
+    done: dict[str, list[EpisodeRecord]] | None = None,
+    on_scene: Callable[[str, list[EpisodeRecord]], None] | None = None,
+) -> dict[str, Any]:
+    """`episodes` episodes per scene of `policy`, in-process: the report `dsgnav eval
+    --json` writes (`evaluation_report`).
+
+    `done` holds the episode records of scenes already evaluated (they are not run
+    again; every episode depends only on its scene and seed, so the report is the same);
+    `on_scene(scene, records)` is called as each scene finishes (`dsgnav experiment`
+    keeps them, so an interrupted evaluation resumes scene by scene). `generator` None
+    means the current version. Raises `ObservationMismatch` (overrides the policy cannot
+    take) and ValueError (an unknown generator) before any episode runs."""
+    from tqdm import tqdm
+
+    from dsgnav.config import replace
+    from dsgnav_lab.agents import build_policy
+    from sim_node.layout import GENERATOR_VERSION
+    from sim_node.scene import check_generator
+
+    generator = check_generator(GENERATOR_VERSION if generator is None else generator)
+    overrides = dict(overrides or {})
+    done = dict(done or {})
+    make, obs = build_policy(policy, greedy, overrides)
+    note = generator_note(policy.generator, generator)
+    if note:
+        print(note, file=sys.stderr)
+    base = EnvConfig()
+    env_cfg = EnvConfig(
+        scenes=tuple(scenes),
+        sim=replace(base.sim, generator=generator),
+        observation=obs,
+        visual=policy.visual,  # an image baseline sees rendered images, no graph
+    )
+    seeds = [episode_seed(seed, i) for i in range(episodes)]
+    records = []
+    bar = tqdm(
+        total=len(scenes) * len(seeds),
+        initial=sum(len(done[s]) for s in scenes if s in done),
+        unit="ep",
+        desc="eval",
+        disable=quiet,
+        file=sys.stderr,
+    )
+    for scene in scenes:
+        if scene in done:
+            records += done[scene]
+            continue
+        part = run_episodes(
+            make, scene, seeds, env_cfg, num_envs, on_episode=lambda r: bar.update(1)
+        )
+        if on_scene is not None:
+            on_scene(scene, part)
+        records += part
+    bar.close()
+    settings = {
+        "scenes": list(scenes),
+        "episodes": episodes,
+        "seed": seed,
+        "generator": generator,
+        "num_envs": num_envs,
+        "greedy": greedy,
+        "observation_overrides": overrides,
+    }
+    if policy.generator is not None:
+        settings["trained_on_generator"] = policy.generator
+    return evaluation_report(policy.text, records, settings)

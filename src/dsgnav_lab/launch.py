@@ -51,7 +51,7 @@ class NodeDied(RuntimeError):
         self.name, self.pid, self.returncode = name, pid, returncode
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
     """Runs in the child before exec: SIGTERM when the launcher dies; own process group."""
     os.setsid()
     try:
@@ -138,7 +138,7 @@ class Launch:
             stderr=subprocess.STDOUT,
             stdin=subprocess.DEVNULL,
             env=env,
-            preexec_fn=_die_with_parent,
+            preexec_fn=die_with_parent,
         )
 
     def pids(self) -> dict[str, int]:

@@ -30,6 +30,7 @@ from dsgnav.spin import TakeLoop
 from dsgnav_lab.domains import DomainBusy, acquire_domain
 from dsgnav_lab.evaluate import EpisodeRecord, episode_seed
 from dsgnav_lab.launch import Launch, NodeDied, NodeSpec
+from policy_node.spec import PolicySpec
 from sim_node.layout import GENERATOR_VERSION
 
 READY_TIMEOUT_S = 90.0
@@ -52,11 +53,36 @@ class NodeGraphError(RuntimeError):
     """The node graph could not run (not ready, stalled, a reset refused)."""
 
 
+def policy_node_spec(
+    policy: PolicySpec,
+    greedy: bool,
+    seed: int,
+    strict_observation: bool,
+    cmd_vel: bool,
+    observation_params: dict[str, Any],
+    extra: dict[str, Any] | None = None,
+) -> NodeSpec:
+    """policy_node of a launch: the policy by its text (the node, a process of its own,
+    resolves it again) and the observation it must be trained on."""
+    params = {
+        "policy": policy.text,
+        "greedy": greedy,
+        "seed": seed,
+        "strict_observation": strict_observation,
+        "cmd_vel": cmd_vel,
+        **observation_params,
+        **(extra or {}),
+    }
+    return NodeSpec("policy_node", "policy_node.node", params)
+
+
 @dataclass
 class RunSpec:
     """What `dsgnav run` launches."""
 
-    policy: str
+    policy: PolicySpec
+    """resolved once by the caller (an image policy: its sensors are rendered and no
+    dsg_node runs)"""
     scene: str = "office-5"
     generator: int = GENERATOR_VERSION
     """office generator version sim_node reads the scene name under"""
@@ -76,9 +102,11 @@ class RunSpec:
     """ROS domain of the run; None takes a free one (`dsgnav_lab.domains`)"""
     env: dict[str, str] = field(default_factory=dict)
     """environment variables set for every node (`dsgnav bench loop`'s step timing)"""
-    visual: str = ""
-    """the image input of an image policy (`rgb`, `rgbd_sem`, `esdf`): its sensors are
-    rendered and no dsg_node runs; "" for a graph policy"""
+
+    @property
+    def visual(self) -> str:
+        """The image input of an image policy (`rgb`, `rgbd_sem`, `esdf`), "" for the rest."""
+        return self.policy.visual
 
     def policy_sensors(self) -> tuple[str, ...]:
         """Sensors the policy reads (an image policy's input), none for a graph policy."""
@@ -133,18 +161,14 @@ class RunSpec:
                 )
             )
         specs.append(
-            NodeSpec(
-                "policy_node",
-                "policy_node.node",
-                {
-                    "policy": self.policy,
-                    "greedy": self.greedy,
-                    "seed": episode_seed(self.seed, 0),
-                    "strict_observation": self.strict_observation,
-                    "cmd_vel": self.cmd_vel,
-                    **obs,
-                    **self.extra_params.get("policy_node", {}),
-                },
+            policy_node_spec(
+                self.policy,
+                self.greedy,
+                episode_seed(self.seed, 0),
+                self.strict_observation,
+                self.cmd_vel,
+                obs,
+                self.extra_params.get("policy_node"),
             )
         )
         if self.record is not None:
@@ -343,7 +367,7 @@ def run_node_graph(
 class ExternalSpec:
     """`dsgnav run --dsg-source hydra|file:PATH`: a real DSG source, no simulator."""
 
-    policy: str
+    policy: PolicySpec
     dsg_source: str = "hydra"
     free_space: str = "auto"
     odom_topic: str = ""
@@ -375,18 +399,14 @@ class ExternalSpec:
                     **obs,
                 },
             ),
-            NodeSpec(
-                "policy_node",
-                "policy_node.node",
-                {
-                    "policy": self.policy,
-                    "greedy": self.greedy,
-                    "seed": self.seed,
-                    "wait_for_status": False,
-                    "strict_observation": self.strict_observation,
-                    "cmd_vel": self.cmd_vel,
-                    **obs,
-                },
+            policy_node_spec(
+                self.policy,
+                self.greedy,
+                self.seed,
+                self.strict_observation,
+                self.cmd_vel,
+                obs,
+                {"wait_for_status": False},
             ),
         ]
 

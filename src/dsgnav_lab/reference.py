@@ -33,7 +33,6 @@ import numpy as np
 from numba import njit
 
 from dsgnav.actions import Action
-from policy_node.policies import PRIVILEGED
 from sim_node.physics import capsule_move
 
 MODE_TARGET, MODE_BEST_GAIN = 0, 1
@@ -397,7 +396,8 @@ class SweeperPolicy(ReferenceAgent):
 _GAIN: dict[str, Any] = {}
 
 AGENTS = {"oracle": OraclePolicy, "sweeper": SweeperPolicy}
-assert tuple(AGENTS) == PRIVILEGED  # the names policy_node refuses
+"""The implementations of `policy_node.spec`'s privileged names (tests/test_reference_agents.py
+keeps the two equal)."""
 
 
 def make_reference(name: str, config: ReferenceConfig | None = None) -> ReferenceAgent:

@@ -84,13 +84,3 @@ class BumpPolicy:
             self._turns_left -= 1
             return self._turn_action
         return Action.FORWARD
-
-
-BASELINES = {"random": RandomPolicy, "bump": BumpPolicy}
-
-
-def make_baseline(name: str) -> Policy:
-    """A scripted policy by name (`random`, `bump`)."""
-    if name not in BASELINES:
-        raise ValueError(f"unknown baseline {name!r} (known: {', '.join(BASELINES)})")
-    return BASELINES[name]()

@@ -105,18 +105,15 @@ class PolicyNode(Node):
         from dsg_node import ros_convert
         from dsgnav.config import declare_ros_parameters
         from dsgnav.ros_convert import discrete_command_cdr, episode_status
-        from policy_node.policies import (
-            make_policy,
-            policy_rng,
-            required_observation,
-            required_visual,
-        )
+        from policy_node.policies import policy_rng
+        from policy_node.spec import resolve_policy
 
         self.conv = ros_convert
         self.command_cdr, self.episode_status = discrete_command_cdr, episode_status
         self.cfg = declare_ros_parameters(self, PolicyNodeConfig())
-        self.policy = make_policy(self.cfg.policy, greedy=self.cfg.greedy)
-        trained = required_observation(self.policy)
+        spec = resolve_policy(self.cfg.policy)  # PolicySpecError: one line, as any bad value
+        self.policy = spec.make(greedy=self.cfg.greedy)
+        trained = spec.observation
         if trained is not None and self.cfg.strict_observation:
             bad = observation_mismatch(trained, self.cfg.observation)
             if bad:
@@ -132,7 +129,7 @@ class PolicyNode(Node):
         self.episode = -1
         self.rng = policy_rng(self.cfg.seed)
         self.answered: set[tuple[int, int]] = set()
-        self.visual = required_visual(self.policy)
+        self.visual = spec.visual
         q = topics.qos
         self.pub = self.create_publisher(
             DiscreteCommand, topics.COMMAND.name, q(topics.COMMAND.qos)

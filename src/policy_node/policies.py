@@ -1,8 +1,8 @@
 """Policies by name, the learned GNN policy, checkpoints and seeded action sampling.
 
-Every driver (in-process evaluation, the ROS policy node) gets its policy from
-`make_policy(spec)` and its per-episode sampling RNG from `policy_rng(seed)`, and a
-learned policy samples with `sample_action`. So the same episode seed gives the same
+Every driver (in-process evaluation, the ROS policy node) gets its policy from a
+`policy_node.spec.PolicySpec` and its per-episode sampling RNG from `policy_rng(seed)`, and
+a learned policy samples with `sample_action`. So the same episode seed gives the same
 actions in both drivers.
 
 Checkpoints are plain dicts of tensors and built-in types, loaded with
@@ -37,7 +37,6 @@ from dsg_node.observation import GraphObservation, ObservationConfig
 from dsgnav.config import ConfigError, from_dict, to_dict
 from dsgnav.files import give_umask_mode
 from policy_node.atarinet import AtariNetGRUPolicy, VisuomotorConfig, collate_visual
-from policy_node.baselines import BASELINES, Policy, make_baseline
 from policy_node.model import GraphPolicy, ModelConfig
 
 CHECKPOINT_FORMAT = "dsgnav-checkpoint-v1"
@@ -293,42 +292,3 @@ class ImagePolicy:
         self, obs: dict[str, np.ndarray], rng: np.random.Generator, collided: bool = False
     ) -> int:
         return self.act_group([self], [obs], [rng])[0]
-
-
-POLICY_NAMES = (*BASELINES, "explorer")
-PRIVILEGED = ("oracle", "sweeper")
-"""Reference agents that read the simulator's ground truth (`dsgnav_lab.reference`): in-process
-evaluation only, never on a robot, so `make_policy` refuses them."""
-
-
-def make_policy(spec: str, greedy: bool = False) -> Policy:
-    """`random`, `bump`, `explorer` or the path of a checkpoint."""
-    if spec in BASELINES:
-        return make_baseline(spec)
-    if spec in PRIVILEGED:
-        raise ValueError(
-            f"{spec}: a privileged reference agent (reads the simulator's ground truth); "
-            "in-process evaluation only (dsgnav eval)"
-        )
-    if spec == "explorer":
-        from policy_node.explorer import ExplorerPolicy
-
-        return ExplorerPolicy()
-    if not Path(spec).exists():
-        raise CheckpointError(
-            f"{spec}: neither a policy name ({', '.join(POLICY_NAMES)}) nor a checkpoint file"
-        )
-    ck = load_checkpoint(spec)
-    if isinstance(ck.model, AtariNetGRUPolicy):
-        return ImagePolicy(ck.model, greedy=greedy)
-    return GnnPolicy.from_checkpoint(ck, greedy=greedy)
-
-
-def required_observation(policy: Policy) -> ObservationConfig | None:
-    """The observation config a policy needs (a checkpoint's), or None for any."""
-    return getattr(policy, "observation_config", None)
-
-
-def required_visual(policy: Policy) -> str:
-    """The image input a policy reads (`rgb`, `rgbd_sem`, `esdf`), "" for the graph."""
-    return getattr(policy, "visual", "")

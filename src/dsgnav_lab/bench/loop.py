@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from dsgnav.steptime import ENV, read_breakdown
+from policy_node.spec import PolicySpec, resolve_policy
 
 WARMUP_STEPS = 10
 # Every per-step stream of the default record profile; all lead with a std_msgs/Header.
@@ -125,7 +126,7 @@ def _rate(c: dict[str, Any]) -> float:
 
 
 def run_bench_loop(
-    policy: str = "random",
+    policy: PolicySpec | str = "random",
     scene: str = "office-5",
     episodes: int = 3,
     steps: int = 400,
@@ -138,13 +139,15 @@ def run_bench_loop(
     numbers of `dsgnav bench loop`, with each role's ms per step."""
     from tqdm import tqdm
 
+    from dsgnav_lab.agents import observation_for
     from dsgnav_lab.bench.relay import pick_messages
-    from dsgnav_lab.cli.options import build_policy
     from dsgnav_lab.node_graph import RunSpec, run_node_graph
     from record_node.reader import read_raw
     from sim_node.sim import SimConfig
 
-    _, obs = build_policy(policy, False, {})
+    if isinstance(policy, str):
+        policy = resolve_policy(policy)
+    obs = observation_for(policy, {})
     tmp = tempfile.TemporaryDirectory(prefix="dsgnav_bench_loop_")
     work = Path(tmp.name)
     bag = Path(out) if out else work / "bag"
@@ -183,7 +186,7 @@ def run_bench_loop(
     rate = _rate(c)
     result = {
         "bench": "loop",
-        "policy": policy,
+        "policy": policy.text,
         "scene": scene,
         "episodes": episodes,
         "steps": sum(ran),

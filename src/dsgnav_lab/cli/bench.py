@@ -45,12 +45,7 @@ def _register_sim(bench: Any) -> None:
 def _bench_sim(args: argparse.Namespace) -> int:
     if args.steps < 1 or args.render_steps < 1 or args.repeats < 1:
         raise CliError("--steps, --render-steps and --repeats must be >= 1")
-    from sim_node.scene import parse_scene_name
-
-    try:
-        parse_scene_name(args.scene)
-    except ValueError as e:
-        raise CliError(str(e)) from e
+    parse_scene(args.scene, "--scene")
     from dsgnav_lab.bench.sim import run_sim_bench
 
     def say(msg: str) -> None:
@@ -234,11 +229,13 @@ def _cmd_bench_loop(args: argparse.Namespace) -> int:
         raise CliError(f"--episodes must be >= 1 and --steps >= {WARMUP_STEPS + 2}")
     if args.out and Path(args.out).exists():
         raise CliError(f"--out: {args.out} exists (choose a new bag path)")
-    from dsgnav_lab.cli.options import refuse_privileged
+    from dsgnav_lab.cli.options import parse_policy, refuse_privileged
 
-    refuse_privileged(args.policy)
+    parse_scene(args.scene, "--scene")
+    policy = parse_policy(args.policy)
+    refuse_privileged(policy)
     result = run_bench_loop(
-        args.policy,
+        policy,
         args.scene,
         args.episodes,
         args.steps,

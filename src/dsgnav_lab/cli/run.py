@@ -101,19 +101,40 @@ def register(root: Any) -> None:
     p.set_defaults(func=_run)
 
 
-def _run(args: argparse.Namespace) -> int:
+def _policy_launch(
+    args: argparse.Namespace, need_graph: bool = False
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """What both kinds of run give policy_node (RunSpec and ExternalSpec fields): the
+    policy resolved once (its checkpoint loaded here, once), the observation it runs on
+    and the launch options; and the observation overrides given."""
     from dsgnav_lab.cli.options import (
-        build_policy,
-        checkpoint_generator,
-        checkpoint_visual,
-        note_generator,
         observation_overrides,
-        parse_generator,
-        parse_scene,
-        print_report,
-        refuse_missing_action_layer,
+        parse_policy,
+        policy_observation,
         refuse_privileged,
     )
+
+    policy = parse_policy(args.policy)
+    refuse_privileged(policy)
+    if need_graph and policy.visual:
+        raise CliError(
+            f"--policy {args.policy}: an image policy ({policy.visual}) reads the simulator's "
+            "images, not a scene graph: run it without --dsg-source"
+        )
+    overrides = observation_overrides(args)
+    return {
+        "policy": policy,
+        "greedy": args.greedy,
+        "observation": policy_observation(policy, overrides),
+        "strict_observation": not overrides,
+        "cmd_vel": args.cmd_vel,
+        "log_dir": Path(args.logs) if args.logs else None,
+        "domain_id": _domain_id(args.domain_id),
+    }, overrides
+
+
+def _run(args: argparse.Namespace) -> int:
+    from dsgnav_lab.cli.options import note_generator, parse_generator, parse_scene, print_report
     from dsgnav_lab.node_graph import (
         DomainBusy,
         NodeDied,
@@ -124,44 +145,26 @@ def _run(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise CliError("--episodes must be >= 1")
-    refuse_privileged(args.policy)
-    domain_id = _domain_id(args.domain_id)
     if args.dsg_source != "reveal":
-        return _run_external_source(args, domain_id)
+        return _run_external_source(args)
     if args.duration is not None:
         raise CliError("--duration: only with --dsg-source hydra|file:PATH (episodes end by steps)")
     generator = parse_generator(args.generator)
     parse_scene(args.scene, "--scene")
-    overrides = observation_overrides(args)
-    refuse_missing_action_layer(args.policy, overrides)
-    _, obs = build_policy(args.policy, args.greedy, overrides)
-    visual = checkpoint_visual(args.policy)
-    if visual and overrides:
-        raise CliError(
-            f"observation options ({', '.join(overrides)}) change the graph observation; "
-            f"{args.policy} is an image policy ({visual})"
-        )
-    trained_on = checkpoint_generator(args.policy)
-    note_generator(trained_on, generator)
+    launch, overrides = _policy_launch(args)
+    policy = launch["policy"]
+    note_generator(policy, generator)
     if args.record:
         _check_record(args.record, args.record_profile)
-    sensors = _sensors(args.sensors)
     spec = RunSpec(
-        policy=args.policy,
         scene=args.scene,
         generator=generator,
         episodes=args.episodes,
         seed=args.seed,
-        greedy=args.greedy,
-        observation=obs,
-        strict_observation=not overrides,
         record=Path(args.record) if args.record else None,
         record_profile=args.record_profile,
-        sensors=sensors,
-        log_dir=Path(args.logs) if args.logs else None,
-        cmd_vel=args.cmd_vel,
-        domain_id=domain_id,
-        visual=visual,
+        sensors=_sensors(args.sensors),
+        **launch,
     )
     done = [0]
 
@@ -203,8 +206,8 @@ def _run(args: argparse.Namespace) -> int:
         "greedy": args.greedy,
         "observation_overrides": overrides,
     }
-    if trained_on is not None:
-        settings["trained_on_generator"] = trained_on
+    if policy.generator is not None:
+        settings["trained_on_generator"] = policy.generator
     print_report(args.policy, records, settings, args.json)
     if args.record:
         print(f"bag: {args.record}")
@@ -259,15 +262,9 @@ def _check_record(path: str, profile: str) -> None:
         raise CliError(f"--record: cannot write {path} ({e.strerror or e})") from e
 
 
-def _run_external_source(args: argparse.Namespace, domain_id: int | None) -> int:
+def _run_external_source(args: argparse.Namespace) -> int:
     """Hydra / file sources: dsg_node + policy_node only, until Ctrl-C (or --duration)."""
     from dsg_node.check import GraphFileError, load_graph_file
-    from dsgnav_lab.cli.options import (
-        build_policy,
-        checkpoint_visual,
-        observation_overrides,
-        refuse_missing_action_layer,
-    )
     from dsgnav_lab.node_graph import ExternalSpec, NodeDied, run_external, waiting_note
 
     src = args.dsg_source
@@ -282,12 +279,6 @@ def _run_external_source(args: argparse.Namespace, domain_id: int | None) -> int
         raise CliError(f"--duration: must be > 0 seconds, got {args.duration}")
     if args.sensors:
         raise CliError("--sensors with --dsg-source: there is no simulator to render them")
-    visual = checkpoint_visual(args.policy)
-    if visual:
-        raise CliError(
-            f"--policy {args.policy}: an image policy ({visual}) reads the simulator's "
-            "images, not a scene graph: run it without --dsg-source"
-        )
     if args.record:
         raise CliError("--record with --dsg-source: record with dsgnav-record beside it")
     try:
@@ -296,22 +287,14 @@ def _run_external_source(args: argparse.Namespace, domain_id: int | None) -> int
         offset = ()
     if len(offset) != 3:
         raise CliError("--map-from-odom: expected X,Y,YAW (metres, metres, radians)")
-    overrides = observation_overrides(args)
-    refuse_missing_action_layer(args.policy, overrides)
-    _, obs = build_policy(args.policy, args.greedy, overrides)
+    launch, _ = _policy_launch(args, need_graph=True)
     spec = ExternalSpec(
-        policy=args.policy,
         dsg_source=src,
         free_space=args.free_space,
         odom_topic=args.odom_topic,
         map_from_odom=offset,
         seed=args.seed,
-        greedy=args.greedy,
-        cmd_vel=args.cmd_vel,
-        observation=obs,
-        strict_observation=not overrides,
-        log_dir=Path(args.logs) if args.logs else None,
-        domain_id=domain_id,
+        **launch,
     )
     print(f"dsgnav run: dsg_node ({src}) + policy_node; Ctrl-C to stop", file=sys.stderr)
     counts: dict[str, int] = {}
