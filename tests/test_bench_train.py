@@ -51,3 +51,63 @@ def test_the_command_line_starts_without_torch() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip() == "False"
+
+
+def test_side_by_side_takes_turns_and_reports_the_ratios(capsys, monkeypatch, tmp_path) -> None:
+    """`--baseline-tree`: the trees bench in turns (this, baseline, this, baseline), and
+    each speed-up is the ratio of the two trees' medians (the runs faked: what is tested
+    is the bookkeeping; `test_a_tree_is_benched_with_its_own_code` runs real ones)."""
+    from dsgnav_lab.bench import train as bench_train
+
+    monkeypatch.chdir(REPO)
+    order, speeds = [], {"this": [2000.0, 2400.0], "baseline": [1000.0, 1000.0]}
+
+    def fake(tree: Path, config: str, updates: int) -> dict:
+        name = "this" if Path(tree).resolve() == REPO else "baseline"
+        order.append(name)
+        k = sum(1 for o in order if o == name) - 1
+        return {
+            "rollout_steps_per_s": speeds[name][k],
+            "update_s_per_batch": 1.0 if name == "this" else 2.0,
+            "train_steps_per_s": 500.0 if name == "this" else 250.0,
+            "policy_ms_per_vector_step_recorded": 0.5 if name == "this" else 2.0,
+        }
+
+    monkeypatch.setattr(bench_train, "bench_in_tree", fake)
+    base = tmp_path / "old"
+    (base / "src" / "dsgnav_lab").mkdir(parents=True)
+    (base / "configs").mkdir()
+    (base / "configs" / "dsgnav_gcn.yaml").write_text("{}\n")
+    argv = ["bench", "train", "--methods", "gcn", "--baseline-tree", str(base), "--json"]
+    assert main(argv) == 0
+    r = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert order == ["this", "baseline", "this", "baseline"]
+    g = r["methods"]["gcn"]
+    assert (
+        g["this"]["rollout_steps_per_s"] == 2200.0 and g["baseline"]["rollout_steps_per_s"] == 1000
+    )
+    assert g["speedup"] == {"rollout": 2.2, "learner": 2.0, "train": 2.0, "policy": 4.0}
+    assert r["trees"]["baseline"]["path"] == str(base.resolve())
+
+
+def test_a_baseline_tree_that_is_no_checkout_is_one_line(capsys, monkeypatch, tmp_path) -> None:
+    monkeypatch.chdir(REPO)
+    assert main(["bench", "train", "--methods", "gcn", "--baseline-tree", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "is not a dsgnav checkout" in err and "git worktree add" in err
+    assert len(err.splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_a_tree_is_benched_with_its_own_code(tmp_path) -> None:
+    """`bench_in_tree` runs a tree's own modules: this checkout against itself gives the
+    same fields, and a tree whose bench fails is an error naming it."""
+    from dsgnav_lab.bench.train import bench_in_tree
+
+    r = bench_in_tree(REPO, "configs/baselines/esdf.yaml", 1)
+    assert r["config"] == "configs/baselines/esdf.yaml" and r["timed_updates"] == 1
+    broken = tmp_path / "tree"
+    (broken / "src" / "dsgnav_lab").mkdir(parents=True)
+    (broken / "src" / "dsgnav_lab" / "__init__.py").write_text("raise ImportError('old')\n")
+    with pytest.raises(RuntimeError, match="failed"):
+        bench_in_tree(broken, "configs/baselines/esdf.yaml", 1)

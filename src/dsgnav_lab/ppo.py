@@ -42,6 +42,7 @@ import torch
 from torch import nn
 
 from dsgnav.config import replace, to_dict
+from policy_node.inference import fast_forward_for, log_softmax
 
 Collate = Callable[[list[Any]], Any]
 
@@ -182,15 +183,20 @@ class ActionSampler:
         self.rngs = [np.random.default_rng([int(seed), int(i), ACTION_STREAM]) for i in env_ids]
 
     def __call__(self, logits: torch.Tensor) -> torch.Tensor:
+        return torch.from_numpy(self.draw(logits.detach().numpy()))
+
+    def draw(self, logits: np.ndarray) -> np.ndarray:
+        """int64[B] actions of float logits[B, A] (the torch path's and the fast path's
+        one sampler: the same logits and generators give the same actions)."""
         if logits.shape[0] != len(self.rngs):
             raise ValueError(
                 f"ActionSampler: {logits.shape[0]} rows for {len(self.rngs)} environments"
             )
-        probs = torch.softmax(logits.detach().to(torch.float64), dim=-1).numpy()
-        cdf = np.cumsum(probs, axis=1)
+        z = np.asarray(logits, np.float64)
+        probs = np.exp(z - z.max(axis=1, keepdims=True))
+        cdf = np.cumsum(probs / probs.sum(axis=1, keepdims=True), axis=1)
         u = np.array([rng.random() for rng in self.rngs]) * cdf[:, -1]
-        action = np.minimum((cdf <= u[:, None]).sum(axis=1), probs.shape[1] - 1)
-        return torch.from_numpy(action.astype(np.int64))
+        return np.minimum((cdf <= u[:, None]).sum(axis=1), probs.shape[1] - 1).astype(np.int64)
 
 
 def seed_everything(seed: int) -> None:
@@ -443,7 +449,12 @@ class RolloutCollector:
         self.first_env = first_env  # global index of envs[0]: seeds its action generator
         self.recurrent = bool(getattr(agent, "recurrent", False))
         self.takes_sample = _takes_sample(agent)
+        # the GCN acts through its numpy forward (policy_node.inference), its weights
+        # copied from the agent at the start of every batch
+        self.fast = None if self.recurrent else fast_forward_for(agent)
         self.global_step = 0
+        self.policy_s = 0.0
+        """seconds spent choosing actions (collate, forward, sampling) since the start"""
         self.reset(config.seed)
 
     def reset(self, seed: int) -> None:
@@ -459,9 +470,23 @@ class RolloutCollector:
         self.episode_return = np.zeros(self.num_envs)
         self.episode_length = np.zeros(self.num_envs, np.int64)
 
+    def act(self, obs: list[Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A feed-forward agent's actions, their log-probabilities and the values of one
+        vector step's observations (the fast path where the agent has one), sampled with
+        the environments' generators."""
+        if self.fast is not None:
+            logits, value = self.fast.forward(self.collate(obs))
+            action = self.sampler.draw(logits)
+            return action, log_softmax(logits)[np.arange(len(action)), action], value
+        sample = {"sample": self.sampler} if self.takes_sample else {}
+        action, logprob, _, value = self.agent.get_action_and_value(self.collate(obs), **sample)
+        return action.numpy(), logprob.numpy(), value.reshape(-1).numpy()
+
     def _value(self, obs: list[Any], rows: np.ndarray | None = None) -> np.ndarray:
         """V(obs) for the environments `rows` (all by default); a recurrent agent reads
         them with its current state, not as episode starts."""
+        if self.fast is not None:
+            return self.fast.forward(self.collate(obs))[1]
         if not self.recurrent:
             return self.agent.get_value(self.collate(obs)).reshape(-1).numpy()
         state = self.state if rows is None else self.state[:, torch.from_numpy(rows)]
@@ -474,6 +499,8 @@ class RolloutCollector:
         advantages, unless a merge computes them: `merge_buffers`)."""
         cfg, finished = self.config, []
         buffer.clear()
+        if self.fast is not None:
+            self.fast.load(self.agent)
         sample = {"sample": self.sampler} if self.takes_sample else {}
         if self.recurrent:
             buffer.states = torch.zeros((buffer.num_steps, *self.state.shape))
@@ -481,6 +508,7 @@ class RolloutCollector:
             buffer.episode_seeds = np.zeros((buffer.num_steps, self.num_envs), np.int64)
         for t in range(buffer.num_steps):
             obs = self.next_obs
+            t0 = time.perf_counter()
             if self.recurrent:
                 buffer.states[t] = self.state
                 start = torch.from_numpy(self.next_episode_start)
@@ -488,12 +516,11 @@ class RolloutCollector:
                     self.collate(obs), state=self.state, episode_start=start, **sample
                 )
             else:
-                action, logprob, _, value = self.agent.get_action_and_value(
-                    self.collate(obs), **sample
-                )
+                action, logprob, value = self.act(obs)
+            self.policy_s += time.perf_counter() - t0
             if buffer.episode_seeds is not None:
                 buffer.episode_seeds[t] = self.next_seeds
-            action_np = action.numpy()
+            action_np = np.asarray(action)
             next_obs, reward, terminated, truncated, infos = self.envs.step(action_np)
             reward = np.asarray(reward, np.float32)
             self.episode_return += reward
@@ -510,8 +537,8 @@ class RolloutCollector:
                 obs,
                 self.next_episode_start,
                 action_np,
-                logprob.numpy(),
-                value.reshape(-1).numpy(),
+                np.asarray(logprob),
+                np.asarray(value).reshape(-1),
                 boot,
             )
             for i in np.flatnonzero(done):
@@ -583,10 +610,13 @@ def ppo_update(
     recurrent = bool(getattr(agent, "recurrent", False))
     if recurrent and buffer.states is None:
         raise ValueError("ppo_update: a recurrent agent needs the buffer's states")
+    # the agent's own collate packs the batch once (`GraphPolicy.pack`): each minibatch is
+    # then gathered in one call, the same batch as `collate` of its observations
+    packed = agent.pack(b_obs) if hasattr(agent, "pack") and collate == agent.collate else None
     for _epoch in range(cfg.update_epochs):
         for mb, seqs in _minibatches(buffer, cfg, rng, recurrent):
             mb_t = torch.from_numpy(mb)
-            x = collate([b_obs[i] for i in mb])
+            x = packed.batch(mb) if packed is not None else collate([b_obs[i] for i in mb])
             if seqs is None:
                 _, newlogprob, entropy, newvalue = agent.get_action_and_value(x, b_actions[mb_t])
             else:  # mb is time-major over the sequences: replay each from its stored state
@@ -737,6 +767,7 @@ def train(
         for group in optimizer.param_groups:
             group["lr"] = lr
         agent.eval()
+        policy_s = getattr(collector, "policy_s", None)
         t0 = time.perf_counter()
         finished = collector.collect(buffer)
         t1 = time.perf_counter()
@@ -744,6 +775,8 @@ def train(
         with _interrupts_held():  # an update, its stats and its checkpoint go together
             stats = ppo_update(agent, optimizer, buffer, config, collate, rng, ent_coef)
             stats["time/rollout_s"] = t1 - t0
+            if policy_s is not None:  # the policy's share (an in-process collector's)
+                stats["time/policy_s"] = collector.policy_s - policy_s
             stats["time/update_s"] = time.perf_counter() - t1
             stats["charts/learning_rate"] = lr
             stats["charts/ent_coef"] = ent_coef

@@ -65,6 +65,11 @@ class LayerAdjacency:
         self.shape = shape
         self.nnz = int(val.shape[0])
 
+    @property
+    def csr(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(crow int64[R_out + 1], col int64[nnz], val float32[nnz]): the arrays `adj` wraps."""
+        return self._csr
+
     @functools.cached_property
     def adj(self) -> torch.Tensor:
         return _csr(*self._csr, self.shape)
@@ -241,9 +246,6 @@ def batch_graphs(
         raise ValueError("batch_graphs: empty observation list")
     num_action = int(obs_list[0].num_action_nodes)
     sizes = np.fromiter((o.features.shape[0] for o in obs_list), np.int64, len(obs_list))
-    offsets = np.zeros(len(obs_list) + 1, np.int64)
-    np.cumsum(sizes, out=offsets[1:])
-    total = int(offsets[-1])
     if len(obs_list) == 1:
         o = obs_list[0]
         x = np.asarray(o.features, np.float32)
@@ -252,12 +254,110 @@ def batch_graphs(
     else:
         if any(int(o.num_action_nodes) != num_action for o in obs_list):
             raise ValueError("batch_graphs: observations mix action-layer sizes")
+        offsets = np.zeros(len(obs_list) + 1, np.int64)
+        np.cumsum(sizes, out=offsets[1:])
         n_edges = np.fromiter((o.edge_weight.shape[0] for o in obs_list), np.int64, len(obs_list))
         x = np.concatenate([o.features for o in obs_list]).astype(np.float32, copy=False)
         shift = np.repeat(offsets[:-1], n_edges)
         src = np.concatenate([o.edge_index[0] for o in obs_list]) + shift
         dst = np.concatenate([o.edge_index[1] for o in obs_list]) + shift
         w = np.concatenate([o.edge_weight for o in obs_list])
+    return _graph_batch(x, src, dst, w, sizes, num_action, readout_layers)
+
+
+@dataclass
+class PackedGraphs:
+    """Many observations' arrays concatenated once (`pack_graphs`), so that a subset of
+    them collates without a Python pass over its observations (`PackedGraphs.batch`):
+    PPO collates every observation of a batch once per epoch, in random minibatches."""
+
+    x: np.ndarray  # float32[sum N, F]
+    node_start: np.ndarray  # int64[G + 1]: graph g's nodes are rows node_start[g]:[g + 1]
+    src: np.ndarray  # int64[sum E], each graph's own node numbering
+    dst: np.ndarray  # int64[sum E]
+    w: np.ndarray  # float32[sum E]
+    edge_start: np.ndarray  # int64[G + 1]
+    num_action_nodes: int
+    readout_layers: int | None
+
+    def batch(self, indices: np.ndarray) -> GraphBatch:
+        """`batch_graphs` of the observations `indices` (in that order): the same arrays."""
+        idx = np.ascontiguousarray(indices, np.int64)
+        x, src, dst, w, sizes = gather_graphs(
+            self.x, self.node_start, self.src, self.dst, self.w, self.edge_start, idx
+        )
+        return _graph_batch(x, src, dst, w, sizes, self.num_action_nodes, self.readout_layers)
+
+
+def pack_graphs(
+    obs_list: Sequence[GraphObservationLike], readout_layers: int | None = 3
+) -> PackedGraphs:
+    """The observations concatenated once, for `PackedGraphs.batch` of any subset."""
+    if not obs_list:
+        raise ValueError("pack_graphs: empty observation list")
+    num_action = int(obs_list[0].num_action_nodes)
+    if any(int(o.num_action_nodes) != num_action for o in obs_list):
+        raise ValueError("pack_graphs: observations mix action-layer sizes")
+    n = len(obs_list)
+    node_start = np.zeros(n + 1, np.int64)
+    np.cumsum(np.fromiter((o.features.shape[0] for o in obs_list), np.int64, n), out=node_start[1:])
+    edge_start = np.zeros(n + 1, np.int64)
+    np.cumsum(
+        np.fromiter((o.edge_weight.shape[0] for o in obs_list), np.int64, n), out=edge_start[1:]
+    )
+    return PackedGraphs(
+        x=np.concatenate([o.features for o in obs_list]).astype(np.float32, copy=False),
+        node_start=node_start,
+        src=np.concatenate([o.edge_index[0] for o in obs_list]).astype(np.int64, copy=False),
+        dst=np.concatenate([o.edge_index[1] for o in obs_list]).astype(np.int64, copy=False),
+        w=np.concatenate([o.edge_weight for o in obs_list]).astype(np.float32, copy=False),
+        edge_start=edge_start,
+        num_action_nodes=num_action,
+        readout_layers=readout_layers,
+    )
+
+
+@njit(cache=True)
+def gather_graphs(x, node_start, src, dst, w, edge_start, idx):
+    """The graphs `idx` of a pack as one batch's arrays: their feature rows in order, their
+    edges in order with node ids shifted to the batch's numbering, and their sizes."""
+    n_nodes = n_edges = 0
+    for g in idx:
+        n_nodes += node_start[g + 1] - node_start[g]
+        n_edges += edge_start[g + 1] - edge_start[g]
+    out_x = np.empty((n_nodes, x.shape[1]), np.float32)
+    out_src = np.empty(n_edges, np.int64)
+    out_dst = np.empty(n_edges, np.int64)
+    out_w = np.empty(n_edges, np.float32)
+    sizes = np.empty(idx.shape[0], np.int64)
+    pos = epos = 0
+    for j in range(idx.shape[0]):
+        g = idx[j]
+        a, b = node_start[g], node_start[g + 1]
+        out_x[pos : pos + b - a] = x[a:b]
+        for k in range(edge_start[g], edge_start[g + 1]):
+            out_src[epos] = src[k] + pos
+            out_dst[epos] = dst[k] + pos
+            out_w[epos] = w[k]
+            epos += 1
+        sizes[j] = b - a
+        pos += b - a
+    return out_x, out_src, out_dst, out_w, sizes
+
+
+def _graph_batch(
+    x: np.ndarray,
+    src: np.ndarray,
+    dst: np.ndarray,
+    w: np.ndarray,
+    sizes: np.ndarray,
+    num_action: int,
+    readout_layers: int | None,
+) -> GraphBatch:
+    """The batch of concatenated graphs (node ids already in the batch's numbering)."""
+    offsets = np.zeros(sizes.shape[0] + 1, np.int64)
+    np.cumsum(sizes, out=offsets[1:])
+    total = int(offsets[-1])
     if np.isnan(x).any():
         x = np.nan_to_num(x, nan=0.0)
     crow, col, val = csr_by_target(
@@ -277,9 +377,9 @@ def batch_graphs(
         x=torch.from_numpy(np.ascontiguousarray(x)),
         full=LayerAdjacency(crow, col, val, (total, total)),
         action_rows=torch.from_numpy(action_rows),
-        node_graph=torch.from_numpy(np.repeat(np.arange(len(obs_list)), sizes)),
+        node_graph=torch.from_numpy(np.repeat(np.arange(sizes.shape[0]), sizes)),
         nodes_per_graph=torch.from_numpy(sizes),
-        num_graphs=len(obs_list),
+        num_graphs=int(sizes.shape[0]),
         num_action_nodes=num_action,
         layers=layers,
     )

@@ -23,7 +23,7 @@ from torch.distributions import Categorical
 from dsg_node.observation import F_CATEGORY, F_CLASS, F_POSITION
 from dsgnav.labels import OBJECT_CLASSES, ROOM_CLASSES
 from dsgnav.layers import ACTION, OBJECTS, PLACES, ROOMS
-from policy_node.gcn import GCNLayer, GraphBatch, batch_graphs
+from policy_node.gcn import GCNLayer, GraphBatch, PackedGraphs, batch_graphs, pack_graphs
 
 NUM_NODE_CLASSES = 1 + len(ROOM_CLASSES) + len(OBJECT_CLASSES)
 """Class ids a node feature can hold (0 unknown, rooms, objects: 0..23, dsgnav.labels)."""
@@ -234,7 +234,16 @@ class GraphPolicy(nn.Module):
         """Action logits float[B, num_actions] (greedy evaluation, inference node)."""
         return self.actor(self.hidden(x))
 
+    @property
+    def readout_layers(self) -> int | None:
+        """The layers a receptive-field plan covers (None: mean pool reads every node)."""
+        return self.config.gcn_layers if self.config.readout == "action_nodes" else None
+
     def collate(self, obs_list: list) -> GraphBatch:
         """PPO's collate function: batch graphs, with the receptive-field plan if it helps."""
-        layers = self.config.gcn_layers if self.config.readout == "action_nodes" else None
-        return batch_graphs(obs_list, readout_layers=layers)
+        return batch_graphs(obs_list, readout_layers=self.readout_layers)
+
+    def pack(self, obs_list: list) -> PackedGraphs:
+        """A PPO batch's observations packed once: `.batch(indices)` is `collate` of those
+        observations (the same arrays) without a Python pass over them per minibatch."""
+        return pack_graphs(obs_list, readout_layers=self.readout_layers)

@@ -37,6 +37,7 @@ from dsg_node.observation import GraphObservation, ObservationConfig
 from dsgnav.config import ConfigError, from_dict, to_dict
 from dsgnav.files import give_umask_mode
 from policy_node.atarinet import AtariNetGRUPolicy, VisuomotorConfig, collate_visual
+from policy_node.inference import GcnInference, softmax
 from policy_node.model import GraphPolicy, ModelConfig
 
 CHECKPOINT_FORMAT = "dsgnav-checkpoint-v1"
@@ -199,6 +200,7 @@ class GnnPolicy:
         self, model: GraphPolicy, observation: ObservationConfig | None = None, greedy: bool = False
     ) -> None:
         self.model = model.eval()
+        self.fast = GcnInference(self.model)  # the numpy forward, for acting
         self.observation_config = observation
         self.greedy = greedy
         self.last_probs = np.full(3, np.nan, np.float32)
@@ -211,14 +213,11 @@ class GnnPolicy:
     def reset(self, seed: int) -> None:
         pass
 
-    @torch.inference_mode()
     def decide(self, obs_list: list[GraphObservation]) -> tuple[np.ndarray, np.ndarray]:
-        """Action probabilities float32[B, 3] and values float32[B]."""
-        batch = self.model.collate(obs_list)
-        hidden = self.model.hidden(batch)
-        probs = torch.softmax(self.model.actor(hidden), dim=-1).numpy()
-        values = self.model.critic(hidden).reshape(-1).numpy()
-        return probs, values
+        """Action probabilities float32[B, 3] and values float32[B] (`GcnInference`: the
+        model's numbers to float rounding, without torch's per-operator cost)."""
+        logits, values = self.fast.decide(obs_list)
+        return softmax(logits), values
 
     def act_batch(
         self,

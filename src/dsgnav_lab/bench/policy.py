@@ -10,8 +10,9 @@ and the observation builder are importable, synthetic ones otherwise):
   the same action-node embeddings to 1e-5 with the same weights;
 - `kernel_speedup_vs_pyg`: the 3 GCN layers alone over all nodes, forward + backward,
   on identical (unpruned, pre-batched) graphs;
-- `infer_ms_p50`: one pruned observation -> action logits, `torch.inference_mode`, one
-  thread (what the policy node pays per step).
+- `infer_ms_p50`: one pruned observation -> action logits with the policy's numpy forward
+  (`policy_node.inference`, what the policy node pays per step), one thread; beside it
+  `infer_ms_p50_torch`, the torch module's forward under `torch.inference_mode`.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import torch
 from torch import nn
 
 from policy_node.gcn import batch_graphs, is_symmetric
+from policy_node.inference import GcnInference
 from policy_node.model import GraphPolicy, ModelConfig, actor_critic_heads
 
 GOAL_INFER_MS = 0.5
@@ -260,15 +262,24 @@ def _run_policy_bench(
 
     say("timing single-observation inference")
     torch.set_num_threads(1)
-    times = np.empty(infer_calls)
+    fast = GcnInference(ours)
+
+    def infer_fast(o: Any) -> None:
+        fast.decide([o])
+
+    def infer_torch(o: Any) -> None:
+        ours.logits(ours.collate([o]))
+
+    times, times_torch = np.empty(infer_calls), np.empty(infer_calls)
     with torch.inference_mode():
         for i in range(20):
-            ours.logits(ours.collate([pruned[i % batch]]))
-        for i in range(infer_calls):
-            o = pruned[i % batch]
-            t0 = time.perf_counter()
-            ours.logits(ours.collate([o]))
-            times[i] = time.perf_counter() - t0
+            infer_fast(pruned[i % batch])
+            infer_torch(pruned[i % batch])
+        for i in range(infer_calls):  # the two in turns: the same minutes of the machine
+            for f, out in ((infer_fast, times), (infer_torch, times_torch)):
+                t0 = time.perf_counter()
+                f(pruned[i % batch])
+                out[i] = time.perf_counter() - t0
     torch.set_num_threads(threads)
     infer_p50 = 1e3 * float(np.median(times))
 
@@ -297,6 +308,7 @@ def _run_policy_bench(
         "kernel_speedup_vs_pyg": k_pyg_ms / k_ours_ms,
         "infer_ms_p50": infer_p50,
         "infer_ms_p90": 1e3 * float(np.quantile(times, 0.9)),
+        "infer_ms_p50_torch": 1e3 * float(np.median(times_torch)),
     }
     result["goals_met"] = bool(
         result["infer_ms_p50"] <= GOAL_INFER_MS and result["speedup_vs_pyg"] >= GOAL_SPEEDUP

@@ -14,6 +14,7 @@ warm-up and medians (`bench_ray_scaling`); the learner stays in the driver in ev
 
 from __future__ import annotations
 
+import json
 import os
 import pickle
 import statistics
@@ -53,11 +54,14 @@ def bench_method(config_path: str | Path, updates: int = 3) -> dict[str, Any]:
     build_s = time.perf_counter() - t0
     rollout: list[float] = []
     learn: list[float] = []
+    policy: list[float] = []
 
     def on_update(update: int, stats: dict[str, float], finished: list) -> bool:
         if update > 0:
             rollout.append(stats["time/rollout_s"])
             learn.append(stats["time/update_s"])
+            if "time/policy_s" in stats:
+                policy.append(stats["time/policy_s"])
         return False
 
     with tempfile.TemporaryDirectory():
@@ -72,6 +76,10 @@ def bench_method(config_path: str | Path, updates: int = 3) -> dict[str, Any]:
         "rollout_steps_per_s": round(batch / r, 1),
         "update_s_per_batch": round(u, 4),
         "train_steps_per_s": round(batch / (r + u), 1),
+        # choosing the actions of one vector step (collate, forward, sampling), in ms
+        "policy_ms_per_vector_step": (
+            round(statistics.median(policy) / cfg.ppo.rollout_steps * 1e3, 3) if policy else None
+        ),
         "env_build_s": round(build_s, 2),
         "timed_updates": len(rollout),
     }
@@ -95,6 +103,138 @@ def run_train_bench(
         r["hours_per_1e6_steps"] = round(1e6 / r["train_steps_per_s"] / 3600, 2)
         out["methods"][name] = r
     return out
+
+
+# `bench_method` in a tree of its own (this checkout, or an older commit's worktree), plus
+# the policy's ms per vector step measured the same way in both: recorded observations of
+# the config's environments through the collector's action choice (`RolloutCollector.act`
+# where the tree has it, else the agent's torch forward with the same sampler).
+TREE_SCRIPT = """
+import json, statistics, sys, time
+import numpy as np, torch
+from dsgnav_lab.bench.train import bench_method
+from dsgnav_lab.env import ObjectSearchVectorEnv
+from dsgnav_lab.ppo import RolloutCollector
+from dsgnav_lab.train_config import build_model, train_config
+out = bench_method(sys.argv[1], int(sys.argv[2]))
+cfg = train_config(sys.argv[1])
+if not cfg.env.visual:
+    torch.set_num_threads(max(1, cfg.torch_threads))
+    model = build_model(cfg).eval()
+    envs = ObjectSearchVectorEnv(cfg.ppo.num_envs, cfg.env)
+    col = RolloutCollector(envs, model, model.collate, cfg.ppo)
+    steps, rng = [], np.random.default_rng(0)
+    for _ in range(60):
+        steps.append(list(col.next_obs))
+        col.next_obs = list(envs.step(rng.integers(0, 3, cfg.ppo.num_envs))[0])
+    fast = getattr(col, "fast", None)
+    if fast is not None:
+        fast.load(model)
+    def act(obs):
+        if hasattr(col, "act"):
+            return col.act(obs)
+        with torch.inference_mode():
+            return model.get_action_and_value(model.collate(obs), sample=col.sampler)
+    times = []
+    for _ in range(7):
+        t0 = time.perf_counter()
+        for obs in steps:
+            act(obs)
+        times.append((time.perf_counter() - t0) / len(steps) * 1e3)
+    out["policy_ms_per_vector_step_recorded"] = round(statistics.median(times[1:]), 3)
+print("TREE_RESULT " + json.dumps(out))
+"""
+
+
+def bench_in_tree(tree: Path, config: str, updates: int) -> dict[str, Any]:
+    """`TREE_SCRIPT` run with `tree`'s code (its src/ first on the path), from its root."""
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": str(Path(tree).resolve() / "src")}
+    proc = subprocess.run(
+        [sys.executable, "-c", TREE_SCRIPT, config, str(updates)],
+        cwd=tree,
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    line = next((ln for ln in proc.stdout.splitlines() if ln.startswith("TREE_RESULT ")), None)
+    if proc.returncode != 0 or line is None:
+        tail = (proc.stderr.strip().splitlines() or ["no output"])[-1]
+        raise RuntimeError(f"bench train in {tree} failed (exit {proc.returncode}): {tail}")
+    return json.loads(line.removeprefix("TREE_RESULT "))
+
+
+def bench_side_by_side(
+    methods: list[str],
+    baseline: Path,
+    updates: int = 3,
+    rounds: int = 2,
+    progress: Callable[[str], None] = lambda m: None,
+) -> dict[str, Any]:
+    """Each method benched by this checkout and by `baseline` (a worktree of an older
+    commit) in turns, `rounds` times each, so both trees see the machine of the same
+    minutes; medians per tree and the ratios this / baseline (a speed-up > 1)."""
+    here = Path(__file__).resolve().parents[3]
+    trees = {"this": here, "baseline": Path(baseline).resolve()}
+    runs: dict[str, dict[str, list[dict[str, Any]]]] = {m: {k: [] for k in trees} for m in methods}
+    for rnd in range(rounds):
+        for m in methods:
+            for name, tree in trees.items():
+                progress(f"round {rnd + 1}/{rounds}: {m} in {name} ({tree})")
+                runs[m][name].append(bench_in_tree(tree, METHOD_CONFIGS[m], updates))
+    keys = (
+        "rollout_steps_per_s",
+        "update_s_per_batch",
+        "train_steps_per_s",
+        "policy_ms_per_vector_step_recorded",
+    )
+    out: dict[str, Any] = {"updates_timed": updates, "rounds": rounds, "trees": {}}
+    out["trees"] = {k: {"path": str(t), "commit": _commit(t)} for k, t in trees.items()}
+    out["methods"] = {}
+    for m in methods:
+        med = {
+            name: {k: _median([r.get(k) for r in rs]) for k in keys} for name, rs in runs[m].items()
+        }
+        this, base = med["this"], med["baseline"]
+        out["methods"][m] = {
+            "this": this,
+            "baseline": base,
+            "speedup": {
+                "rollout": _ratio(this["rollout_steps_per_s"], base["rollout_steps_per_s"]),
+                "learner": _ratio(base["update_s_per_batch"], this["update_s_per_batch"]),
+                "train": _ratio(this["train_steps_per_s"], base["train_steps_per_s"]),
+                "policy": _ratio(
+                    base["policy_ms_per_vector_step_recorded"],
+                    this["policy_ms_per_vector_step_recorded"],
+                ),
+            },
+            "learner_s_this_over_baseline": _ratio(
+                this["update_s_per_batch"], base["update_s_per_batch"]
+            ),
+            "runs": runs[m],
+        }
+    out["loadavg_1_5_15_after"] = [round(x, 2) for x in os.getloadavg()]
+    return out
+
+
+def _median(values: list[Any]) -> float | None:
+    vals = [v for v in values if v is not None]
+    return round(statistics.median(vals), 4) if vals else None
+
+
+def _ratio(a: float | None, b: float | None) -> float | None:
+    return round(a / b, 3) if a and b else None
+
+
+def _commit(tree: Path) -> str:
+    import subprocess
+
+    r = subprocess.run(
+        ["git", "-C", str(tree), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True
+    )
+    return r.stdout.strip() or "unknown"
 
 
 class _Trainer:

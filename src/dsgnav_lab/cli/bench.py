@@ -272,6 +272,15 @@ def _register_train(bench: Any) -> None:
     b.add_argument("--ray", action="store_true", help="add the Ray scaling section (GCN config)")
     b.add_argument("--ray-address", metavar="ADDR", help="with --ray: a running cluster")
     b.add_argument("--updates", type=int, default=3, help="timed updates per method (3)")
+    b.add_argument(
+        "--baseline-tree",
+        metavar="DIR",
+        help="also bench DIR (a worktree of an older commit: `git worktree add DIR REV`), "
+        "the two trees in turns in the same minutes, each in processes of its own; reports "
+        "both and the speed-ups this / baseline (rollout, learner, end-to-end, the policy's "
+        "ms per vector step)",
+    )
+    b.add_argument("--rounds", type=int, default=2, help="with --baseline-tree: turns per tree (2)")
     b.set_defaults(func=_bench_train)
 
 
@@ -299,6 +308,8 @@ def _bench_train(args: argparse.Namespace) -> int:
         if not args.json:
             print(f"bench train: {msg}", file=sys.stderr)
 
+    if args.baseline_tree:
+        return _bench_train_side_by_side(args, methods, say)
     r = run_train_bench(methods, args.updates, say, args.ray, args.ray_address)
     if not args.json and "ray" in r:
         g = r["ray"]
@@ -316,6 +327,36 @@ def _bench_train(args: argparse.Namespace) -> int:
                 f"{m['rollout_steps_per_s']:.0f} steps/s, update {m['update_s_per_batch']:.2f} s "
                 f"per {m['batch_size']}-step batch): "
                 f"{m['hours_per_1e6_steps']:.2f} h per 10^6 steps"
+            )
+    print(json.dumps(r))
+    return 0
+
+
+def _bench_train_side_by_side(args: argparse.Namespace, methods: list[str], say: Any) -> int:
+    """`--baseline-tree DIR`: this checkout and DIR in turns; the speed-ups."""
+    from dsgnav_lab.bench.train import METHOD_CONFIGS, bench_side_by_side
+
+    tree = Path(args.baseline_tree)
+    if args.ray:
+        raise CliError("--baseline-tree and --ray: one at a time")
+    if args.rounds < 1:
+        raise CliError(f"--rounds: must be >= 1, got {args.rounds}")
+    missing = [METHOD_CONFIGS[m] for m in methods if not (tree / METHOD_CONFIGS[m]).is_file()]
+    if not (tree / "src" / "dsgnav_lab").is_dir() or missing:
+        raise CliError(
+            f"--baseline-tree: {tree} is not a dsgnav checkout with "
+            f"{missing[0] if missing else 'src/dsgnav_lab'} (make one: git worktree add {tree} REV)"
+        )
+    try:
+        r = bench_side_by_side(methods, tree, args.updates, args.rounds, say)
+    except RuntimeError as e:
+        raise CliError(str(e)) from e
+    if not args.json:
+        for name, m in r["methods"].items():
+            sp = m["speedup"]
+            print(
+                f"{name:9s} this / baseline: rollout x{sp['rollout']}, learner x{sp['learner']}, "
+                f"end-to-end x{sp['train']}, policy per vector step x{sp['policy']}"
             )
     print(json.dumps(r))
     return 0
