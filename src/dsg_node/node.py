@@ -35,7 +35,7 @@ from dsg_node.lockstep import Lockstep, Pose, Start, Step
 from dsgnav import steptime
 from dsgnav.ros_convert import episode_status, stamp_ns
 from dsgnav.rosnode import ParameterError, refuse_parameter_changes, run_node
-from dsgnav.steptime import phase
+from dsgnav.steptime import counted_callback, counted_publisher, phase
 
 PROG = "dsgnav-dsg"
 FREE_SPACES = ("auto", "esdf", "occupancy", "place_balls")
@@ -114,23 +114,29 @@ class DsgNode(Node):
         self.last_stamp = 0
 
         step_q, latched_q = topics.qos(topics.STEP_QOS), topics.qos(topics.LATCHED_QOS)
-        self.obs_pub = self.create_publisher(
-            GraphObservationMsg, topics.GRAPH_OBSERVATION.name, step_q
-        )
-        self.dsg_pub = self.create_publisher(DsgUpdate, topics.ACCUMULATED_DSG.name, latched_q)
-        self.marker_pub = self.create_publisher(MarkerArray, topics.DSG_MARKERS.name, latched_q)
+
+        # every publisher and subscription counted for `dsgnav bench loop` (the relay's
+        # transport is checked against these counts; the publisher itself when not timed)
+        def pub(*args):
+            return counted_publisher(self.create_publisher(*args))
+
+        self.obs_pub = pub(GraphObservationMsg, topics.GRAPH_OBSERVATION.name, step_q)
+        self.dsg_pub = pub(DsgUpdate, topics.ACCUMULATED_DSG.name, latched_q)
+        self.marker_pub = pub(MarkerArray, topics.DSG_MARKERS.name, latched_q)
+
+        def sub(msg_type, name, callback, qos, raw=False):
+            return self.create_subscription(
+                msg_type, name, counted_callback(name, callback), qos, raw=raw
+            )
+
         # Episode state first: when an EpisodeInfo and the odometry of its step 0 are ready
         # in the same wait, the executor serves subscriptions in creation order.
         self.subs = []
         if self.source_kind == "reveal":
             self.subs += [
-                self.create_subscription(
-                    EpisodeInfo, topics.EPISODE_INFO.name, self.on_episode_info, latched_q
-                ),
-                self.create_subscription(
-                    DsgUpdate, topics.GT_DSG.name, self.on_ground_truth, latched_q
-                ),
-                self.create_subscription(  # raw: only `done` is read (`episode_status`)
+                sub(EpisodeInfo, topics.EPISODE_INFO.name, self.on_episode_info, latched_q),
+                sub(DsgUpdate, topics.GT_DSG.name, self.on_ground_truth, latched_q),
+                sub(  # raw: only `done` is read (`episode_status`)
                     EpisodeStatus,
                     topics.EPISODE_STATUS.name,
                     self.on_episode_status,
@@ -140,7 +146,7 @@ class DsgNode(Node):
             ]
         elif self.source_kind == "hydra":
             self.subs.append(
-                self.create_subscription(
+                sub(
                     DsgUpdate,
                     topics.HYDRA_DSG.name,
                     self.on_hydra_dsg,
@@ -148,21 +154,13 @@ class DsgNode(Node):
                 )
             )
         if free_space == "esdf":
-            self.subs.append(
-                self.create_subscription(
-                    EsdfSlice, topics.ESDF_SLICE.name, self.on_esdf_slice, latched_q
-                )
-            )
+            self.subs.append(sub(EsdfSlice, topics.ESDF_SLICE.name, self.on_esdf_slice, latched_q))
         elif free_space == "occupancy":
             self.subs.append(
-                self.create_subscription(
-                    OccupancyGrid, topics.OCCUPANCY.name, self.on_occupancy, latched_q
-                )
+                sub(OccupancyGrid, topics.OCCUPANCY.name, self.on_occupancy, latched_q)
             )
         # raw: the pose is read from the bytes (conv.odometry_pose), not from a Python message
-        self.subs.append(
-            self.create_subscription(Odometry, odom_topic, self.on_odometry, step_q, raw=True)
-        )
+        self.subs.append(sub(Odometry, odom_topic, self.on_odometry, step_q, raw=True))
         self.timer = self.create_timer(period, self.on_publish_timer) if period > 0 else None
         self.odom_topic = self.resolve_topic_name(odom_topic)
         self.odom_count = 0

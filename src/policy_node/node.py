@@ -131,11 +131,16 @@ class PolicyNode(Node):
         self.answered: set[tuple[int, int]] = set()
         self.visual = spec.visual
         q = topics.qos
-        self.pub = self.create_publisher(
-            DiscreteCommand, topics.COMMAND.name, q(topics.COMMAND.qos)
+        # publishers and subscriptions counted for `dsgnav bench loop` (the relay's
+        # transport is checked against these counts; the publisher itself when not timed)
+        counted = steptime.counted_callback
+        self.pub = steptime.counted_publisher(
+            self.create_publisher(DiscreteCommand, topics.COMMAND.name, q(topics.COMMAND.qos))
         )
         self.twist_pub = (
-            self.create_publisher(Twist, topics.CMD_VEL.name, q(topics.CMD_VEL.qos))
+            steptime.counted_publisher(
+                self.create_publisher(Twist, topics.CMD_VEL.name, q(topics.CMD_VEL.qos))
+            )
             if self.cfg.cmd_vel
             else None
         )
@@ -148,17 +153,20 @@ class PolicyNode(Node):
             self.create_subscription(
                 GraphObservation,
                 topics.GRAPH_OBSERVATION.name,
-                self.on_observation,
+                counted(topics.GRAPH_OBSERVATION.name, self.on_observation),
                 q(topics.GRAPH_OBSERVATION.qos),
                 raw=True,
             )
         self.create_subscription(
-            EpisodeInfo, topics.EPISODE_INFO.name, self.on_info, q(topics.EPISODE_INFO.qos)
+            EpisodeInfo,
+            topics.EPISODE_INFO.name,
+            counted(topics.EPISODE_INFO.name, self.on_info),
+            q(topics.EPISODE_INFO.qos),
         )
         self.create_subscription(
             EpisodeStatus,
             topics.EPISODE_STATUS.name,
-            self.on_status,
+            counted(topics.EPISODE_STATUS.name, self.on_status),
             q(topics.EPISODE_STATUS.qos),
             raw=True,
         )
@@ -186,7 +194,10 @@ class PolicyNode(Node):
             self.frames.add_frame(stamp, "pose", (x, y, yaw))
             self.drain_frames()
 
-        self.create_subscription(Odometry, topics.ODOM.name, on_odom, q(topics.ODOM.qos))
+        counted = steptime.counted_callback
+        self.create_subscription(
+            Odometry, topics.ODOM.name, counted(topics.ODOM.name, on_odom), q(topics.ODOM.qos)
+        )
         for sensor in sensors:
             topic = topics.SENSOR_TOPICS[sensor]
 
@@ -194,7 +205,7 @@ class PolicyNode(Node):
                 self.frames.add_frame(stamp_ns(msg.header.stamp), sensor, image_array(msg))
                 self.drain_frames()
 
-            self.create_subscription(Image, topic.name, on_image, q(topic.qos))
+            self.create_subscription(Image, topic.name, counted(topic.name, on_image), q(topic.qos))
 
     def drain_frames(self) -> None:
         from policy_node.atarinet import pack_observation

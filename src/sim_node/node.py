@@ -29,7 +29,7 @@ from rclpy.node import Node
 from dsgnav import steptime
 from dsgnav.ros_convert import discrete_command, dsg_update_msg, esdf_slice_msg
 from dsgnav.rosnode import ParameterError, refuse_parameter_changes, run_node
-from dsgnav.steptime import phase
+from dsgnav.steptime import counted_callback, counted_publisher, phase
 
 PROG = "dsgnav-sim"
 MODES = ("lockstep", "realtime")
@@ -88,20 +88,29 @@ class SimNode(Node):
         self.latest_action: int | None = None
 
         step_q, latched_q = topics.qos(topics.STEP_QOS), topics.qos(topics.LATCHED_QOS)
-        self.esdf_pub = self.create_publisher(EsdfSlice, topics.ESDF_SLICE.name, latched_q)
-        self.gt_pub = self.create_publisher(DsgUpdate, topics.GT_DSG.name, latched_q)
-        self.info_pub = self.create_publisher(EpisodeInfo, topics.EPISODE_INFO.name, latched_q)
-        self.odom_pub = self.create_publisher(Odometry, topics.ODOM.name, step_q)
-        self.imu_pub = self.create_publisher(Imu, topics.IMU.name, step_q)
+
+        # every publisher and subscription counted for `dsgnav bench loop` (the relay's
+        # transport is checked against these counts; the publisher itself when not timed)
+        def pub(*args):
+            return counted_publisher(self.create_publisher(*args))
+
+        self.esdf_pub = pub(EsdfSlice, topics.ESDF_SLICE.name, latched_q)
+        self.gt_pub = pub(DsgUpdate, topics.GT_DSG.name, latched_q)
+        self.info_pub = pub(EpisodeInfo, topics.EPISODE_INFO.name, latched_q)
+        self.odom_pub = pub(Odometry, topics.ODOM.name, step_q)
+        self.imu_pub = pub(Imu, topics.IMU.name, step_q)
         self.image_pubs = {
-            s: self.create_publisher(Image, ros_convert.IMAGE_TOPICS[s][0].name, step_q)
-            for s in self.config.sensors
+            s: pub(Image, ros_convert.IMAGE_TOPICS[s][0].name, step_q) for s in self.config.sensors
         }
         self.image_sensors = tuple(self.image_pubs)
-        self.status_pub = self.create_publisher(EpisodeStatus, topics.EPISODE_STATUS.name, step_q)
+        self.status_pub = pub(EpisodeStatus, topics.EPISODE_STATUS.name, step_q)
         # raw: the command's ids and action are read from its bytes (`discrete_command`)
         self.command_sub = self.create_subscription(
-            DiscreteCommand, topics.COMMAND.name, self.on_command, step_q, raw=True
+            DiscreteCommand,
+            topics.COMMAND.name,
+            counted_callback(topics.COMMAND.name, self.on_command),
+            step_q,
+            raw=True,
         )
         self.reset_srv = self.create_service(
             ResetEpisode, topics.RESET_EPISODE.name, self.on_reset_episode
