@@ -13,13 +13,17 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def test_bench_train_reports_each_method_once(capsys, monkeypatch) -> None:
+    """The GCN's committed config (an image baseline's costs a minute of CPU per update:
+    `test_a_tree_is_benched_with_its_own_code`, slow, runs ESDF)."""
     monkeypatch.chdir(REPO)
-    assert main(["bench", "train", "--methods", "esdf", "--updates", "1", "--json"]) == 0
+    assert main(["bench", "train", "--methods", "gcn", "--updates", "1", "--json"]) == 0
     r = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert list(r["methods"]) == ["esdf"]
-    m = r["methods"]["esdf"]
-    assert m["config"] == "configs/baselines/esdf.yaml" and m["batch_size"] == 512
-    assert m["timed_updates"] == 1 and m["parameters"] > 2_000_000
+    assert list(r["methods"]) == ["gcn"]
+    m = r["methods"]["gcn"]
+    assert m["config"] == "configs/dsgnav_gcn.yaml" and m["batch_size"] == 4096
+    assert m["timed_updates"] == 1 and 100_000 < m["parameters"] < 2_000_000
+    # choosing actions is part of a vector step of the rollout, never more than it
+    assert 0 < m["policy_ms_per_vector_step"] < 1e3 * m["num_envs"] / m["rollout_steps_per_s"]
     # end-to-end = one batch over rollout + update time
     rollout_s = m["batch_size"] / m["rollout_steps_per_s"]
     expect = m["batch_size"] / (rollout_s + m["update_s_per_batch"])
@@ -29,7 +33,10 @@ def test_bench_train_reports_each_method_once(capsys, monkeypatch) -> None:
 
 @pytest.mark.parametrize(
     "args, message",
-    [(["--methods", "lidar"], "--methods: lidar"), (["--updates", "0"], "--updates: must be >= 1")],
+    [
+        (["--methods", "lidar"], "--methods: lidar"),
+        (["--updates", "0"], "argument --updates: must be in [1, "),
+    ],
 )
 def test_bench_train_refuses_bad_arguments_in_one_line(args, message, capsys, monkeypatch) -> None:
     monkeypatch.chdir(REPO)

@@ -209,19 +209,8 @@ def test_train_smoke_and_resume(tmp_path):
     assert ck.raw["global_step"] == 128 and ck.raw["update"] == 1
     for name in ("checkpoint.pt", "policy.pt"):  # the version the config asked for
         assert load_checkpoint(run / name).raw["generator_version"] == 1
-    r = subprocess.run(
+    r = subprocess.run(  # a finished run extended: only the step count differs
         [dsgnav, "train", str(cfg), "--out", str(run), "--resume", "--steps", "256", "--quiet"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert r.returncode == 2 and "differs" in r.stderr  # the config changed: refused
-    cfg.write_text(cfg.read_text().replace("total_steps: 128", "total_steps: 256"))
-    (run / "config.yaml").write_text(
-        (run / "config.yaml").read_text().replace("total_steps: 128", "total_steps: 256")
-    )
-    r = subprocess.run(
-        [dsgnav, "train", str(cfg), "--out", str(run), "--resume", "--quiet"],
         capture_output=True,
         text=True,
         timeout=300,

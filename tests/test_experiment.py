@@ -629,10 +629,12 @@ def test_a_background_experiment_stops_its_evaluation_at_once(tmp_path: Path) ->
 
     proc = cli(*args, "--jobs", "2", "--quiet", preexec_fn=ignore_sigint)
     first = wait_for("eval/random-*/scenes/office-5.json", runs, proc)
-    t0 = time.monotonic()
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=60) == 130
-    assert time.monotonic() - t0 < 5.0  # the old code: office-6 to its end (~10 s), or 60 s
+    # stopped inside the second scene: the old code evaluated office-6 to its end (its
+    # scene file written, ~10 s on a quiet machine) or was killed 60 s later; a check of
+    # where it stopped, not of how long it took, holds on a loaded machine too
+    assert not (first.parent / "office-6.json").exists()
     progress = json.loads((first.parent.parent / "progress.json").read_text())
     assert progress["segments"][-1]["end"] == "interrupted"
     assert not (first.parent.parent / "done.json").exists() and first.is_file()

@@ -40,7 +40,7 @@ def cli(capsys, *args: object) -> subprocess.CompletedProcess:
     from dsgnav_lab.cli import main
 
     capsys.readouterr()
-    rc = main([str(a) for a in args])
+    rc = main([str(a) for a in args])  # argparse's exits too are main()'s return (one line)
     out, err = capsys.readouterr()
     return subprocess.CompletedProcess(args, rc, out, err)
 
@@ -205,11 +205,11 @@ def test_wrong_shape_checkpoint_is_one_line(tmp_path, capsys):
 @pytest.mark.parametrize(
     ("args", "needle"),
     [
-        (("--steps", "0"), "--steps: must be >= 1"),
-        (("--steps", "-5"), "--steps: must be >= 1"),
-        (("--num-envs", "0"), "--num-envs: must be >= 1"),
-        (("CONFIG:ppo:\n  num_envs: 0\n",), "ppo: integer modulo by zero"),
-        (("CONFIG:ppo:\n  total_steps: 0\n",), "ppo.total_steps: must be >= 1"),
+        (("--steps", "0"), "--steps: must be in [1, 10^10], got 0"),
+        (("--steps", "-5"), "--steps: must be in [1, 10^10], got -5"),
+        (("--num-envs", "0"), "--num-envs: must be in [1, 1024], got 0"),
+        (("CONFIG:ppo:\n  num_envs: 0\n",), "ppo.num_envs: must be in [1, 1024], got 0"),
+        (("CONFIG:ppo:\n  total_steps: 0\n",), "ppo.total_steps: must be in [1, 10^10], got 0"),
         (("--init", "GARBAGE"), "--init: "),
     ],
 )
@@ -317,9 +317,7 @@ def test_checkpoints_and_datasets_get_the_umask_mode(tmp_path):
 
 
 def test_eval_help_says_95_percent(capsys):
-    with pytest.raises(SystemExit) as e:
-        cli(capsys, "eval", "--help")
-    r = subprocess.CompletedProcess([], e.value.code, capsys.readouterr().out, "")
+    r = cli(capsys, "eval", "--help")
     assert r.returncode == 0 and "95%%" not in r.stdout and "95% bootstrap" in r.stdout
 
 
@@ -715,3 +713,517 @@ def test_killed_recorder_bag_recovers_with_the_original_kept(tmp_path):
     assert r.returncode == 0 and "recovered" in r.stdout and " of " in r.stdout, r.stderr
     assert next(bag.glob("*.mcap.truncated")).read_bytes() == original
     assert json.loads(dsgnav("bag", "info", "--json", bag).stdout)["message_count"] > 0
+
+
+# ---- issue 29, deliver 1: one rule for every output path ------------------------------------
+#
+# Every output path (`--out`, `--json`, `--record`, exports) is checked before any work,
+# never one of the command's inputs; reports and figures replace a file atomically; a run
+# folder is claimed atomically. Each case failed on the code before (see its docstring).
+
+TINY_TRAIN = (
+    "torch_threads: 1\nppo: {num_envs: 2, batch_size: 64, minibatch_size: 32,"
+    " update_epochs: 1, total_steps: 128}\nenv: {scenes: [office-1], sim: {generator: 1}}\n"
+)
+
+
+def tiny_config(tmp_path: Path, text: str = TINY_TRAIN) -> Path:
+    """The smallest PPO run (2 updates of 64 steps on office-1): seconds, mostly imports."""
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text(text)
+    return cfg
+
+
+def dataset_bag(path: Path, steps: int = 4) -> None:
+    """A bag `dsgnav dataset` extracts `steps` samples from: one episode of graph
+    observations (two nodes), the commands answering them and the statuses after them."""
+    from dsgnav_msgs.msg import DiscreteCommand, EpisodeInfo, EpisodeStatus
+    from rclpy.serialization import serialize_message
+
+    from dsg_node.observation import GraphObservation
+    from dsg_node.ros_convert import observation_to_msg
+    from dsgnav import topics as T
+    from record_node.definitions import qos_profiles
+    from record_node.writer import BagWriter
+
+    w = BagWriter(path)
+    for t in (T.EPISODE_INFO, T.GRAPH_OBSERVATION, T.COMMAND, T.EPISODE_STATUS):
+        w.add_topic("/" + t.name, t.type, qos_profiles(t.qos))
+    info = EpisodeInfo(episode_id=1, scene_name="office-1", generator_version=2, seed=3)
+    w.write("/episode/info", serialize_message(info), 10**9)
+    for s in range(steps + 1):
+        t = 10**9 + (s + 1) * 10**7
+        st = EpisodeStatus(episode_id=1, step=s, reward=-0.01 * (s > 0), done=s == steps)
+        w.write("/episode/status", serialize_message(st), t)
+        if s == steps:
+            break
+        obs = GraphObservation(
+            features=np.ones((2, 10), np.float32),
+            edge_index=np.array([[0, 1, 0, 1], [0, 1, 1, 0]], np.int64),
+            edge_weight=np.full(4, 0.5, np.float32),
+            num_action_nodes=1,
+            node_layer=np.array([0, 1], np.uint8),
+            node_ids=np.array([1, 2], np.uint64),
+            step=s,
+            pruned=False,
+        )
+        w.write("/graph_observation", serialize_message(observation_to_msg(obs, 1, t, 0)), t + 1)
+        cmd = DiscreteCommand(episode_id=1, step=s, action=s % 3)
+        w.write("/command", serialize_message(cmd), t + 2)
+    w.close()
+
+
+def tree_bytes(root: Path) -> dict[str, bytes]:
+    """Every file under `root`, by relative path: what "nothing was touched" compares."""
+    return {str(p.relative_to(root)): p.read_bytes() for p in root.rglob("*") if p.is_file()}
+
+
+def test_dataset_never_writes_its_input_bag(tmp_path):
+    """Before: `dsgnav dataset BAG --out BAG/BAG_0.mcap` replaced the recording with the
+    .npz (exit 0) and the bag was unreadable afterwards; `--out BAG/x.npz` put a file into
+    the bag. Now both are refused before a message is read; the bag is byte for byte
+    what it was, and a path outside it works (so the bag does make a dataset)."""
+    bag = tmp_path / "bag"
+    dataset_bag(bag)
+    before = tree_bytes(bag)
+    for out, given in (
+        (bag / "bag_0.mcap", bag),
+        (bag / "x.npz", bag),
+        (bag / "bag_0.mcap", bag / "bag_0.mcap"),
+    ):
+        r = dsgnav("dataset", given, "--out", out, "--quiet")
+        one_error_line(r, "--out", "an input of this command", "choose a path outside it")
+        assert tree_bytes(bag) == before
+    r = dsgnav("dataset", bag, "--out", tmp_path / "d.npz", "--quiet")
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["samples"] == 4
+    assert tree_bytes(bag) == before
+
+
+def test_two_trainings_on_one_out_one_runs_the_other_is_refused(tmp_path):
+    """Before: two `dsgnav train CONFIG --out R` started together both exited 0 and printed
+    the same checkpoint (two tfevents files in R/tb, config.yaml of one, weights of the
+    other): "already holds a run" was checked long before the first write. Now the run
+    folder is claimed (a lock on it) before the check: exactly one trains, the other
+    exits 2 with one line, and R holds the winner's run only."""
+    cfg = tiny_config(tmp_path)
+    run = tmp_path / "run"
+    procs = {
+        seed: subprocess.Popen(
+            [DSGNAV, "train", cfg, "--out", run, "--seed", str(seed), "--quiet"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for seed in (1, 2)
+    }
+    done = {}
+    for seed, p in procs.items():
+        out, err = p.communicate(timeout=300)
+        done[seed] = subprocess.CompletedProcess(p.args, p.returncode, out, err)
+    assert sorted(r.returncode for r in done.values()) == [0, 2], {
+        s: (r.returncode, r.stderr[-800:]) for s, r in done.items()
+    }
+    winner = next(s for s, r in done.items() if r.returncode == 0)
+    loser = done[3 - winner]
+    line = one_error_line(loser, "--out", str(run))
+    assert "in use by another dsgnav command" in line or "already holds a run" in line, line
+    assert loser.stdout == ""
+    assert len(list((run / "tb").iterdir())) == 1
+    assert f"seed: {winner}\n" in (run / "config.yaml").read_text()
+    from policy_node.policies import load_checkpoint
+
+    ck = load_checkpoint(run / "checkpoint.pt")
+    assert ck.raw["train_config"]["ppo"]["seed"] == winner and ck.raw["global_step"] == 128
+
+
+def test_failed_train_start_leaves_no_run_folder(tmp_path):
+    """Before: a start that failed after the first write (`ppo.num_envs: -2` failed
+    building the environments) left config.yaml, train_log.csv and tb/ in --out, so the
+    rerun was refused ("already holds a run"). Now the value is refused (one line) and a
+    start that fails anyway takes back what it wrote, and only that: a folder it made
+    goes; in a folder that was there, what was there stays as it was."""
+    bad = tiny_config(tmp_path, TINY_TRAIN.replace("num_envs: 2", "num_envs: -2"))
+    r = dsgnav("train", bad, "--out", tmp_path / "neg", "--quiet")
+    one_error_line(r, "num_envs")
+    assert not (tmp_path / "neg").exists()
+
+    # past every config check (a value set after them): the environments fail to build
+    from dsgnav_lab.train import run_training
+    from dsgnav_lab.train_config import train_config
+
+    cfg = train_config(str(tiny_config(tmp_path)))
+    cfg.ppo.num_envs = -2
+    with pytest.raises(IndexError):
+        run_training(cfg, tmp_path / "new" / "run", quiet=True)
+    assert not (tmp_path / "new").exists()
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    (kept / "notes.txt").write_text("mine")
+    (kept / "config.yaml").write_text("{}\n")
+    before = tree_bytes(kept)
+    with pytest.raises(IndexError):
+        run_training(cfg, kept, quiet=True)
+    assert tree_bytes(kept) == before and sorted(p.name for p in kept.iterdir()) == [
+        "config.yaml",
+        "notes.txt",
+    ]
+
+
+def test_train_interrupted_at_its_start_leaves_no_run_folder(tmp_path):
+    """Before: Ctrl-C while the environments were built (or the first rollout ran) left
+    config.yaml and train_log.csv without a checkpoint: the rerun was refused and
+    --resume had nothing to resume. Now the folder the start made goes with it. (The
+    signal comes as soon as the folder appears; the run would need many updates.)"""
+    cfg = tiny_config(tmp_path, TINY_TRAIN.replace("total_steps: 128", "total_steps: 64000"))
+    run = tmp_path / "run"
+    p = subprocess.Popen(
+        [DSGNAV, "train", cfg, "--out", run, "--quiet"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        while not run.exists() and p.poll() is None:
+            time.sleep(0.01)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert p.returncode == 130 and "Traceback" not in err, err[-2000:]
+    assert not run.exists(), sorted(q.name for q in run.iterdir())
+
+
+def test_resume_names_what_differs_and_extends_a_finished_run(tmp_path):
+    """Before: `--resume` with another config said "config.yaml differs from the given
+    config", naming no field, and a finished run could not be extended at all
+    (`--resume --steps N` was refused). Now the message names each field, old -> new,
+    and a change of ppo.total_steps only extends the run: the log goes on from the
+    checkpoint (updates and steps continuous) to N steps."""
+    cfg = tiny_config(tmp_path)
+    run = tmp_path / "run"
+    r = dsgnav("train", cfg, "--out", run, "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr
+    before = tree_bytes(run)
+    r = dsgnav("train", cfg, "--out", run, "--resume", "--seed", "3", "--steps", "256")
+    line = one_error_line(r, "--resume", "differs", "ppo.seed: 0 -> 3")
+    assert "total_steps" not in line.split("differs")[1].split(";")[0], line
+    r = dsgnav("train", cfg, "--out", run, "--resume", "--steps", "64")
+    one_error_line(r, "--resume", "already has 128 steps")
+    assert tree_bytes(run) == before  # refused: nothing written
+    r = dsgnav("train", cfg, "--out", run, "--resume", "--steps", "256", "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout.strip().splitlines()[-1])["global_step"] == 256
+    from dsgnav_lab.train_log import read_train_log
+    from policy_node.policies import load_checkpoint
+
+    ck = load_checkpoint(run / "checkpoint.pt")
+    assert (ck.raw["global_step"], ck.raw["update"]) == (256, 3)
+    assert ck.raw["train_config"]["ppo"]["total_steps"] == 256
+    rows = read_train_log(run / "train_log.csv")
+    assert [int(float(r["update"])) for r in rows] == [0, 1, 2, 3]
+    assert [int(float(r["global_step"])) for r in rows] == [64, 128, 192, 256]
+    assert "total_steps: 256" in (run / "config.yaml").read_text()
+
+
+def test_eval_json_is_checked_before_the_evaluation(tmp_path, capsys):
+    """Before: `eval --json` to a path under a file or an unwritable one raised
+    (NotADirectoryError, PermissionError) after the whole evaluation had run, and the
+    table was never printed; `--json CHECKPOINT` overwrote the policy evaluated. Now each
+    is one line naming --json, before any episode (no table on stdout)."""
+    (tmp_path / "file").write_text("x")
+    ck = _checkpoint(tmp_path / "ck.pt")
+    ck_bytes = ck.read_bytes()
+    base = ("eval", "--scenes", "office-5", "--episodes", "1", "--num-envs", "1", "--quiet")
+    for policy, path, needle in (
+        ("random", tmp_path / "file" / "r.json", "is a file, not a directory"),
+        ("random", unwritable_dir(tmp_path) / "r.json", "is not writable"),
+        ("random", tmp_path, "is a directory"),
+        (ck, ck, "an input of this command"),
+    ):
+        r = cli(capsys, *base, "--policy", policy, "--json", path)
+        one_error_line(r, "--json", needle)
+        assert r.stdout == "", r.stdout
+    assert ck.read_bytes() == ck_bytes
+    run = cli(capsys, "run", "--policy", "random", "--json", tmp_path / "file" / "r.json")
+    one_error_line(run, "--json", "is a file")
+
+
+def unwritable_dir(tmp_path: Path) -> Path:
+    """A directory this process cannot create files in: a read-only folder (root ignores
+    modes: sysfs then, where no one creates files)."""
+    if os.geteuid() != 0:
+        d = tmp_path / "ro"
+        d.mkdir(exist_ok=True)
+        d.chmod(0o555)
+        return d
+    d = Path("/sys/kernel")
+    try:
+        (d / "dsgnav-probe").open("w").close()
+    except OSError:
+        return d
+    pytest.skip("no directory here refuses root")
+
+
+def test_eval_json_replaces_the_old_report_atomically(tmp_path):
+    """Before: `eval --json FILE` rewrote an existing FILE in place (truncate, then
+    write: an interrupted write left half a file, and a reader holding FILE open saw it
+    change under it). Now the new report is renamed over it: FILE is a new file (a new
+    inode), the old one is whole, byte for byte, for whoever still has it."""
+    report = tmp_path / "r.json"
+    old = json.dumps({"old": "report"}).encode()
+    report.write_bytes(old)
+    held = tmp_path / "held.json"  # a second name of the old file, as an open reader has it
+    os.link(report, held)
+    r = dsgnav(
+        "eval", "--policy", "random", "--scenes", "office-5", "--episodes", "1",
+        "--num-envs", "1", "--quiet", "--json", report,
+    )  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert held.read_bytes() == old
+    assert not os.path.samefile(report, held)
+    assert json.loads(report.read_text())["overall"]["episodes"] == 1
+    assert "| " in r.stdout  # the table, as before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["held.json", "r.json"]
+
+
+@pytest.mark.parametrize(
+    ("command", "needle"),
+    [
+        (("train", "{cfg}", "--out", "{file}/run"), "is a file, not a directory"),
+        (("train", "{cfg}", "--out", "{ro}/run"), "is not writable"),
+        (("dataset", "{bag}", "--out", "{dir}"), "is a directory"),
+        (("dataset", "{bag}", "--out", "{file}/d.npz"), "is a file, not a directory"),
+        (("dataset", "{bag}", "--out", "{ro}/d.npz"), "is not writable"),
+        (("plot", "reveal", "office-1", "--out", "{dir}/x.png"), "is a directory"),
+        (("plot", "curve", "{run}", "--out", "{file}/c.png"), "is a file, not a directory"),
+        (("plot", "curve", "{run}", "--out", "{run}/train_log.csv"), "an input"),
+        (("plot", "trajectory", "{tbag}", "--out", "{tbag}/t.png"), "an input"),
+        (("scene", "export", "office-1", "--out", "{file}"), "is a file, not a directory"),
+        (("scene", "export", "office-1", "--out", "{ro}/x"), "is not writable"),
+        (("scene", "plot", "office-1", "--out", "{dir}/x.png"), "is a directory"),
+    ],
+)
+def test_output_of_the_wrong_kind_is_one_line(tmp_path, command, needle, capsys):
+    """Before: each of these raised (PermissionError, IsADirectoryError, FileExistsError,
+    NotADirectoryError) once the work was done, or silently wrote into an input (the
+    curve's train_log.csv, a file into the bag). Now: one line naming --out, before any
+    work, and the inputs untouched."""
+    (tmp_path / "file").write_text("x")
+    (tmp_path / "dir" / "x.png").mkdir(parents=True)
+    run = tmp_path / "run"
+    run.mkdir()
+    from dsgnav_lab.train import LOG_FIELDS
+
+    rows = [{f: 0.5 for f in LOG_FIELDS} | {"update": u, "global_step": 64 * u} for u in (1, 2)]
+    (run / "train_log.csv").write_text(
+        "\n".join([",".join(LOG_FIELDS)] + [",".join(str(r[f]) for f in LOG_FIELDS) for r in rows])
+        + "\n"
+    )
+    bag, tbag = tmp_path / "bag", tmp_path / "tbag"
+    dataset_bag(bag)
+    episode_bag(tbag, path_length=2.0)  # odometry: a trajectory
+    before = {**tree_bytes(bag), **tree_bytes(tbag), **tree_bytes(run)}
+    names = {
+        "tbag": tbag,
+        "cfg": tiny_config(tmp_path),
+        "file": tmp_path / "file",
+        "dir": tmp_path / "dir",
+        "bag": bag,
+        "run": run,
+    }
+    if "{ro}" in " ".join(command):
+        names["ro"] = unwritable_dir(tmp_path)
+    args = [a.format(**names) for a in command]
+    one_error_line(cli(capsys, *args), "--out", needle)
+    assert {**tree_bytes(bag), **tree_bytes(tbag), **tree_bytes(run)} == before
+    assert not (tmp_path / "dir" / "x.png" / "x.png").exists()
+
+
+# ---- issue 29, delivers 2-3: numbers checked where parsed, empty configs refused, -----------
+# ---- messages that name the thing and the fix ------------------------------------------------
+
+REFUSED_S = 120  # a refusal comes in seconds; the old code trained on (a guard, not a timing)
+
+
+def refused(r: subprocess.CompletedProcess, *needles: str) -> str:
+    """`one_error_line` of a real process, and its line."""
+    return one_error_line(r, *needles)
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("", "empty config"),
+        ("# a config whose every line is a comment\n\n", "empty config"),
+        ("ppo:\n  learning_rate: -0.001\n", "ppo.learning_rate: must be > 0, got -0.001"),
+        ("ppo:\n  num_envs: -2\n", "ppo.num_envs: must be in [1, 1024], got -2"),
+        ("ppo:\n  total_steps: " + "1" + "0" * 30 + "\n", "ppo.total_steps: must be in [1, 10^10]"),
+        ("ppo:\n  seed: -1\n", "ppo.seed: must be in [0, 4294967295], got -1"),
+        ("env:\n  scene_repeat: 0\n", "env.scene_repeat: must be in [1,"),
+        ("env:\n  observation: {hops: 0}\n", "env.observation.hops: must be in [1, 64], got 0"),
+        ("bc:\n  epochs: -1\n", "bc.epochs: must be in [1,"),
+    ],
+)
+def test_train_config_out_of_range_or_empty_is_one_line(tmp_path, text, needle):
+    """Before: an empty config trained the default 10^6 steps, total_steps 10^30 started
+    a training that never ends, a negative learning rate was torch's ValueError traceback
+    from Adam, num_envs -2 an IndexError, seed -1 numpy's. Now: one line naming the file
+    and the dotted key, before any environment is built."""
+    config = tmp_path / "c.yaml"
+    config.write_text(text)
+    out = tmp_path / "run"
+    r = dsgnav("train", config, "--out", out, "--quiet", timeout=REFUSED_S)
+    assert str(config) in refused(r, needle)
+    assert not (out / "checkpoint.pt").exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (("eval", "--seed", "-1"), "argument --seed: must be in [0, 4294967295], got -1"),
+        (("eval", "--num-envs", "0"), "argument --num-envs: must be in [1, 1024], got 0"),
+        (("eval", "--episodes", "-3"), "argument --episodes: must be in [1, 10^7], got -3"),
+        (("eval", "--scenes", "office-5,,office-5"), "--scenes: office-5 named twice"),
+        (("train", "default", "--seed", "-1"), "argument --seed: must be in [0,"),
+        (
+            ("train", "default", "--steps", "1" + "0" * 30),
+            "argument --steps: must be in [1, 10^10]",
+        ),
+    ],
+)
+def test_command_line_numbers_are_checked_as_parsed(tmp_path, args, needle):
+    """Before: `eval --seed -1` was gymnasium's seed error as a traceback after the
+    environments were built; `--scenes office-5,,office-5` ran office-5 twice and counted
+    its episodes twice in every mean; `train --steps 10^30` started that training. Now:
+    refused as the flag is parsed, its one error line naming the flag."""
+    argv = list(args)
+    if argv[0] == "eval":
+        argv += ["--policy", "random"]
+        argv += ["--episodes", "1"] if "--episodes" not in argv else []
+        argv += ["--scenes", "office-5"] if "--scenes" not in argv else []
+        argv += ["--quiet", "--json", str(tmp_path / "r.json")]
+    else:
+        argv += ["--out", str(tmp_path / "run"), "--quiet"]
+    r = dsgnav(*argv, timeout=REFUSED_S)
+    refused(r, needle)
+    assert not (tmp_path / "r.json").exists() and not (tmp_path / "run" / "checkpoint.pt").exists()
+
+
+@pytest.mark.parametrize(
+    ("text", "needle"),
+    [
+        ("", "empty config"),
+        ("title: nothing yet\n", "no runs and no evals: nothing to train or evaluate"),
+        (
+            "runs: {a: {overrides: {ppo: {total_steps: " + "1" + "0" * 30 + "}}}}",
+            "runs.a.overrides.ppo.total_steps: must be in [1, 10^10], got 10^30",
+        ),
+        ("runs: {a: {seeds: [0, -1]}}", "runs.a.seeds[1]: must be in [0, 4294967295], got -1"),
+        ("evals: [{name: x, policy: random, seed: -1}]", "evals[0].seed: must be in [0,"),
+        (
+            "evals: [{name: x, policy: random, scenes: [office-5, office-6, office-5]}]",
+            "evals[0]: scenes: office-5 named twice",
+        ),
+    ],
+)
+def test_experiment_spec_out_of_range_or_empty_is_one_line(tmp_path, text, needle):
+    """Before: an empty spec (or one of a title only) planned nothing and wrote an empty
+    results page; the numbers of a spec and of its runs' overrides were taken as they
+    came (a row's scene given twice counted twice). Now: one line naming file and key."""
+    spec = tmp_path / "s.yaml"
+    spec.write_text(text)
+    r = dsgnav("experiment", spec, "--runs", tmp_path / "runs", "--dry-run", timeout=REFUSED_S)
+    assert str(spec) in refused(r, needle)
+
+
+def test_a_missing_spec_path_is_named_as_given(tmp_path):
+    """Before: `dsgnav experiment nosuch.yaml` said `no spec
+    configs/experiments/nosuch.yaml.yaml`, a file nobody named."""
+    for name in ("nosuch.yaml", str(tmp_path / "nosuch.yml")):
+        line = refused(dsgnav("experiment", name, "--dry-run"), f"experiment spec {name}: no such")
+        assert ".yaml.yaml" not in line and ".yml.yaml" not in line
+
+
+def test_experiment_reads_the_repository_wherever_it_is_run(tmp_path):
+    """Before: outside the repository root `dsgnav experiment baselines` said `(known:
+    none)`, and runs/ was a folder of wherever it was started. Now: the spec, the spec's
+    paths and runs/ are the repository's, a --runs given is read from where it is run,
+    and --help says so."""
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    r = dsgnav("experiment", "baselines", "--dry-run", cwd=elsewhere)
+    assert r.returncode == 0, r.stderr[-2000:]
+    jobs = [ln for ln in r.stdout.splitlines() if ln.startswith("  ") and " eval " in ln]
+    assert len(jobs) == 7 and all(f" {REPO / 'runs' / 'eval'}/" in ln for ln in jobs), r.stdout
+    r = dsgnav("experiment", "baselines", "--dry-run", "--runs", "cache", cwd=elsewhere)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert str(elsewhere / "cache" / "eval") in r.stdout
+    assert not list(elsewhere.iterdir())  # a dry run writes nothing, here or there
+    helptext = " ".join(dsgnav("experiment", "--help").stdout.split())
+    assert "runs/ of the repository root" in helptext and "wherever it is started" in helptext
+
+
+def _cut_bag(tmp_path: Path) -> Path:
+    """A complete bag whose .mcap lost its second half (an interrupted copy)."""
+    bag = tmp_path / "bag"
+    write_bag(bag)
+    f = next(bag.glob("*.mcap"))
+    f.write_bytes(f.read_bytes()[: f.stat().st_size // 2])
+    return bag
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ("bag", "info", "{bag}"),
+        ("replay", "{bag}"),
+        ("dataset", "{bag}", "--out", "{tmp}/d.npz", "--quiet"),
+        ("plot", "trajectory", "{bag}", "--out", "{tmp}/t.png"),
+    ],
+)
+def test_a_cut_bag_says_truncated_and_how_to_recover(tmp_path, command):
+    """Before: `unreadable MCAP (unknown (opcode 98) record has length 4486163833617522164
+    that exceeds limit ...)`, with no word of the cut nor of the fix. Now: the file is
+    truncated, run `dsgnav bag recover BAG`, which does repair it."""
+    bag = _cut_bag(tmp_path)
+    args = [a.format(bag=bag, tmp=tmp_path) for a in command]
+    line = refused(dsgnav(*args), "is truncated", f"run `dsgnav bag recover {bag}`")
+    assert "opcode" not in line
+    assert dsgnav("bag", "recover", bag).returncode == 0
+    info = dsgnav("bag", "info", bag)
+    assert info.returncode == 0 and "/odom" in info.stdout, info.stderr
+
+
+def _graph_file(tmp_path: Path, kind: str) -> tuple[Path, tuple[str, ...]]:
+    """A JSON scene graph broken one way, and what its one error line must say."""
+    if kind == "deep":
+        path = tmp_path / "deep.json"
+        path.write_text('{"nodes": ' + "[" * 10_000 + "]" * 10_000 + "}")
+        return path, ("nested too deeply",)
+    if not HYDRA.is_file():
+        pytest.skip(f"{HYDRA} not present")
+    data = json.loads(HYDRA.read_text())
+    place = next(i for i, n in enumerate(data["nodes"]) if n["layer"] == 3)
+    data["nodes"].append(data["nodes"][place])
+    path = tmp_path / "dup.json"
+    path.write_text(json.dumps(data))
+    ident, last = data["nodes"][place]["id"], len(data["nodes"]) - 1
+    return path, (f"node id {ident} (p(", f"appears twice (nodes {place} and {last})")
+
+
+@pytest.mark.parametrize("kind", ["deep", "duplicate id"])
+def test_a_dsg_file_with_a_node_twice_or_nested_deep_is_one_line(tmp_path, kind):
+    """Before: a duplicated node id was spark_dsg's `failed to add p(6)` (which id of
+    which file, and why?), a JSON file nested 10,000 levels deep a RecursionError
+    traceback. Now: one line naming the file and, for the duplicate, the id and where."""
+    from dsg_node.check import GraphFileError
+    from dsg_node.sources import ObservedSource
+
+    path, needles = _graph_file(tmp_path, kind)
+    r = dsgnav("run", "--dsg-source", f"file:{path}", "--policy", "random")
+    refused(r, "--dsg-source", str(path), *needles)
+    with pytest.raises(GraphFileError, match=needles[0].replace("(", r"\(")):
+        ObservedSource.from_file(path)  # the library's file source: the same check

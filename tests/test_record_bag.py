@@ -366,7 +366,8 @@ held = libc.mallinfo2()
 libc.free(block)
 after = libc.mallinfo2()
 print(json.dumps({"kept": kept, "mmapped": held.hblks - before.hblks,
-    "heap_held": held.arena - before.arena, "heap_after_free": after.arena - before.arena}))
+    "heap_in_use": held.uordblks - before.uordblks, "heap_held": held.arena,
+    "heap_after_free": after.arena}))
 """
 
 
@@ -398,8 +399,10 @@ def test_recorder_keeps_freed_memory():
     assert default["mmapped"] == 1, default  # else the probe cannot tell the two apart
     kept = _malloc_probe("keep", size)
     assert kept["kept"] is True, kept
-    assert kept["mmapped"] == 0 and kept["heap_held"] >= size, kept  # from the heap
-    assert kept["heap_after_free"] >= size, kept  # not trimmed back to the OS
+    # from the heap (its in-use bytes grew by the block; the arena may have had some of it
+    # free already, so its growth can be less), and not trimmed back to the OS once freed
+    assert kept["mmapped"] == 0 and kept["heap_in_use"] >= size, kept
+    assert kept["heap_after_free"] == kept["heap_held"] >= size, kept
 
 
 def test_write_batch_writes_the_same_file_as_write(tmp_path):

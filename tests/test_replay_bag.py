@@ -110,10 +110,25 @@ def test_replay_delivers_identical_messages_in_order(ros, tmp_path):
     assert 0.35 < span < 1.2, span
 
 
-def test_replay_loop_stops_cleanly_on_ctrl_c(tmp_path):
-    """--loop runs until SIGINT, then exits 0 having published more than one pass."""
+def test_replay_loop_stops_cleanly_on_ctrl_c(ros, tmp_path):
+    """--loop runs until SIGINT, then exits 0 having published more than one pass (a
+    subscriber sees the second pass before the test stops it: no sleep that a loaded
+    machine could outlast before the replay has even started)."""
+    from rosutil import spin_until
+
+    from dsgnav import topics as T
+
     bag = tmp_path / "bag"
     sent = write_bag(bag)
+    odom = next(t for t in PROFILE if t.name == "odom")
+    got: list[bytes] = []
+    sub = ros.create_subscription(
+        message_class(odom.type),
+        odom.name,
+        lambda d: got.append(bytes(d)),
+        T.qos(odom.qos),
+        raw=True,
+    )
     proc = subprocess.Popen(
         [
             DSGNAV,
@@ -132,9 +147,15 @@ def test_replay_loop_stops_cleanly_on_ctrl_c(tmp_path):
         stderr=subprocess.STDOUT,
         text=True,
     )
-    time.sleep(3.0)
-    proc.send_signal(signal.SIGINT)
-    out, _ = proc.communicate(timeout=30)
+    try:
+        second_pass = len(sent["/odom"]) + 1
+        assert spin_until(ros, lambda: len(got) >= second_pass, timeout=60), len(got)
+        proc.send_signal(signal.SIGINT)
+        out, _ = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        ros.destroy_subscription(sub)
     assert proc.returncode == 0, out
     n = int(out.split("replayed ")[1].split()[0])
     assert "(stopped)" in out and n > len(sent["/odom"]) + len(sent["/command"])

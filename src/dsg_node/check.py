@@ -4,8 +4,9 @@ spark_dsg reads some broken graphs without complaint: a node without a position 
 the origin, edges to nodes of layers we skip are dropped, a graph of unknown layers is
 empty. The observation then fails (or, worse, runs) much later, in another process. So
 a file is checked once, up front, and every problem is one line naming the file:
-unreadable or not a spark_dsg graph, NaN or missing positions, edges to missing nodes, no
-places, only layers the observation does not use.
+unreadable or not a spark_dsg graph (JSON nested too deeply for the parser included), a
+node id given twice, NaN or missing positions, edges to missing nodes, no places, only
+layers the observation does not use.
 """
 
 from __future__ import annotations
@@ -25,15 +26,33 @@ class GraphFileError(ValueError):
     """A scene-graph file that cannot be observed (one line naming the file and why)."""
 
 
+def node_symbol(node_id: object) -> str:
+    """A spark_dsg node id as spark_dsg prints it (`p(6)`: the key character in the top
+    byte, the index below), beside the raw number that a JSON file holds."""
+    if isinstance(node_id, int) and not isinstance(node_id, bool) and 0 <= node_id < 2**64:
+        key, index = node_id >> 56, node_id & (2**56 - 1)
+        if 32 < key < 127:
+            return f"{node_id} ({chr(key)}({index}))"
+    return repr(node_id)
+
+
 def _check_json(path: Path, data: object) -> None:
     """What spark_dsg's JSON reader would accept silently or reject with a parser trace."""
     if not isinstance(data, dict) or not isinstance(data.get("nodes"), list):
         raise GraphFileError(f"{path}: not a spark_dsg graph (no 'nodes' list)")
-    ids = set()
+    ids: dict[object, int] = {}
     for i, node in enumerate(data["nodes"]):
         if not isinstance(node, dict) or "id" not in node:
             raise GraphFileError(f"{path}: node {i} has no id")
-        ids.add(node["id"])
+        try:
+            first = ids.setdefault(node["id"], i)
+        except TypeError:  # an unhashable id (a list, a mapping)
+            raise GraphFileError(f"{path}: node {i} has an id that is not a number") from None
+        if first != i:  # spark_dsg: "failed to add p(6)", naming neither file nor cause
+            raise GraphFileError(
+                f"{path}: node id {node_symbol(node['id'])} appears twice (nodes {first} "
+                f"and {i}); every node needs its own id"
+            )
         pos = (node.get("attributes") or {}).get("position")
         if not isinstance(pos, list) or len(pos) != 3:
             raise GraphFileError(f"{path}: node {node['id']} has no position")
@@ -80,6 +99,11 @@ def load_graph_file(path: str | Path, label_map: LabelMap | None = None) -> Scen
             data = json.loads(raw.decode("utf-8"))
         except (UnicodeDecodeError, ValueError) as e:
             raise GraphFileError(f"{p}: not a JSON scene graph ({type(e).__name__})") from e
+        except RecursionError:  # python's parser recurses once per [ or {
+            raise GraphFileError(
+                f"{p}: not a JSON scene graph (nested too deeply to parse; a spark_dsg "
+                "graph is a few levels deep)"
+            ) from None
         _check_json(p, data)
     try:
         graph = SceneGraph.load(p, label_map)
@@ -89,4 +113,4 @@ def load_graph_file(path: str | Path, label_map: LabelMap | None = None) -> Scen
     return check_graph(graph, p)
 
 
-__all__ = ["GraphFileError", "check_graph", "load_graph_file"]
+__all__ = ["GraphFileError", "check_graph", "load_graph_file", "node_symbol"]

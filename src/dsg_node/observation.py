@@ -39,6 +39,7 @@ from dsg_node.dsg import SceneGraph
 from dsg_node.free_space import EsdfFreeSpace, cell_of, line_free
 from dsg_node.prune import assemble_observation_graph
 from dsg_node.sources import DsgSource, RevealSource
+from dsgnav.config import check_ranges, field_range, ranged
 from dsgnav.labels import OBJECT_CLASS_IDS, ROOM_CLASS_IDS
 from dsgnav.layers import ACTION, OBJECTS, PLACES, ROOMS
 
@@ -61,23 +62,23 @@ stale. A new config field whose default keeps today's observation needs no bump.
 class ObservationConfig:
     """Everything that shapes the graph observation (paper Sec. 3.2, 4 and the studies)."""
 
-    reveal_fov_deg: float = 90.0
+    reveal_fov_deg: float = ranged(90.0, gt=0, le=360)
     """Field of view of the simulated reveal (authors' code: 90; the cameras stay 60)."""
-    occlusion_threshold: float = 0.05
+    occlusion_threshold: float = ranged(0.05, ge=0)
     """A reveal ray is blocked by a cell with ESDF <= this (metres)."""
-    max_range: float = 0.0
+    max_range: float = ranged(0.0, ge=0)
     """Reveal range limit in metres; 0 = unlimited (authors' code)."""
-    num_action_nodes: int = 8
+    num_action_nodes: int = ranged(8, ge=1, le=360)
     """Action-layer nodes, evenly on the circle, all distinct."""
-    action_radius: float = 1.0
+    action_radius: float = ranged(1.0, gt=0)
     """r_a: radius of the Action layer circle (metres)."""
-    free_threshold: float = 0.1
+    free_threshold: float = ranged(0.1, ge=0)
     """d_f: a point is free space when its ESDF exceeds this (metres)."""
-    action_edge_distance: float = 1.0
+    action_edge_distance: float = ranged(1.0, gt=0)
     """d_a: an action node links DSG nodes within this x-y distance (metres)."""
-    traversal_distance: float = 2.0
+    traversal_distance: float = ranged(2.0, ge=0)
     """d_t: a DSG node is traversed once the trajectory came within this (metres)."""
-    hops: int = 3
+    hops: int = ranged(3, ge=1, le=64)
     """K: GCN layers of the policy = hops of the receptive field kept by pruning."""
     prune: bool = True
     """Emit only the K-hop field of the action nodes (exact; off with no_action_layer)."""
@@ -90,25 +91,17 @@ class ObservationConfig:
     paper's Sec. 5.3); the reveal still checks occlusion."""
     no_action_layer: bool = False
     """No action nodes; the policy pools over the DSG nodes ("No Action Layer")."""
-    position_noise_sd: float = 0.0
+    position_noise_sd: float = ranged(0.0, ge=0)
     """SD (metres) of a per-node position offset, x, y and z, fixed per episode; everything
     the observation reads of a node's position uses it (features, action edges, traversal
     flag), the simulated reveal uses the true positions."""
-    label_corruption: float = 0.0
+    label_corruption: float = ranged(0.0, ge=0, le=1)
     """Fraction of objects and rooms whose class is replaced by another of the same kind."""
-    delayed_rooms: float = 0.0
+    delayed_rooms: float = ranged(0.0, ge=0, le=1)
     """A room appears once this fraction of its places was seen (paper: 0.5); 0 = at once."""
 
     def __post_init__(self) -> None:
-        if self.num_action_nodes < 1:
-            raise ValueError("num_action_nodes must be at least 1")
-        if self.hops < 1:
-            raise ValueError("hops must be at least 1")
-        for name in ("label_corruption", "delayed_rooms"):
-            if not 0.0 <= getattr(self, name) <= 1.0:
-                raise ValueError(f"{name} must be in [0, 1]")
-        if not 0.0 < self.reveal_fov_deg <= 360.0:
-            raise ValueError("reveal_fov_deg must be in (0, 360]")
+        check_ranges(self)  # the fields' ranges (`ranged`), also what `check_override` uses
 
 
 OBS_FLAGS = {
@@ -119,19 +112,14 @@ OBS_FLAGS = {
 }
 """The switches of the paper's ablations, as `ObservationConfig` fields: name -> what it does."""
 OBS_VALUES = {
-    "position_noise_sd": ("per-node position noise SD, m (noise study: 0.5 .. 2)", 0.0, math.inf),
-    "label_corruption": ("fraction of object/room labels corrupted (0 .. 1)", 0.0, 1.0),
-    "delayed_rooms": (
-        "a room appears once this fraction of its places was seen (paper: 0.5)",
-        0.0,
-        1.0,
-    ),
-    "reveal_fov_deg": ("reveal field of view, deg (default 90)", 0.0, 360.0),
-    "max_range": ("reveal range limit, m (0 = none)", 0.0, math.inf),
+    "position_noise_sd": "per-node position noise SD, m (noise study: 0.5 .. 2)",
+    "label_corruption": "fraction of object/room labels corrupted (0 .. 1)",
+    "delayed_rooms": "a room appears once this fraction of its places was seen (paper: 0.5)",
+    "reveal_fov_deg": "reveal field of view, deg (default 90)",
+    "max_range": "reveal range limit, m (0 = none)",
 }
-"""The noise and reveal settings of the paper's studies: name -> (what it does, lowest,
-highest); `reveal_fov_deg` excludes its lowest (a field of view of 0 sees nothing)."""
-_OPEN_BELOW = ("reveal_fov_deg",)
+"""The noise and reveal settings of the paper's studies: name -> what it does (its range
+is the `ObservationConfig` field's)."""
 
 
 def check_override(name: str, value: object) -> None:
@@ -146,13 +134,10 @@ def check_override(name: str, value: object) -> None:
         raise ValueError(f"unknown (known: {', '.join([*OBS_FLAGS, *OBS_VALUES])})")
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f"expected a number, got {value!r}")
-    _, lo, hi = OBS_VALUES[name]
-    low_ok = value > lo if name in _OPEN_BELOW else value >= lo
-    if not (low_ok and value <= hi):
-        if math.isinf(hi):
-            raise ValueError(f"must be >= {lo:g}, got {value}")
-        bracket = "(" if name in _OPEN_BELOW else "["
-        raise ValueError(f"must be in {bracket}{lo:g}, {hi:g}], got {value}")
+    rng = field_range(ObservationConfig, name)
+    problem = rng.problem(value) if rng is not None else None
+    if problem:
+        raise ValueError(problem)
 
 
 @dataclass

@@ -206,7 +206,11 @@ class ObservedSource:
 
     @classmethod
     def from_file(cls, path: str | Path, label_map: LabelMap | None = None) -> ObservedSource:
-        return cls(SceneGraph.load(path, label_map))
+        """A spark_dsg file, read and checked by `dsg_node.check.load_graph_file` (one
+        GraphFileError line for a broken file, as the node gives)."""
+        from dsg_node.check import load_graph_file
+
+        return cls(load_graph_file(path, label_map))
 
     @classmethod
     def from_binary(cls, payload: bytes, label_map: LabelMap | None = None) -> ObservedSource:

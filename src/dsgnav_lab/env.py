@@ -29,6 +29,7 @@ from dsg_node.observation import (
     ObservationConfig,
 )
 from dsgnav.actions import NUM_ACTIONS
+from dsgnav.config import MAX_COUNT, check_ranges, ranged
 from dsgnav_lab.scenes import observation_inputs
 from sim_node.metrics import EpisodeMetrics
 from sim_node.scene import TRAIN_SCENES, expand_scene_names, parse_scene_name
@@ -48,12 +49,12 @@ class EnvConfig:
     """Task, robot and sensors (no rendering: the GNN reads the graph only)."""
     observation: ObservationConfig = field(default_factory=ObservationConfig)
     """The graph observation; checkpoints store it so a policy meets what it learned on."""
-    scene_repeat: int = 1
+    scene_repeat: int = ranged(1, ge=1, le=MAX_COUNT)
     """Episodes in a row each environment of the vector env plays on the scene it drew
     (new episode seed each time) before it draws another, as Habitat-Lab's
     `max_scene_repeat_episodes`: building a generated office costs about 0.3 s (about
     a third of its 400 steps), so a pool of 1,000 of them is affordable at 4."""
-    collision_reward: float = 0.0
+    collision_reward: float = ranged(0.0, le=0, note="a penalty")
     """Reward added on a step whose move collided: a training variant only (the paper's
     reward, and the default, is 0; the simulator's reward and metrics ignore it)."""
     visual: str = ""
@@ -62,20 +63,17 @@ class EnvConfig:
     sensor images rendered in the step (no scene graph is built)."""
 
     def __post_init__(self) -> None:
+        check_ranges(self)  # the fields' ranges (`ranged`)
         self.scene_names = expand_scene_names(self.scenes)  # what episodes are drawn from
         if not self.scene_names:
             raise ValueError("scenes: need at least one scene")
         for name in dict.fromkeys(self.scene_names):
             parse_scene_name(name, self.sim.generator)
-        if self.scene_repeat < 1:
-            raise ValueError(f"scene_repeat: must be >= 1, got {self.scene_repeat}")
         if self.visual:
             from policy_node.atarinet import CHANNELS
 
             if self.visual not in CHANNELS:
                 raise ValueError(f"visual: {self.visual!r} is not one of {', '.join(CHANNELS)}")
-        if self.collision_reward > 0:
-            raise ValueError(f"collision_reward: a penalty is <= 0, got {self.collision_reward}")
 
 
 class ObjectSearchEnv(gym.Env):

@@ -22,8 +22,6 @@ study switches) must match the CONFIG's `env.observation`, which the checkpoint 
 from __future__ import annotations
 
 import csv
-import os
-import tempfile
 import time
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
@@ -35,7 +33,7 @@ import numpy as np
 from dsg_node.observation import GraphObservation
 from dsgnav import topics as T
 from dsgnav.actions import NUM_ACTIONS
-from dsgnav.files import give_umask_mode
+from dsgnav.files import DirClaim, claim_dir, replacing
 from dsgnav_lab.ppo import make_optimizer
 from dsgnav_lab.train_config import BCConfig, TrainConfig, model_config
 
@@ -211,18 +209,10 @@ def extract_dataset(bags: Iterable[str | Path], progress: bool = False) -> Offli
 
 
 def save_dataset(ds: OfflineDataset, path: str | Path) -> Path:
-    """Write the dataset atomically as a compressed .npz of plain arrays."""
+    """Write the dataset atomically as a compressed .npz of plain arrays (the usual mode)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **ds.arrays)
-        give_umask_mode(tmp)  # mkstemp made it 0600
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with replacing(path) as tmp, tmp.open("wb") as f:
+        np.savez_compressed(f, **ds.arrays)
     return path
 
 
@@ -376,9 +366,32 @@ def run_behaviour_cloning(
     out: str | Path,
     init_checkpoint: str | Path | None = None,
     quiet: bool = False,
+    claim: DirClaim | None = None,
 ) -> dict[str, Any]:
     """`dsgnav train CONFIG --offline FILE`: BC into run directory `out` (config.yaml,
-    bc_log.csv, checkpoint.pt in the format PPO's `--init` reads)."""
+    bc_log.csv, checkpoint.pt in the format PPO's `--init` reads). `out` is claimed as
+    PPO claims its run (`dsgnav_lab.train.run_training`; `claim` when the caller holds
+    it); a run that fails before its checkpoint takes back what it wrote."""
+    held = claim if claim is not None else claim_dir(out)
+    try:
+        return _behaviour_cloning_run(cfg, dataset, Path(out), init_checkpoint, quiet, held)
+    except BaseException:
+        held.rollback()  # no checkpoint: nothing of this run stays
+        raise
+    finally:
+        if claim is None:
+            held.release()
+
+
+def _behaviour_cloning_run(
+    cfg: TrainConfig,
+    dataset: str | Path,
+    out: Path,
+    init_checkpoint: str | Path | None,
+    quiet: bool,
+    claim: DirClaim,
+) -> dict[str, Any]:
+    """`run_behaviour_cloning` under its claim of `out`."""
     import torch
 
     from dsgnav.config import save_yaml, to_dict
@@ -392,8 +405,7 @@ def run_behaviour_cloning(
     model = GraphPolicy(model_config(cfg))
     if init_checkpoint is not None:
         model.load_state_dict(load_checkpoint(init_checkpoint).model.state_dict())
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    claim.track("config.yaml", "bc_log.csv")  # the first write into `out` comes next
     save_yaml(cfg, out / "config.yaml")
     acts = ds.arrays["action"]
     majority = float(np.bincount(acts, minlength=NUM_ACTIONS).max() / len(acts))
@@ -427,6 +439,7 @@ def run_behaviour_cloning(
             },
         },
     )
+    claim.commit()
     return {
         "out": str(out),
         "checkpoint": str(ckpt),

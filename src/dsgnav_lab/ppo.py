@@ -41,7 +41,16 @@ import numpy as np
 import torch
 from torch import nn
 
-from dsgnav.config import replace, to_dict
+from dsgnav.config import (
+    MAX_COUNT,
+    MAX_ENVS,
+    MAX_SEED,
+    MAX_STEPS,
+    check_ranges,
+    ranged,
+    replace,
+    to_dict,
+)
 from policy_node.inference import fast_forward_for, log_softmax
 
 Collate = Callable[[list[Any]], Any]
@@ -58,67 +67,66 @@ class PPOConfig:
     what it names; `PPO_CONFIGS["paper"]` holds the paper's values.
     """
 
-    total_steps: int = 1_000_000
+    total_steps: int = ranged(1_000_000, ge=1, le=MAX_STEPS)
     """Environment steps to train for, summed over all environments (paper: 10^6)."""
-    num_envs: int = 8
+    num_envs: int = ranged(8, ge=1, le=MAX_ENVS)
     """Environments stepped together by the collector."""
-    batch_size: int = 4096
+    batch_size: int = ranged(4096, ge=1, le=MAX_COUNT)
     """Steps per update (= num_envs * rollout steps per env; paper: 4096)."""
-    minibatch_size: int = 1024
+    minibatch_size: int = ranged(1024, ge=1, le=MAX_COUNT)
     """Steps per SGD minibatch (paper: 128)."""
-    update_epochs: int = 4
+    update_epochs: int = ranged(4, ge=1, le=10_000)
     """SGD passes over each batch (paper: 30 SGD iterations)."""
-    learning_rate: float = 5e-4
+    learning_rate: float = ranged(5e-4, gt=0)
     """Adam step size (paper: 1e-4)."""
     anneal_lr: bool = False
     """Anneal the learning rate linearly to 0 over `total_steps`."""
-    adam_eps: float = 1e-5
+    adam_eps: float = ranged(1e-5, gt=0)
     """Adam epsilon (CleanRL's value)."""
-    gamma: float = 0.99
+    gamma: float = ranged(0.99, ge=0, le=1)
     """Discount factor (paper: 0.99)."""
-    gae_lambda: float = 0.9
+    gae_lambda: float = ranged(0.9, ge=0, le=1)
     """GAE lambda (paper: 0.9)."""
-    clip_coef: float = 0.3
+    clip_coef: float = ranged(0.3, gt=0)
     """Surrogate clipping epsilon for the probability ratio (authors' code: 0.3)."""
-    vf_clip: float | None = 25.0
+    vf_clip: float | None = ranged(25.0, gt=0)
     """Value clipping: the new value may move at most this far (absolute, in return units)
     from the value at collection time, RLlib's `vf_clip_param` (authors' code: 25);
     None disables it."""
-    vf_coef: float = 0.25
+    vf_coef: float = ranged(0.25, ge=0)
     """Weight of the value loss (authors' code: 0.25; the loss is the plain mean squared
     error, RLlib's convention, without CleanRL's extra factor 0.5)."""
-    ent_coef: float = 0.03
+    ent_coef: float = ranged(0.03, ge=0)
     """Weight of the entropy bonus (authors' code: 0.01); the first update's with
     `ent_coef_final`."""
-    ent_coef_final: float | None = None
+    ent_coef_final: float | None = ranged(None, ge=0)
     """Anneal the entropy weight linearly from `ent_coef` (first update) to this (last
     update); None keeps it constant. Exploration early, a sharper policy late."""
     norm_adv: bool = True
     """Normalise advantages per minibatch to zero mean, unit std."""
-    max_grad_norm: float | None = 0.5
+    max_grad_norm: float | None = ranged(0.5, gt=0)
     """Clip the global gradient norm to this (not given by the paper; CleanRL's 0.5)."""
-    target_kl: float | None = None
+    target_kl: float | None = ranged(None, gt=0)
     """Stop the epochs of an update early once the approximate KL exceeds this."""
     bootstrap_truncated: bool = True
     """On a time-limit truncation add gamma * V(final obs) to the last reward, so that the
     400-step episode limit is not learned as a terminal state."""
-    seed: int = 0
+    seed: int = ranged(0, ge=0, le=MAX_SEED)
     """Seeds python, numpy, torch, the environments and the minibatch shuffling."""
-    seq_len: int = 0
+    seq_len: int = ranged(0, ge=0, le=MAX_COUNT)
     """Recurrent agents: steps of one training sequence; a minibatch is
     `minibatch_size / seq_len` sequences, each replayed from the state stored at its first
     step (0: each environment's whole rollout is one sequence). Unused by others."""
 
     def __post_init__(self) -> None:
+        check_ranges(self)  # the fields' ranges (`ranged`), then how they combine
         if self.batch_size % self.num_envs:
             raise ValueError(
                 f"batch_size {self.batch_size} is not a multiple of num_envs {self.num_envs}"
             )
-        if self.minibatch_size > self.batch_size or self.minibatch_size < 1:
+        if self.minibatch_size > self.batch_size:
             raise ValueError("minibatch_size must be in [1, batch_size]")
-        if self.ent_coef < 0 or (self.ent_coef_final is not None and self.ent_coef_final < 0):
-            raise ValueError("ent_coef and ent_coef_final must be >= 0")
-        if self.seq_len < 0 or (self.seq_len and self.rollout_steps % self.seq_len):
+        if self.seq_len and self.rollout_steps % self.seq_len:
             raise ValueError(
                 f"seq_len {self.seq_len} must be 0 or divide the rollout steps per "
                 f"environment ({self.rollout_steps})"

@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from dsgnav.config import ConfigError, load_yaml, save_yaml, to_dict
-from dsgnav.files import write_bytes_atomic
+from dsgnav.files import DirClaim, claim_dir, write_bytes_atomic
 from dsgnav_lab.env import ObjectSearchVectorEnv
 from dsgnav_lab.ppo import make_optimizer, seed_everything, train
 from dsgnav_lab.train_config import TrainConfig, build_model
@@ -135,37 +135,71 @@ class _RunLog:
         self._file.close()
 
 
-def run_training(
-    cfg: TrainConfig,
-    out: str | Path,
-    resume: bool = False,
-    init_checkpoint: str | Path | None = None,
-    quiet: bool = False,
-    ray: RayOptions | None = None,
-) -> dict[str, Any]:
-    """Train with PPO into run directory `out`; returns a summary of the run.
+RUN_WRITES = ("config.yaml", "train_log.csv", "tb")
+"""What a PPO start writes into its run folder before its first update (what a failed
+start takes back; the checkpoints come only after an update)."""
 
-    `ray`: collect the rollouts on Ray workers (an embedded instance, or the cluster at
-    `ray.address`), shut down when the run ends, Ctrl-C included; the checkpoints are
-    the same files."""
-    out = Path(out)
+
+def _flat(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """A nested config dict as dotted keys (`ppo.total_steps`)."""
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict) and v:
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def config_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """The fields that differ between two configs, `key: old -> new`, in key order."""
+    a, b = _flat(old), _flat(new)
+    missing = object()
+    keys = sorted(k for k in a.keys() | b.keys() if a.get(k, missing) != b.get(k, missing))
+    return [f"{k}: {a.get(k, '-')} -> {b.get(k, '-')}" for k in keys]
+
+
+def _resume_point(cfg: TrainConfig, out: Path) -> Any:
+    """The checkpoint `--resume` continues, after checking the run's config.yaml against
+    `cfg`: equal, or differing in `ppo.total_steps` only (a run extended, or cut shorter,
+    to more steps than it has). ConfigError naming the fields otherwise."""
     ckpt_path = out / "checkpoint.pt"
-    torch.set_num_threads(max(1, cfg.torch_threads))
-    seed_everything(cfg.ppo.seed)  # the initial weights are the seed's (not the process's)
-    model = build_model(cfg)  # the GNN, or an image baseline when env.visual is set
-    optimizer = make_optimizer(model, cfg.ppo.learning_rate, cfg.ppo.adam_eps)
-    start_update, start_step = 0, 0
+    if not ckpt_path.is_file():
+        raise ConfigError(f"--resume: {ckpt_path} does not exist")
+    saved = load_yaml(TrainConfig, out / "config.yaml")
+    changes = config_changes(to_dict(saved), to_dict(cfg))
+    fixed = [c for c in changes if not c.startswith("ppo.total_steps:")]
+    if fixed:
+        more = f" (+{len(fixed) - 3} more)" if len(fixed) > 3 else ""
+        raise ConfigError(
+            f"--resume: {out}/config.yaml differs from the given config in "
+            f"{'; '.join(fixed[:3])}{more}; only ppo.total_steps (--steps) may change on a resume"
+        )
+    ck = load_checkpoint(ckpt_path)
+    done = int(ck.raw["global_step"])
+    if changes and cfg.ppo.total_steps <= done:
+        raise ConfigError(
+            f"--resume: the run already has {done} steps; --steps {cfg.ppo.total_steps} "
+            f"must be more to extend it"
+        )
+    return ck
+
+
+def _start_point(
+    cfg: TrainConfig,
+    out: Path,
+    resume: bool,
+    init_checkpoint: str | Path | None,
+    model: Any,
+    optimizer: Any,
+) -> tuple[int, int]:
+    """Load the weights a run starts from (its checkpoint, or --init's); (update, step)."""
     if resume:
-        if not ckpt_path.is_file():
-            raise ConfigError(f"--resume: {ckpt_path} does not exist")
-        saved = load_yaml(TrainConfig, out / "config.yaml")
-        if to_dict(saved) != to_dict(cfg):
-            raise ConfigError(f"--resume: {out}/config.yaml differs from the given config")
-        ck = load_checkpoint(ckpt_path)
+        ck = _resume_point(cfg, out)
         model.load_state_dict(ck.model.state_dict())
         optimizer.load_state_dict(ck.raw["optimizer_state"])
-        start_update, start_step = int(ck.raw["update"]) + 1, int(ck.raw["global_step"])
-    elif init_checkpoint is not None:
+        return int(ck.raw["update"]) + 1, int(ck.raw["global_step"])
+    if init_checkpoint is not None:
         ck = load_checkpoint(init_checkpoint)  # e.g. a behaviour-cloned warm start
         if model_kind(ck.model) != model_kind(model):
             raise ConfigError(
@@ -173,11 +207,63 @@ def run_training(
                 f"trains a {model_kind(model)} one"
             )
         model.load_state_dict(ck.model.state_dict())
-    out.mkdir(parents=True, exist_ok=True)
-    save_yaml(cfg, out / "config.yaml")
+    return 0, 0
 
-    log = _RunLog(out, cfg.ppo.total_steps, start_step, quiet)
+
+def run_training(
+    cfg: TrainConfig,
+    out: str | Path,
+    resume: bool = False,
+    init_checkpoint: str | Path | None = None,
+    quiet: bool = False,
+    ray: RayOptions | None = None,
+    claim: DirClaim | None = None,
+) -> dict[str, Any]:
+    """Train with PPO into run directory `out`; returns a summary of the run.
+
+    `out` is claimed for the run's life (`dsgnav.files.claim_dir`; pass `claim` when the
+    caller holds it already, as `dsgnav train` does to check the folder under it), so two
+    trainings never write one folder. A start that fails before its first update (a bad
+    value, an interrupt) takes back what it wrote: the folder is as it was.
+
+    `resume` continues `out/checkpoint.pt`; a `cfg` that differs from the run's in
+    `ppo.total_steps` only extends the run to that many steps (the log goes on).
+
+    `ray`: collect the rollouts on Ray workers (an embedded instance, or the cluster at
+    `ray.address`), shut down when the run ends, Ctrl-C included; the checkpoints are
+    the same files."""
+    out = Path(out)
+    held = claim if claim is not None else claim_dir(out)
+    try:
+        return _run_training(cfg, out, resume, init_checkpoint, quiet, ray, held)
+    finally:
+        if claim is None:
+            held.release()
+
+
+def _run_training(
+    cfg: TrainConfig,
+    out: Path,
+    resume: bool,
+    init_checkpoint: str | Path | None,
+    quiet: bool,
+    ray: RayOptions | None,
+    claim: DirClaim,
+) -> dict[str, Any]:
+    """`run_training` under its claim of `out`: everything that can fail on the config
+    (checkpoints, the environments, Ray) before the first write into `out`."""
+    ckpt_path = out / "checkpoint.pt"
+    try:
+        torch.set_num_threads(max(1, cfg.torch_threads))
+        seed_everything(cfg.ppo.seed)  # the initial weights are the seed's (not the process's)
+        model = build_model(cfg)  # the GNN, or an image baseline when env.visual is set
+        optimizer = make_optimizer(model, cfg.ppo.learning_rate, cfg.ppo.adam_eps)
+        start_update, start_step = _start_point(cfg, out, resume, init_checkpoint, model, optimizer)
+    except BaseException:
+        claim.rollback()  # a folder the claim made goes again
+        raise
     state = {"last_ckpt": start_step, "global_step": start_step, "update": start_update - 1}
+    log: _RunLog | None = None
 
     def checkpoint(update: int, global_step: int) -> None:
         save_checkpoint(
@@ -204,6 +290,7 @@ def run_training(
 
     t0 = time.perf_counter()
     stack = ExitStack()  # Ray (when used) shuts down last, after the checkpoint
+    failed = True
     try:
         envs, make_collector = None, None
         if ray is None:
@@ -213,6 +300,9 @@ def run_training(
 
             stack.enter_context(ray_session(ray))
             make_collector = train_collector(cfg, model, ray)
+        claim.track(*RUN_WRITES)  # the first write into `out` comes next
+        save_yaml(cfg, out / "config.yaml")
+        log = _RunLog(out, cfg.ppo.total_steps, start_step, quiet)
         train(
             cfg.ppo,
             envs,
@@ -225,8 +315,11 @@ def run_training(
             start_step=start_step,
             make_collector=make_collector,
         )
+        failed = False
     finally:
-        if state["update"] >= start_update:
+        started = state["update"] >= start_update
+        if started:
+            claim.commit()  # a run with updates: every file of it stays
             checkpoint(state["update"], state["global_step"])
             # weights + configs only (no optimizer state): small enough to commit; the
             # image baselines' ~10 M weights in float16 (checkpoint.pt keeps float32)
@@ -241,8 +334,11 @@ def run_training(
                 },
                 half=model_kind(model) == "visuomotor",
             )
-        log.close()
+        if log is not None:
+            log.close()
         stack.close()
+        if failed and not started:  # nothing learnt: no half-made run stays behind
+            claim.rollback()
     return {
         "out": str(out),
         "global_step": state["global_step"],

@@ -10,7 +10,15 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from dsgnav.config import ConfigError, load_yaml, replace
+from dsgnav.config import (
+    MAX_COUNT,
+    MAX_STEPS,
+    ConfigError,
+    check_ranges,
+    load_yaml,
+    ranged,
+    replace,
+)
 from dsgnav_lab.env import EnvConfig
 from dsgnav_lab.ppo import PPO_CONFIGS, PPOConfig
 from policy_node.atarinet import VisuomotorConfig
@@ -21,23 +29,22 @@ from policy_node.model import ModelConfig
 class BCConfig:
     """Behaviour cloning (`dsgnav train CONFIG --offline FILE`)."""
 
-    epochs: int = 5
+    epochs: int = ranged(5, ge=1, le=MAX_COUNT)
     """Passes over the dataset."""
-    batch_size: int = 64
+    batch_size: int = ranged(64, ge=1, le=MAX_COUNT)
     """Observations per minibatch."""
-    learning_rate: float = 3.0e-4
+    learning_rate: float = ranged(3.0e-4, gt=0)
     """Adam step size."""
-    value_coef: float = 0.5
+    value_coef: float = ranged(0.5, ge=0)
     """Weight of the critic's regression on discounted returns (gamma = ppo.gamma), so
     PPO starts from a critic that fits the expert's returns; 0 trains the actor only."""
-    entropy_coef: float = 0.0
+    entropy_coef: float = ranged(0.0, ge=0)
     """Entropy bonus (keeps the cloned policy stochastic for PPO to explore)."""
-    max_grad_norm: float = 0.5
+    max_grad_norm: float = ranged(0.5, gt=0)
     """Gradient-norm clip, as PPO's."""
 
     def __post_init__(self) -> None:
-        if self.epochs < 1 or self.batch_size < 1 or self.learning_rate <= 0:
-            raise ValueError("bc: epochs, batch_size and learning_rate must be positive")
+        check_ranges(self)
 
 
 @dataclass
@@ -53,12 +60,15 @@ class TrainConfig:
     an input (`rgb`, `rgbd_sem`, `esdf`; `visuomotor.inputs` follows it)."""
     env: EnvConfig = field(default_factory=EnvConfig)
     """Training scenes (default office-1..4), task and observation."""
-    checkpoint_every_steps: int = 100_000
+    checkpoint_every_steps: int = ranged(100_000, ge=1, le=MAX_STEPS)
     """Write checkpoint.pt every this many environment steps (and at the end)."""
-    torch_threads: int = 2
+    torch_threads: int = ranged(2, ge=1, le=1024)
     """Threads torch may use (the machine has 2 cores)."""
     bc: BCConfig = field(default_factory=BCConfig)
     """Behaviour cloning for `dsgnav train CONFIG --offline FILE` (dsgnav_lab.offline)."""
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
 
 
 def _preset(name: str) -> PPOConfig:

@@ -37,6 +37,35 @@ def _mcap_reader(f):
     return make_reader(f)
 
 
+def unreadable(path: str | Path, error: Exception) -> BagError:
+    """The one line for an MCAP that mcap cannot read, saying what it is and what to do:
+    a file that starts as MCAP but does not end in MCAP's closing magic was cut short (a
+    killed recorder, a copy that stopped), which `dsgnav bag recover` repairs; mcap's
+    own words ("unknown (opcode 98) record has length ...") say neither."""
+    from record_node.writer import MCAP_MAGIC
+
+    f = mcap_path(path)
+    try:
+        size = f.stat().st_size
+        with open(f, "rb") as fh:
+            head = fh.read(len(MCAP_MAGIC))
+            fh.seek(max(0, size - len(MCAP_MAGIC)))
+            tail = fh.read(len(MCAP_MAGIC))
+    except OSError as e:
+        return BagError(f"{path}: cannot read {f.name} ({e.strerror})")
+    if head != MCAP_MAGIC:
+        return BagError(f"{path}: {f.name} is not an MCAP file ({error})")
+    if tail != MCAP_MAGIC or size < 2 * len(MCAP_MAGIC):
+        return BagError(
+            f"{path}: {f.name} is truncated ({size:,} bytes, no MCAP footer: a recording "
+            f"killed or a copy cut short); run `dsgnav bag recover {path}`"
+        )
+    return BagError(
+        f"{path}: {f.name} is damaged ({error}); `dsgnav bag recover {path}` keeps the "
+        "records before the damage"
+    )
+
+
 def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
     """Every message of a bag in log-time order, undecoded (what replay publishes)."""
     from mcap.exceptions import McapError
@@ -54,8 +83,8 @@ def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[
                     msg.publish_time,
                     msg.data,
                 )
-        except McapError as e:
-            raise BagError(f"{path}: unreadable MCAP ({e})") from e
+        except (McapError, ValueError, EOFError) as e:
+            raise unreadable(path, e) from e
 
 
 def match_topics(path: str | Path, names: Iterable[str]) -> list[str]:
@@ -78,7 +107,7 @@ def read_summary(path: str | Path) -> Summary:
         try:
             summary = _mcap_reader(f).get_summary()
         except (McapError, ValueError, EOFError) as e:
-            raise BagError(f"{path}: unreadable MCAP ({e})") from e
+            raise unreadable(path, e) from e
     if summary is None:
         raise BagError(f"{path}: MCAP has no summary (incomplete); run `dsgnav bag recover`")
     return summary
@@ -147,11 +176,16 @@ def read_messages(
     path: str | Path, topics: Iterable[str] | None = None
 ) -> Iterator[tuple[str, int, Any]]:
     """(topic, log_time ns, decoded message) in log-time order; arrays are numpy."""
+    from mcap.exceptions import McapError
+
     dec = _Decoder()
     wanted = None if topics is None else match_topics(path, topics)
     with open(mcap_path(path), "rb") as f:
-        for schema, channel, msg in _mcap_reader(f).iter_messages(
-            topics=wanted, log_time_order=True
-        ):
-            dec.register(schema.name, schema.data.decode())
-            yield channel.topic, msg.log_time, dec.decode(msg.data, schema.name)
+        try:
+            for schema, channel, msg in _mcap_reader(f).iter_messages(
+                topics=wanted, log_time_order=True
+            ):
+                dec.register(schema.name, schema.data.decode())
+                yield channel.topic, msg.log_time, dec.decode(msg.data, schema.name)
+        except (McapError, EOFError) as e:
+            raise unreadable(path, e) from e

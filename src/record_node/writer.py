@@ -48,6 +48,7 @@ from mcap.records import (
 )
 from mcap.well_known import MessageEncoding, Profile, SchemaEncoding
 
+from dsgnav.files import OutputPathError, create_new_dir
 from record_node.bag import BagError, write_metadata_yaml
 from record_node.definitions import (
     TopicRecord,
@@ -138,9 +139,10 @@ class BagWriter:
 
         self._compression, self._compress = _compressor(compression)
         self.path = Path(path)
-        if self.path.exists():
-            raise BagError(f"{self.path}: already exists (one bag per run)")
-        self.path.mkdir(parents=True)
+        try:  # an exclusive mkdir: of two recorders given one path, exactly one writes it
+            create_new_dir(self.path, what="bag")
+        except OutputPathError as e:
+            raise BagError(str(e)) from e  # exists already (one bag per run), or cannot be made
         self.mcap_name = mcap_name or f"{self.path.name}_0.mcap"
         self._file = open(self.path / self.mcap_name, "wb")  # noqa: SIM115 (closed in close)
         self._chunk_size = chunk_size

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dsgnav.actions import FORWARD_M, NUM_ACTIONS, TURN_RAD
+from dsgnav.config import MAX_COUNT, check_ranges, ranged
 from sim_node import physics
 from sim_node.layout import DRAW_MARGIN_M, GENERATOR_VERSION
 from sim_node.metrics import EpisodeMetrics
@@ -56,35 +57,35 @@ GRAVITY = 9.81
 class SimConfig:
     """Task, robot and sensor parameters (defaults are the paper's)."""
 
-    robot_radius_m: float = 0.125
+    robot_radius_m: float = ranged(0.125, gt=0)
     """capsule collider radius"""
-    forward_m: float = FORWARD_M
+    forward_m: float = ranged(FORWARD_M, gt=0)
     """length of one forward move"""
-    turn_deg: float = math.degrees(TURN_RAD)
+    turn_deg: float = ranged(math.degrees(TURN_RAD), gt=0, le=180)
     """angle of one turn"""
-    num_targets: int = 30
+    num_targets: int = ranged(30, ge=1, le=10_000)
     """invisible targets per episode, in target rooms only"""
-    collect_radius_m: float = 2.0
+    collect_radius_m: float = ranged(2.0, gt=0)
     """a target within this distance of the robot is collected"""
     target_reward: float = 1.0
     """reward per collected target"""
     step_reward: float = -0.01
     """reward added every step"""
-    max_steps: int = 400
+    max_steps: int = ranged(400, ge=1, le=MAX_COUNT)
     """episode length"""
-    image_height: int = 120
-    image_width: int = 160
-    hfov_deg: float = 60.0
+    image_height: int = ranged(120, ge=1, le=8192)
+    image_width: int = ranged(160, ge=1, le=8192)
+    hfov_deg: float = ranged(60.0, gt=0, lt=180)
     """camera horizontal field of view"""
-    far_clip_m: float = 50.0
-    camera_height_m: float = 0.7
+    far_clip_m: float = ranged(50.0, gt=0)
+    camera_height_m: float = ranged(0.7, gt=0)
     """camera height above the floor (robot: 0.25 m clearance + 0.5 m body)"""
     sensors: tuple[str, ...] = ("rgb", "depth", "semantic")
     """which sensors `render()` produces: rgb, depth, semantic, esdf_crop"""
-    esdf_crop_cells: int = 64
+    esdf_crop_cells: int = ranged(64, ge=1, le=8192)
     """side of the robot-centred ESDF crop, cells"""
-    esdf_crop_resolution_m: float = 0.1
-    step_dt_s: float = 0.5
+    esdf_crop_resolution_m: float = ranged(0.1, gt=0)
+    step_dt_s: float = ranged(0.5, gt=0)
     """time one step takes, for IMU and odometry rates"""
     generator: int = GENERATOR_VERSION
     """office generator version: 1 = the offices of results before the task calibration"""
@@ -93,22 +94,7 @@ class SimConfig:
         bad = [s for s in self.sensors if s not in SENSORS]
         if bad:
             raise ValueError(f"sensors: unknown sensor {bad[0]!r} (known: {', '.join(SENSORS)})")
-        for name in (
-            "robot_radius_m",
-            "forward_m",
-            "collect_radius_m",
-            "far_clip_m",
-            "camera_height_m",
-            "esdf_crop_resolution_m",
-            "step_dt_s",
-        ):
-            if not getattr(self, name) > 0:
-                raise ValueError(f"{name}: must be positive, got {getattr(self, name)}")
-        for name in ("num_targets", "max_steps", "image_height", "image_width", "esdf_crop_cells"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)}")
-        if not 0 < self.hfov_deg < 180:
-            raise ValueError(f"hfov_deg: must be in (0, 180), got {self.hfov_deg}")
+        check_ranges(self)  # the fields' ranges (`ranged`)
         if self.target_reward != 1.0:
             raise ValueError("target_reward: only 1.0 is supported (the step adds +1 per target)")
         check_generator(self.generator)  # one line: "generator version 9 is unknown (...)"

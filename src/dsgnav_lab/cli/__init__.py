@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from typing import NoReturn
 
 from dsgnav.config import ConfigError
 from dsgnav_lab.cli import bag, bench, dataset, experiment, plot, replay, run, scene, train
@@ -32,8 +33,17 @@ def _silence_stdout() -> None:
     os.close(devnull)
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose errors are one line, as every other bad input of the command line
+    (`dsgnav eval: error: argument --seed: must be in [0, ...], got -1 (see dsgnav eval
+    --help)`), exit status 2; its sub-parsers are of this class too."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="dsgnav",
         description="Object search on 3D scene graphs: simulator, scene graph, GNN policy, "
         "PPO training and the ROS 2 node graph.",
@@ -49,7 +59,10 @@ def main(argv: list[str] | None = None) -> int:
 
     ensure_messages("dsgnav")
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # --help (0) or a bad argument (2, its one line printed)
+        return e.code if isinstance(e.code, int) else EXIT_USAGE
     if not hasattr(args, "func"):
         parser.print_help()
         return EXIT_USAGE

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
-from dsgnav_lab.cli.options import parse_scene
+from dsgnav_lab.cli.options import nonneg_float, parse_scene, positive_int, seed_int
 
 
 def register(root: Any) -> None:
@@ -34,11 +34,16 @@ def _register_sim(bench: Any) -> None:
     )
     b.add_argument("--json", action="store_true", help="print only the JSON line")
     b.add_argument("--scene", default="office-6", help="scene to run in (office-6)")
-    b.add_argument("--steps", type=int, default=20_000, help="timed steps per repeat (20000)")
     b.add_argument(
-        "--render-steps", type=int, default=2_000, help="timed rendered steps per repeat (2000)"
+        "--steps", type=positive_int, default=20_000, help="timed steps per repeat (20000)"
     )
-    b.add_argument("--repeats", type=int, default=5, help="repeats, median reported (5)")
+    b.add_argument(
+        "--render-steps",
+        type=positive_int,
+        default=2_000,
+        help="timed rendered steps per repeat (2000)",
+    )
+    b.add_argument("--repeats", type=positive_int, default=5, help="repeats, median reported (5)")
     b.set_defaults(func=_bench_sim)
 
 
@@ -79,9 +84,9 @@ def _register_dsg(bench: Any) -> None:
     )
     b.add_argument("--json", action="store_true", help="print only the JSON line")
     b.add_argument("--scene", default="office-6", help="scene (office-6)")
-    b.add_argument("--episodes", type=int, default=5, help="episodes (5)")
-    b.add_argument("--steps", type=int, default=400, help="steps per episode (400)")
-    b.add_argument("--repeats", type=int, default=3, help="repeats, medians reported (3)")
+    b.add_argument("--episodes", type=positive_int, default=5, help="episodes (5)")
+    b.add_argument("--steps", type=positive_int, default=400, help="steps per episode (400)")
+    b.add_argument("--repeats", type=positive_int, default=3, help="repeats, medians reported (3)")
     b.set_defaults(func=_bench_dsg)
 
 
@@ -118,22 +123,26 @@ def _register_policy(bench: Any) -> None:
         "of graph observations (office-6 when available, else synthetic).",
     )
     p.add_argument("--json", action="store_true", help="print only the JSON line")
-    p.add_argument("--batch", type=int, default=128, help="observations per batch (128)")
-    p.add_argument("--repeats", type=int, default=20, help="timed repeats per measure (20)")
+    p.add_argument("--batch", type=positive_int, default=128, help="observations per batch (128)")
+    p.add_argument(
+        "--repeats", type=positive_int, default=20, help="timed repeats per measure (20)"
+    )
     p.add_argument(
         "--infer-calls",
-        type=int,
+        type=positive_int,
         default=2000,
         help="single-observation inference calls timed (2000)",
     )
-    p.add_argument("--threads", type=int, default=1, help="torch threads for batch timing (1)")
+    p.add_argument(
+        "--threads", type=positive_int, default=1, help="torch threads for batch timing (1)"
+    )
     p.add_argument(
         "--source",
         choices=("auto", "office-6", "synthetic"),
         default="auto",
         help="observations: office-6 if importable (auto), or force one",
     )
-    p.add_argument("--seed", type=int, default=0, help="observation / weight seed (0)")
+    p.add_argument("--seed", type=seed_int, default=0, help="observation / weight seed (0)")
     p.set_defaults(func=_bench_policy)
 
 
@@ -179,9 +188,9 @@ def _register_record(bench: Any) -> None:
     p = bench.add_parser(
         "record", help="bag size per episode and recorder throughput (default profile)"
     )
-    p.add_argument("--steps", type=int, default=400, help="steps per episode")
-    p.add_argument("--rate", type=float, default=100.0, help="steps/s to publish (0: max)")
-    p.add_argument("--episodes", type=int, default=1)
+    p.add_argument("--steps", type=positive_int, default=400, help="steps per episode")
+    p.add_argument("--rate", type=nonneg_float, default=100.0, help="steps/s to publish (0: max)")
+    p.add_argument("--episodes", type=positive_int, default=1)
     p.add_argument("--out", default=None, help="keep the bag here (default: a temp dir)")
     p.add_argument("--json", action="store_true", help="(the JSON line is always printed)")
     p.set_defaults(func=cmd_bench_record)
@@ -202,14 +211,15 @@ def _register_loop(bench: Any) -> None:
         description="Runs the node graph (sim, dsg, policy, recorder: default profile) for "
         "a few episodes and prints steady-state lockstep steps/s, the messages the "
         "publishers sent that are missing from the bag and each role's ms per step; then "
-        "the same processes, topics, QoS and message sizes with no work (a relay of "
-        "pre-built messages): ceiling_steps_per_s and ratio_to_ceiling (one JSON line last).",
+        "the same processes, topics, QoS and publishes and takes of the loop's recorded "
+        "bytes with no work (a relay): ceiling_steps_per_s, ratio_to_ceiling, the transport "
+        "counts of both and the critical path's work (one JSON line last).",
     )
     p.add_argument("--policy", default="random", help="random | bump | explorer | checkpoint")
     p.add_argument("--scene", default="office-5")
-    p.add_argument("--episodes", type=int, default=3)
-    p.add_argument("--steps", type=int, default=400, help="steps per episode (max_steps)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--episodes", type=positive_int, default=3)
+    p.add_argument("--steps", type=positive_int, default=400, help="steps per episode (max_steps)")
+    p.add_argument("--seed", type=seed_int, default=0)
     p.add_argument("--out", default=None, help="keep the bag here (default: a temp dir)")
     p.add_argument("--logs", default=None, help="keep each node's output in DIR/NAME.log")
     p.add_argument(
@@ -271,7 +281,7 @@ def _register_train(bench: Any) -> None:
     )
     b.add_argument("--ray", action="store_true", help="add the Ray scaling section (GCN config)")
     b.add_argument("--ray-address", metavar="ADDR", help="with --ray: a running cluster")
-    b.add_argument("--updates", type=int, default=3, help="timed updates per method (3)")
+    b.add_argument("--updates", type=positive_int, default=3, help="timed updates per method (3)")
     b.add_argument(
         "--baseline-tree",
         metavar="DIR",
@@ -280,7 +290,9 @@ def _register_train(bench: Any) -> None:
         "both and the speed-ups this / baseline (rollout, learner, end-to-end, the policy's "
         "ms per vector step)",
     )
-    b.add_argument("--rounds", type=int, default=2, help="with --baseline-tree: turns per tree (2)")
+    b.add_argument(
+        "--rounds", type=positive_int, default=2, help="with --baseline-tree: turns per tree (2)"
+    )
     b.set_defaults(func=_bench_train)
 
 
@@ -297,8 +309,6 @@ def _bench_train(args: argparse.Namespace) -> int:
         raise CliError(
             f"--methods: {', '.join(bad) or 'none'} not among {', '.join(METHOD_CONFIGS)}"
         )
-    if args.updates < 1:
-        raise CliError(f"--updates: must be >= 1, got {args.updates}")
     needed = methods + (["gcn"] if args.ray else [])
     missing = [METHOD_CONFIGS[m] for m in needed if not Path(METHOD_CONFIGS[m]).is_file()]
     if missing:
@@ -339,8 +349,6 @@ def _bench_train_side_by_side(args: argparse.Namespace, methods: list[str], say:
     tree = Path(args.baseline_tree)
     if args.ray:
         raise CliError("--baseline-tree and --ray: one at a time")
-    if args.rounds < 1:
-        raise CliError(f"--rounds: must be >= 1, got {args.rounds}")
     missing = [METHOD_CONFIGS[m] for m in methods if not (tree / METHOD_CONFIGS[m]).is_file()]
     if not (tree / "src" / "dsgnav_lab").is_dir() or missing:
         raise CliError(

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
@@ -37,11 +38,15 @@ def _dataset(args: argparse.Namespace) -> int:
     from dsgnav_lab.offline import DatasetError, extract_dataset, save_dataset
     from record_node.bag import BagError
 
+    out_path = _check_out(args.out, args.bags)  # before reading a single bag
     try:
         ds = extract_dataset(args.bags, progress=not args.quiet)
     except (DatasetError, BagError) as e:
         raise CliError(str(e)) from e
-    out = save_dataset(ds, args.out)
+    try:
+        out = save_dataset(ds, out_path)
+    except OSError as e:
+        raise CliError(f"--out: cannot write {out_path} ({e.strerror or e})") from e
     acts = np.bincount(ds.arrays["action"], minlength=NUM_ACTIONS)
     print(
         json.dumps(
@@ -55,3 +60,24 @@ def _dataset(args: argparse.Namespace) -> int:
         )
     )
     return 0
+
+
+def bag_inputs(bags: list[str]) -> list[Path]:
+    """What a bag argument stands for: a bag directory, or an .mcap file and the bag
+    directory around it (a file written into a bag changes the bag)."""
+    out = []
+    for b in map(Path, bags):
+        out.append(b)
+        if b.is_file() and (b.parent / "metadata.yaml").is_file():
+            out.append(b.parent)
+    return out
+
+
+def _check_out(path: str, bags: list[str]) -> Path:
+    """--out: a file this command may write (or replace), never a bag nor inside one."""
+    from dsgnav.files import OutputPathError, check_output_file
+
+    try:
+        return check_output_file(path, bag_inputs(bags), what="--out")
+    except OutputPathError as e:
+        raise CliError(str(e)) from e

@@ -5,16 +5,20 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from dsgnav_lab.cli.errors import CliError
 from dsgnav_lab.cli.options import (
     POLICY_HELP,
     add_generator_arg,
     add_observation_args,
+    check_json,
+    envs_int,
     observation_overrides,
     parse_generator,
     parse_policy,
     parse_scenes,
     policy_observation,
+    positive_int,
+    save_json,
+    seed_int,
     write_report,
 )
 
@@ -39,12 +43,12 @@ def _register_eval(root: Any) -> None:
         default="office-5,office-6,office-7",
         help="comma-separated scene names (default: the test offices 5-7)",
     )
-    p.add_argument("--episodes", type=int, default=50, help="episodes per scene (50)")
-    p.add_argument("--seed", type=int, default=0, help="base seed of the episode seeds (0)")
+    p.add_argument("--episodes", type=positive_int, default=50, help="episodes per scene (50)")
+    p.add_argument("--seed", type=seed_int, default=0, help="base seed of the episode seeds (0)")
     add_generator_arg(p)
     p.add_argument(
         "--num-envs",
-        type=int,
+        type=envs_int,
         default=8,
         help="episodes run side by side (8); 1 reproduces `dsgnav run` exactly",
     )
@@ -62,13 +66,12 @@ def _register_eval(root: Any) -> None:
 def _eval(args: argparse.Namespace) -> int:
     from dsgnav_lab.evaluate import evaluate
 
-    if args.episodes < 1 or args.num_envs < 1:
-        raise CliError("--episodes and --num-envs must be >= 1")
     generator = parse_generator(args.generator)  # before the heavy imports: a quick error
     scenes = parse_scenes(args.scenes)
     overrides = observation_overrides(args)
     policy = parse_policy(args.policy)
     policy_observation(policy, overrides)  # a combination the policy cannot take: one line
+    json_out = check_json(args.json, [args.policy] if policy.learned else [])  # before any work
     report = evaluate(
         policy,
         scenes,
@@ -80,5 +83,6 @@ def _eval(args: argparse.Namespace) -> int:
         overrides=overrides,
         quiet=args.quiet,
     )
-    write_report(report, args.json)
+    write_report(report)
+    save_json(report, json_out)
     return 0

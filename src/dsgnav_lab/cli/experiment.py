@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
+from pathlib import Path
 from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
+from dsgnav_lab.cli.options import positive_int
 
 DESCRIPTION = """\
 Reproduce the table of configs/experiments/NAME.yaml: train the runs that are missing
@@ -30,7 +33,13 @@ It adopts trainings first: a folder in DIR holding a training's exported files
 models/) whose config resolves to the job's, saved at its total_steps, so a fresh clone
 renders a page from the committed models (`--adopt models/`) without training again.
 With --dry-run it only says what it would adopt. A spec's `export:` copies each
-finished report to a file too (e.g. the committed docs/calibration/v2/office_gcn.json)."""
+finished report to a file too (e.g. the committed docs/calibration/v2/office_gcn.json).
+
+It runs in the repository root wherever it is started: the nearest checkout at or above
+the current directory, else the one this dsgnav is installed from. So NAME (its
+configs/experiments/NAME.yaml), the spec's paths (config:, export:, checkpoints), the
+job cache runs/ and docs/results/ are the repository's; the paths given on the command
+line (a spec path, --runs, --results, --adopt) are read from where it is started."""
 
 EPILOG = """a spec (dsgnav_lab.experiment.ExperimentSpec; see configs/experiments/):
   title: ...
@@ -62,7 +71,7 @@ def register(root: Any) -> None:
     )
     p.add_argument(
         "--jobs",
-        type=int,
+        type=positive_int,
         default=1,
         metavar="N",
         help="run independent jobs as parallel processes on up to N CPUs (a training "
@@ -80,7 +89,11 @@ def register(root: Any) -> None:
         help="with --ray: a running cluster (its machines need this checkout and --runs "
         "at the same paths)",
     )
-    p.add_argument("--runs", default="runs", metavar="DIR", help="the job cache (runs)")
+    p.add_argument(
+        "--runs",
+        metavar="DIR",
+        help="the job cache (default: runs/ of the repository root, wherever it is started)",
+    )
     p.add_argument(
         "--adopt",
         metavar="DIR",
@@ -89,17 +102,40 @@ def register(root: Any) -> None:
     )
     p.add_argument(
         "--results",
-        default="docs/results",
         metavar="DIR",
-        help="where NAME.md, NAME.json and the figures go (docs/results)",
+        help="where NAME.md, NAME.json and the figures go (default: docs/results of the "
+        "repository root)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.set_defaults(func=_experiment)
 
 
+def _given_here(path: str | None, here: Path) -> str | None:
+    """A path of the command line, read from where the command was started (made
+    absolute: the command runs in the repository root)."""
+    return str((here / path).resolve()) if path else None
+
+
 def _experiment(args: argparse.Namespace) -> int:
-    if args.jobs < 1:
-        raise CliError("--jobs must be >= 1")
+    from dsgnav_lab.experiment.spec import repository_root
+
+    here = Path.cwd().resolve()
+    root = repository_root() or here  # no checkout anywhere: the current directory
+    if here != root:
+        name = args.name
+        if ("/" in name or name.endswith((".yaml", ".yml"))) and Path(name).is_file():
+            args.name = _given_here(name, here)
+        args.adopt = _given_here(args.adopt, here)
+        args.runs = _given_here(args.runs, here) or str(root / "runs")
+        args.results = _given_here(args.results, here) or str(root / "docs" / "results")
+    args.runs = args.runs or "runs"
+    args.results = args.results or "docs/results"
+    with contextlib.chdir(root):
+        return _experiment_in_root(args)
+
+
+def _experiment_in_root(args: argparse.Namespace) -> int:
+    """The command, run in the repository root (`_experiment` made the paths fit)."""
     if args.ray_address and not args.ray:
         raise CliError("--ray-address: only with --ray")
     if args.ray and args.jobs != 1:

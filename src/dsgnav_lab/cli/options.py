@@ -1,14 +1,21 @@
-"""Arguments shared by several subcommands: scenes, observation switches, policies.
+"""Arguments shared by several subcommands: numbers, scenes, observation switches, policies.
 
 Each parser turns one argument into what the library takes (a `PolicySpec`, checked scene
-names, observation overrides) and a bad one into a one-line `CliError` naming the flag."""
+names, observation overrides) and a bad one into a one-line `CliError` naming the flag.
+Numbers are checked as argparse parses them (`type=seed_int`, `positive_int`, ...), with
+the ranges and the words of the config system (`dsgnav.config.Range`), so `--seed -1`
+and `seed: -1` in a config are refused alike."""
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from dsg_node.observation import OBS_FLAGS, OBS_VALUES, check_override
+from dsgnav.config import MAX_COUNT, MAX_ENVS, MAX_SEED, MAX_STEPS, Range
+from dsgnav.files import OutputPathError, check_output_file, write_json_atomic
 from dsgnav_lab.cli.errors import CliError
 
 if TYPE_CHECKING:
@@ -20,12 +27,49 @@ POLICY_HELP = (
 )
 
 
+def number_arg(
+    kind: type[int] | type[float], rng: Range, name: str
+) -> Callable[[str], int | float]:
+    """An argparse `type=` that parses a `kind` and refuses one outside `rng` at parse
+    time (argparse names the flag: `argument --seed: must be in [0, ...], got -1`)."""
+
+    def parse(text: str) -> int | float:
+        try:
+            value = kind(text)
+        except ValueError:
+            what = "an integer" if kind is int else "a number"
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        problem = rng.problem(value)
+        if problem:
+            raise argparse.ArgumentTypeError(problem)
+        return value
+
+    parse.__name__ = name  # what argparse calls the type in its own messages
+    return parse
+
+
+seed_int = number_arg(int, Range(ge=0, le=MAX_SEED), "seed_int")
+"""A seed (`--seed`): 0 .. MAX_SEED."""
+positive_int = number_arg(int, Range(ge=1, le=MAX_COUNT), "positive_int")
+"""A count of at least one (`--episodes`, `--repeats`, `--updates`, `--jobs`)."""
+nonneg_int = number_arg(int, Range(ge=0, le=MAX_COUNT), "nonneg_int")
+"""An index or a count that may be 0 (`--episode`)."""
+steps_int = number_arg(int, Range(ge=1, le=MAX_STEPS), "steps_int")
+"""A training's step count (`--steps` of `dsgnav train`): 1 .. 10^10."""
+envs_int = number_arg(int, Range(ge=1, le=MAX_ENVS), "envs_int")
+"""Environments stepped together (`--num-envs`, `--workers`)."""
+positive_float = number_arg(float, Range(gt=0), "positive_float")
+"""A rate, a duration (`--rate`, `--duration`): > 0."""
+nonneg_float = number_arg(float, Range(ge=0), "nonneg_float")
+"""A delay or a rate where 0 means "none" or "as fast as possible": >= 0."""
+
+
 def add_observation_args(p: argparse.ArgumentParser) -> None:
     """The observation switches and noise of the paper's studies, as flags."""
     g = p.add_argument_group("observation (overrides the policy's own observation config)")
     for name, help_ in OBS_FLAGS.items():
         g.add_argument(f"--{name.replace('_', '-')}", action="store_true", default=None, help=help_)
-    for name, (help_, _, _) in OBS_VALUES.items():
+    for name, help_ in OBS_VALUES.items():
         g.add_argument(
             f"--{name.replace('_', '-')}", type=float, default=None, metavar="X", help=help_
         )
@@ -116,11 +160,16 @@ def parse_scenes(text: str) -> tuple[str, ...]:
     from sim_node.scene import expand_scene_names
 
     try:
-        scenes = expand_scene_names([s for s in text.split(",") if s.strip()])
+        scenes = expand_scene_names([s.strip() for s in text.split(",") if s.strip()])
     except ValueError as e:
         raise CliError(f"--scenes: {e}") from e
     if not scenes:
         raise CliError("--scenes: give at least one scene name")
+    seen: set[str] = set()
+    for s in scenes:
+        if s in seen:  # its episodes would count twice in every mean
+            raise CliError(f"--scenes: {s} named twice (each scene once)")
+        seen.add(s)
     for s in scenes:
         try:
             parse_scene(s)
@@ -138,28 +187,34 @@ def refuse_privileged(spec: PolicySpec) -> None:
         )
 
 
-def write_report(report: dict[str, Any], json_out: str | None) -> None:
-    """Print a report's two tables (the paper's measures, then the "diagnostics" of the
-    task's difficulty, `sim_node.metrics`) on stdout and, with --json, write it to a file."""
-    import json
-    from pathlib import Path
-
+def write_report(report: dict[str, Any]) -> None:
+    """Print a report's two tables on stdout: the paper's measures, then the "diagnostics"
+    of the task's difficulty (`sim_node.metrics`)."""
     from dsgnav_lab.evaluate import report_markdown
     from dsgnav_lab.stats import DIAGNOSTICS
 
-    if json_out:
-        Path(json_out).parent.mkdir(parents=True, exist_ok=True)
-        Path(json_out).write_text(json.dumps(report, indent=1))
     print(report_markdown(report))
     print("diagnostics\n")
     print(report_markdown(report, DIAGNOSTICS))
 
 
-def print_report(
-    policy: str, records: list, settings: dict[str, Any], json_out: str | None
-) -> None:
-    """The evaluation report of `dsgnav run` (the format of `dsgnav eval`'s): the paper's
-    table, then the "diagnostics" table on stdout and, with --json, every episode in a file."""
-    from dsgnav_lab.evaluate import evaluation_report
+def check_json(path: str | None, inputs: list[str]) -> Path | None:
+    """--json: a file this command may write (or replace), none of its inputs; checked
+    before any work so that a bad path never costs an evaluation."""
+    if path is None:
+        return None
+    try:
+        return check_output_file(path, inputs, what="--json")
+    except OutputPathError as e:
+        raise CliError(str(e)) from e
 
-    write_report(evaluation_report(policy, records, settings), json_out)
+
+def save_json(report: dict[str, Any], path: Path | None) -> None:
+    """Write the report atomically: a reader (or an interrupt) sees the old file or the new
+    one, never half. After the tables, so that a failure here still leaves them on screen."""
+    if path is None:
+        return
+    try:
+        write_json_atomic(path, report)
+    except OSError as e:
+        raise CliError(f"--json: cannot write {path} ({e.strerror or e})") from e

@@ -3,11 +3,21 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from dsgnav_lab.cli.dataset import bag_inputs
 from dsgnav_lab.cli.errors import CliError
-from dsgnav_lab.cli.options import add_generator_arg, parse_generator, parse_scene
+from dsgnav_lab.cli.options import (
+    add_generator_arg,
+    nonneg_int,
+    parse_generator,
+    parse_scene,
+    positive_int,
+    seed_int,
+)
 
 
 def register(root: Any) -> None:
@@ -24,7 +34,7 @@ def _register_reveal(plot: Any) -> None:
         "reveal", help="the accumulated DSG at t = 1, 100, 400 of a coverage-walk episode"
     )
     p.add_argument("scene", help="office-1..office-7 or gen-<seed>")
-    p.add_argument("--seed", type=int, default=0, help="episode seed (start place, walk)")
+    p.add_argument("--seed", type=seed_int, default=0, help="episode seed (start place, walk)")
     p.add_argument("--out", required=True, help="output .png")
     add_generator_arg(p)
     p.set_defaults(func=_plot_reveal)
@@ -37,17 +47,19 @@ def _plot_reveal(args: argparse.Namespace) -> int:
 
     if not args.out.endswith(".png"):
         raise CliError(f"--out must be a .png file, got {args.out}")
+    out = check_png(args.out)
     graph, fs = observation_inputs(parse_scene(args.scene), parse_generator(args.generator))
     poses = coverage_walk(graph, 400, seed=args.seed)
-    out = plot_reveal(
-        graph,
-        fs,
-        poses,
-        args.out,
-        seed=args.seed,
-        title=f"{args.scene} (generator v{args.generator}): accumulated DSG along a coverage "
-        f"walk (seed {args.seed})",
-    )
+    with replacing_png(out) as tmp:
+        plot_reveal(
+            graph,
+            fs,
+            poses,
+            tmp,
+            seed=args.seed,
+            title=f"{args.scene} (generator v{args.generator}): accumulated DSG along a "
+            f"coverage walk (seed {args.seed})",
+        )
     print(f"wrote {out}")
     return 0
 
@@ -74,7 +86,9 @@ def _curve(args: argparse.Namespace) -> int:
     for r in args.runs:
         if not (Path(r) / "train_log.csv").is_file():
             raise CliError(f"{r}: no train_log.csv (not a training run directory)")
-    plot_learning_curves([Path(r) for r in args.runs], labels, Path(args.out))
+    out = check_png(args.out, [Path(r) / "train_log.csv" for r in args.runs])
+    with replacing_png(out) as tmp:
+        plot_learning_curves([Path(r) for r in args.runs], labels, tmp)
     print(f"wrote {args.out}")
     return 0
 
@@ -94,10 +108,14 @@ def _register_trajectory(plot: Any) -> None:
     )
     p.add_argument("--out", required=True, metavar="FILE.png")
     p.add_argument(
-        "--episodes", type=int, default=4, metavar="N", help="bags: the first N episodes (4)"
+        "--episodes",
+        type=positive_int,
+        default=4,
+        metavar="N",
+        help="bags: the first N episodes (4)",
     )
     p.add_argument(
-        "--episode", type=int, default=0, metavar="K", help="reports: episode K of each (0)"
+        "--episode", type=nonneg_int, default=0, metavar="K", help="reports: episode K of each (0)"
     )
     p.add_argument("--labels", help="reports: comma-separated panel labels (default: policies)")
     p.add_argument(
@@ -123,6 +141,7 @@ def _trajectory(args: argparse.Namespace) -> int:
     labels = [s.strip() for s in args.labels.split(",")] if args.labels else []
     if labels and len(labels) != len(args.sources):
         raise CliError(f"--labels: give one per source ({len(args.sources)}), got {len(labels)}")
+    out = check_png(args.out, bag_inputs(args.sources))  # a bag, an .mcap or a report
     trs = []
     for i, source in enumerate(args.sources):
         try:
@@ -137,7 +156,8 @@ def _trajectory(args: argparse.Namespace) -> int:
         except (BagError, ReportError) as e:
             raise CliError(str(e)) from e
     title = ", ".join(Path(s).name for s in args.sources)
-    plot_trajectories(trs, args.out, title=title, style=args.style)
+    with replacing_png(out) as tmp:
+        plot_trajectories(trs, tmp, title=title, style=args.style)
     for t in trs:
         if int(t.found.sum()) != t.targets_found:
             print(
@@ -146,3 +166,27 @@ def _trajectory(args: argparse.Namespace) -> int:
             )
     print(f"wrote {args.out}")
     return 0
+
+
+def check_png(path: str, inputs: list[Path] | tuple[()] = ()) -> Path:
+    """--out of a figure: a file this command may write (or replace), checked before the
+    figure is drawn, and none of the files or bags it is drawn from."""
+    from dsgnav.files import OutputPathError, check_output_file
+
+    try:
+        return check_output_file(path, inputs, what="--out")
+    except OutputPathError as e:
+        raise CliError(str(e)) from e
+
+
+@contextlib.contextmanager
+def replacing_png(path: Path) -> Iterator[Path]:
+    """A temporary name the figure is drawn to, renamed over `path` when it is complete
+    (`dsgnav.files.replacing`): a reader sees the old figure or the new one, never half."""
+    from dsgnav.files import replacing
+
+    try:
+        with replacing(path) as tmp:
+            yield tmp
+    except OSError as e:
+        raise CliError(f"--out: cannot write {path} ({e.strerror or e})") from e

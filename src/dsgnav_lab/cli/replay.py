@@ -6,13 +6,16 @@ import argparse
 from typing import Any
 
 from dsgnav_lab.cli.errors import CliError
+from dsgnav_lab.cli.options import nonneg_float, positive_float
 
 
 def register(root: Any) -> None:
     """`dsgnav replay BAG`."""
     p = root.add_parser("replay", help="publish a bag's messages with their original timing")
     p.add_argument("bag", help="bag directory (or its .mcap file)")
-    p.add_argument("--rate", type=float, default=1.0, help="speed factor (2 = twice as fast)")
+    p.add_argument(
+        "--rate", type=positive_float, default=1.0, help="speed factor (2 = twice as fast)"
+    )
     p.add_argument(
         "--topics",
         nargs="+",
@@ -23,7 +26,7 @@ def register(root: Any) -> None:
     p.add_argument("--loop", action="store_true", help="start over at the end, until Ctrl-C")
     p.add_argument(
         "--delay",
-        type=float,
+        type=nonneg_float,
         default=3.0,
         help="wait at most this many seconds for every topic to have a subscriber "
         "before the first message",
@@ -43,8 +46,6 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from record_node.bag import BagError
     from record_node.replay import run_cli
 
-    if args.delay < 0:
-        raise CliError(f"--delay: must be >= 0 seconds, got {args.delay}")
     if args.domain_id is not None:
         try:  # before replay's rclpy.init, which reads it from the environment
             os.environ[DOMAIN_ENV] = str(check_domain_id(args.domain_id))

@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +33,12 @@ def _interrupted(e: KeyboardInterrupt) -> int:
 
 def register(root: Any) -> None:
     """`dsgnav run`."""
-    from dsgnav_lab.cli.options import add_generator_arg, add_observation_args
+    from dsgnav_lab.cli.options import (
+        add_generator_arg,
+        add_observation_args,
+        positive_int,
+        seed_int,
+    )
 
     p = root.add_parser(
         "run",
@@ -48,8 +51,8 @@ def register(root: Any) -> None:
     )
     p.add_argument("--policy", required=True, help="checkpoint path, or random | bump | explorer")
     p.add_argument("--scene", default="office-5", help="scene name (office-5)")
-    p.add_argument("--episodes", type=int, default=1, help="episodes (1)")
-    p.add_argument("--seed", type=int, default=0, help="base seed of the episode seeds (0)")
+    p.add_argument("--episodes", type=positive_int, default=1, help="episodes (1)")
+    p.add_argument("--seed", type=seed_int, default=0, help="base seed of the episode seeds (0)")
     add_generator_arg(p)
     p.add_argument("--greedy", action="store_true", help="argmax instead of sampled actions")
     p.add_argument("--record", metavar="DIR", help="record a rosbag2 (MCAP) bag into DIR")
@@ -128,13 +131,21 @@ def _policy_launch(
         "observation": policy_observation(policy, overrides),
         "strict_observation": not overrides,
         "cmd_vel": args.cmd_vel,
-        "log_dir": Path(args.logs) if args.logs else None,
+        "log_dir": _check_logs(args.logs),
         "domain_id": _domain_id(args.domain_id),
     }, overrides
 
 
 def _run(args: argparse.Namespace) -> int:
-    from dsgnav_lab.cli.options import note_generator, parse_generator, parse_scene, print_report
+    from dsgnav_lab.cli.options import (
+        check_json,
+        note_generator,
+        parse_generator,
+        parse_scene,
+        save_json,
+        write_report,
+    )
+    from dsgnav_lab.evaluate import evaluation_report
     from dsgnav_lab.node_graph import (
         DomainBusy,
         NodeDied,
@@ -143,8 +154,6 @@ def _run(args: argparse.Namespace) -> int:
         run_node_graph,
     )
 
-    if args.episodes < 1:
-        raise CliError("--episodes must be >= 1")
     if args.dsg_source != "reveal":
         return _run_external_source(args)
     if args.duration is not None:
@@ -154,8 +163,9 @@ def _run(args: argparse.Namespace) -> int:
     launch, overrides = _policy_launch(args)
     policy = launch["policy"]
     note_generator(policy, generator)
+    json_out = check_json(args.json, [args.policy] if policy.learned else [])
     if args.record:
-        _check_record(args.record, args.record_profile)
+        _check_record(args.record, args.record_profile, [args.policy] if policy.learned else [])
     spec = RunSpec(
         scene=args.scene,
         generator=generator,
@@ -208,10 +218,24 @@ def _run(args: argparse.Namespace) -> int:
     }
     if policy.generator is not None:
         settings["trained_on_generator"] = policy.generator
-    print_report(args.policy, records, settings, args.json)
+    report = evaluation_report(args.policy, records, settings)
+    write_report(report)
+    save_json(report, json_out)
     if args.record:
         print(f"bag: {args.record}")
     return 0
+
+
+def _check_logs(path: str | None) -> Path | None:
+    """--logs: a directory the nodes' logs can go into (checked before any node starts)."""
+    from dsgnav.files import OutputPathError, check_output_dir
+
+    if not path:
+        return None
+    try:
+        return check_output_dir(path, what="--logs")
+    except OutputPathError as e:
+        raise CliError(str(e)) from e
 
 
 def _domain_id(text: str | None) -> int | None:
@@ -239,27 +263,20 @@ def _sensors(text: str | None) -> tuple[str, ...] | None:
     return sensors
 
 
-def _check_record(path: str, profile: str) -> None:
-    """A new bag path the recorder can create, and a known record profile."""
+def _check_record(path: str, profile: str, inputs: list[str]) -> None:
+    """A new bag path the recorder can create (`dsgnav.files.check_output_dir`; the
+    recorder then makes it by an exclusive mkdir), and a known record profile."""
     from dsgnav import topics
+    from dsgnav.files import OutputPathError, check_output_dir
 
     if profile not in topics.RECORD_PROFILES:
         raise CliError(
             f"--record-profile: {profile!r} is not one of {', '.join(topics.RECORD_PROFILES)}"
         )
-    p = Path(path)
-    if p.exists():
-        raise CliError(f"--record: {path} exists (one bag per run; choose a new path)")
-    ancestor = next(d for d in p.absolute().parents if d.exists())
-    if not ancestor.is_dir():
-        raise CliError(f"--record: cannot write {path} ({ancestor} is a file)")
-    try:  # the recorder would create the parents too; a probe file proves they take files
-        p.absolute().parent.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(dir=p.absolute().parent, prefix=".dsgnav-probe-")
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as e:
-        raise CliError(f"--record: cannot write {path} ({e.strerror or e})") from e
+    try:
+        check_output_dir(path, inputs, what="--record", new=True)
+    except OutputPathError as e:
+        raise CliError(str(e)) from e
 
 
 def _run_external_source(args: argparse.Namespace) -> int:

@@ -5,9 +5,17 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from dsgnav.files import (
+    OutputPathError,
+    check_output_dir,
+    check_output_file,
+    replacing,
+    write_bytes_atomic,
+)
 from dsgnav_lab.cli.errors import CliError
 from dsgnav_lab.cli.options import add_generator_arg, parse_generator, parse_scene
 
@@ -108,25 +116,29 @@ def _scene_list(args: argparse.Namespace) -> int:
 def _scene_export(args: argparse.Namespace) -> int:
     import numpy as np
 
+    out = _checked(check_output_dir, args.out)  # before the scene is built
     s = _scene(args.name, args.generator)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    s.gt_dsg().save(str(out / f"{s.name}_dsg.json"))
-    np.save(out / "occupancy.npy", s.occupancy)
-    np.save(out / "esdf.npy", s.esdf)
-    meta = {
-        "scene": s.name,
-        "generator": s.generator,
-        "resolution": s.resolution,
-        "origin": list(s.origin),
-        "shape": list(s.esdf.shape),
-        "floor_area_m2": s.floor_area_m2,
-        "profile_z_m": [0.475, 0.925],
-        "dsg": f"{s.name}_dsg.json",
-        "convention": "cell [r, c] covers x in [ox + c*res, ox + (c+1)*res), "
-        "y in [oy + r*res, oy + (r+1)*res); esdf metres, negative inside",
-    }
-    (out / "metadata.json").write_text(json.dumps(meta, indent=2))
+    try:  # each file replaced atomically: a reader sees the old export or the new one
+        with replacing(out / f"{s.name}_dsg.json") as tmp:
+            s.gt_dsg().save(str(tmp))
+        for name, grid in (("occupancy.npy", s.occupancy), ("esdf.npy", s.esdf)):
+            with replacing(out / name) as tmp:
+                np.save(tmp, grid)
+        meta = {
+            "scene": s.name,
+            "generator": s.generator,
+            "resolution": s.resolution,
+            "origin": list(s.origin),
+            "shape": list(s.esdf.shape),
+            "floor_area_m2": s.floor_area_m2,
+            "profile_z_m": [0.475, 0.925],
+            "dsg": f"{s.name}_dsg.json",
+            "convention": "cell [r, c] covers x in [ox + c*res, ox + (c+1)*res), "
+            "y in [oy + r*res, oy + (r+1)*res); esdf metres, negative inside",
+        }
+        write_bytes_atomic(out / "metadata.json", json.dumps(meta, indent=2).encode())
+    except OSError as e:
+        raise CliError(f"--out: cannot write {out} ({e.strerror or e})") from e
     print(f"wrote {out}/{{{s.name}_dsg.json, occupancy.npy, esdf.npy, metadata.json}}")
     return 0
 
@@ -136,6 +148,20 @@ def _scene_plot(args: argparse.Namespace) -> int:
 
     if not str(args.out).endswith(".png"):
         raise CliError(f"--out {args.out}: expected a .png file name")
-    path = plot_scene(_scene(args.name, args.generator), args.out, show_places=not args.no_places)
-    print(f"wrote {path}")
+    out = _checked(check_output_file, args.out)
+    scene = _scene(args.name, args.generator)
+    try:
+        with replacing(out) as tmp:  # a reader sees the old figure or the new one
+            plot_scene(scene, tmp, show_places=not args.no_places)
+    except OSError as e:
+        raise CliError(f"--out: cannot write {out} ({e.strerror or e})") from e
+    print(f"wrote {out}")
     return 0
+
+
+def _checked(check: Callable[..., Path], path: str) -> Path:
+    """--out through `check` (`dsgnav.files`): one line naming the flag when it will not do."""
+    try:
+        return check(path, what="--out")
+    except OutputPathError as e:
+        raise CliError(str(e)) from e

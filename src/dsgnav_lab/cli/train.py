@@ -6,10 +6,15 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from dsgnav_lab.cli.errors import CliError
-from dsgnav_lab.cli.options import parse_scenes
+from dsgnav_lab.cli.options import envs_int, parse_scenes, seed_int, steps_int
+
+if TYPE_CHECKING:
+    from dsgnav.files import DirClaim
+    from dsgnav_lab.distributed import RayOptions
+    from dsgnav_lab.train_config import TrainConfig
 
 # what a run directory holds (dsgnav_lab.train, dsgnav_lab.offline): one of them = a run
 RUN_FILES = ("checkpoint.pt", "policy.pt", "config.yaml", "train_log.csv")
@@ -30,8 +35,19 @@ def _register_train(root: Any) -> None:
         "(atomically, every checkpoint_every_steps and at the end) into --out.",
     )
     p.add_argument("config", metavar="CONFIG", help="YAML file or preset name")
-    p.add_argument("--out", required=True, metavar="DIR", help="run directory (runs/NAME)")
-    p.add_argument("--resume", action="store_true", help="continue from DIR/checkpoint.pt")
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="run directory (runs/NAME), held for the run's life: a second command on it "
+        "is refused",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue from DIR/checkpoint.pt (the same config; with --steps N, a finished "
+        "run is extended to N steps)",
+    )
     p.add_argument(
         "--force",
         action="store_true",
@@ -42,9 +58,9 @@ def _register_train(root: Any) -> None:
         metavar="CHECKPOINT",
         help="start from these weights (e.g. behaviour cloning), fresh optimiser",
     )
-    p.add_argument("--steps", type=int, help="override ppo.total_steps")
-    p.add_argument("--seed", type=int, help="override ppo.seed")
-    p.add_argument("--num-envs", type=int, help="override ppo.num_envs")
+    p.add_argument("--steps", type=steps_int, help="override ppo.total_steps")
+    p.add_argument("--seed", type=seed_int, help="override ppo.seed")
+    p.add_argument("--num-envs", type=envs_int, help="override ppo.num_envs")
     p.add_argument("--scenes", help="override env.scenes (comma-separated)")
     p.add_argument(
         "--offline",
@@ -65,7 +81,7 @@ def _register_train(root: Any) -> None:
     )
     p.add_argument(
         "--workers",
-        type=int,
+        type=envs_int,
         metavar="N",
         help="with --ray: rollout actors, each stepping num_envs / N environments (default 2)",
     )
@@ -94,32 +110,43 @@ def existing_run(out: str | Path) -> list[str]:
     return [f for f in RUN_FILES if (Path(out) / f).exists()]
 
 
-def _check_out(args: argparse.Namespace) -> None:
-    """--out: a new directory, unless --resume continues it or --force overwrites it."""
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise CliError(f"--out: {out} is a file, not a run directory")
+def _check_out(args: argparse.Namespace) -> Path:
+    """--out before any work: a directory this command can write, where neither --init's
+    checkpoint nor --offline's dataset is one of the files the run writes."""
+    from dsgnav.files import OutputPathError, check_output_dir
+
+    if args.resume and args.force:
+        raise CliError("--resume and --force exclude each other")
+    try:
+        out = check_output_dir(args.out, what="--out")
+    except OutputPathError as e:
+        raise CliError(str(e)) from e
+    writes = {(out / name).resolve() for name in (*RUN_FILES, "bc_log.csv")}
+    for flag, given in (("--init", args.init), ("--offline", args.offline)):
+        if given and Path(given).resolve() in writes:
+            raise CliError(
+                f"{flag}: {given} is a file this run writes into {out}; give a copy outside it"
+            )
+    return out
+
+
+def _check_run(args: argparse.Namespace, out: Path) -> None:
+    """Under the claim of --out: a new run, unless --resume continues it or --force
+    trains afresh over it (no other command can start one there meanwhile)."""
     found = existing_run(out)
     if found and not (args.resume or args.force):
         raise CliError(
             f"--out: {out} already holds a run ({', '.join(found)}); --resume continues it, "
             "--force trains afresh over it"
         )
-    if args.resume and args.force:
-        raise CliError("--resume and --force exclude each other")
 
 
 def _train(args: argparse.Namespace) -> int:
     from dsgnav.config import replace
-    from dsgnav_lab.train import run_training
+    from dsgnav.files import OutputPathError, claim_dir
     from dsgnav_lab.train_config import train_config
-    from policy_node.policies import CheckpointError
 
-    if args.steps is not None and args.steps < 1:
-        raise CliError(f"--steps: must be >= 1, got {args.steps}")
-    if args.num_envs is not None and args.num_envs < 1:
-        raise CliError(f"--num-envs: must be >= 1, got {args.num_envs}")
-    _check_out(args)
+    out = _check_out(args)
     cfg = train_config(args.config)
     ppo = {
         k: v
@@ -139,18 +166,46 @@ def _train(args: argparse.Namespace) -> int:
         raise CliError("--resume and --init exclude each other")
     ray = ray_options(args, cfg.ppo.num_envs)
     if args.offline:
-        from dsgnav_lab.offline import DatasetError, run_behaviour_cloning
-
         if ray is not None:
             raise CliError("--offline and --ray exclude each other")
         if args.resume:
             raise CliError("--offline and --resume exclude each other")
-        try:
-            summary = run_behaviour_cloning(cfg, args.offline, args.out, args.init, args.quiet)
-        except (DatasetError, CheckpointError) as e:
-            raise CliError(str(e)) from e
-        print(json.dumps(summary))
-        return 0
+    try:  # one process per run folder, from the check below to the last write
+        claim = claim_dir(out, what="--out")
+    except OutputPathError as e:
+        raise CliError(str(e)) from e
+    try:
+        _check_run(args, out)
+        summary = _offline(args, cfg, claim) if args.offline else _ppo(args, cfg, ray, claim)
+    except BaseException:  # refused, failed or interrupted before the run took hold
+        claim.rollback()  # (after a commit: only an empty folder the claim made goes)
+        raise
+    finally:
+        claim.release()
+    print(json.dumps(summary))
+    return 0
+
+
+def _offline(args: argparse.Namespace, cfg: TrainConfig, claim: DirClaim) -> dict[str, Any]:
+    """Behaviour cloning into the claimed run folder."""
+    from dsgnav_lab.offline import DatasetError, run_behaviour_cloning
+    from policy_node.policies import CheckpointError
+
+    try:
+        return run_behaviour_cloning(
+            cfg, args.offline, claim.path, args.init, args.quiet, claim=claim
+        )
+    except (DatasetError, CheckpointError) as e:
+        raise CliError(str(e)) from e
+
+
+def _ppo(
+    args: argparse.Namespace, cfg: TrainConfig, ray: RayOptions | None, claim: DirClaim
+) -> dict[str, Any]:
+    """PPO into the claimed run folder."""
+    from dsgnav_lab.train import run_training
+    from policy_node.policies import CheckpointError
+
     if not args.quiet:  # otherwise the bar sits at 0 steps with no word
         print(
             f"dsgnav train: building {cfg.ppo.num_envs} environments (a first run after an "
@@ -158,11 +213,15 @@ def _train(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     try:
-        summary = run_training(
-            cfg, args.out, resume=args.resume, init_checkpoint=args.init, quiet=args.quiet, ray=ray
+        return run_training(
+            cfg,
+            claim.path,
+            resume=args.resume,
+            init_checkpoint=args.init,
+            quiet=args.quiet,
+            ray=ray,
+            claim=claim,
         )
     except CheckpointError as e:  # --init / --resume: raised before any training
         flag = "--resume" if args.resume else "--init"
         raise CliError(f"{flag}: {e}") from e
-    print(json.dumps(summary))
-    return 0

@@ -10,7 +10,15 @@ from pathlib import Path
 from typing import Any, Literal
 
 from dsg_node.observation import OBS_VALUES, check_override
-from dsgnav.config import ConfigError, load_yaml
+from dsgnav.config import (
+    MAX_COUNT,
+    MAX_ENVS,
+    MAX_SEED,
+    ConfigError,
+    check_ranges,
+    load_yaml,
+    ranged,
+)
 from dsgnav_lab import stats
 from policy_node.spec import named_kind
 from sim_node.layout import GENERATOR_VERSION
@@ -27,11 +35,11 @@ class RunSpec:
     """One training run, trained once per seed."""
 
     config: str = "default"
-    """TrainConfig YAML file (relative to where dsgnav runs, the repository root) or a
-    preset (`default`, `paper`)"""
+    """TrainConfig YAML file (relative to the repository root, where `dsgnav experiment`
+    runs) or a preset (`default`, `paper`)"""
     overrides: dict[str, Any] = field(default_factory=dict)
     """nested TrainConfig fields that replace the config's, e.g. {ppo: {total_steps: 2048}}"""
-    seeds: list[int] = field(default_factory=lambda: [0])
+    seeds: list[int] = ranged(default_factory=lambda: [0], ge=0, le=MAX_SEED)
     """training seeds (ppo.seed); a row of this run reports the mean over them"""
     export: str = ""
     """also copy each finished training (its `policy.pt`, `train_log.csv` and config as
@@ -40,6 +48,7 @@ class RunSpec:
     checkpoints are what the experiment trained (`dsgnav train` from that config)"""
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         if not self.seeds or len(set(self.seeds)) != len(self.seeds):
             raise ValueError("seeds: give distinct training seeds, at least one")
 
@@ -58,9 +67,9 @@ class EvalSpec:
     group: str = ""
     """the table section of the row (the calibration table: the scene set, office | gen)"""
     scenes: list[str] = field(default_factory=lambda: list(TEST_OFFICES))
-    episodes: int = 50
+    episodes: int = ranged(50, ge=1, le=MAX_COUNT)
     """episodes per scene"""
-    seed: int = 0
+    seed: int = ranged(0, ge=0, le=MAX_SEED)
     """base seed of the episode seeds (episode i: seed * 100000 + i, as `dsgnav eval`)"""
     generator: int = GENERATOR_VERSION
     """office generator version the scene names are read under"""
@@ -68,7 +77,7 @@ class EvalSpec:
     """observation overrides, the flags of `dsgnav eval` (no_memory: true,
     position_noise_sd: 1.0, ...)"""
     greedy: bool = False
-    num_envs: int = 8
+    num_envs: int = ranged(8, ge=1, le=MAX_ENVS)
     """episodes run side by side (as `dsgnav eval --num-envs`)"""
     export: str = ""
     """also copy the finished report to this file (a pattern, see `ExperimentSpec.export`;
@@ -80,6 +89,7 @@ class EvalSpec:
     seeds say whether float16 storage stays within noise"""
 
     def __post_init__(self) -> None:
+        check_ranges(self)
         if not NAME.match(self.name):
             raise ValueError(f"name: {self.name!r} must be letters, digits and _ only")
         if self.weights not in ("policy", "checkpoint"):
@@ -87,10 +97,11 @@ class EvalSpec:
         if not self.policy:
             raise ValueError("policy: required (a run name, a policy name or a checkpoint)")
         self.label = self.label or self.name
-        if self.episodes < 1 or self.num_envs < 1:
-            raise ValueError("episodes and num_envs must be >= 1")
         if not self.scenes:
             raise ValueError("scenes: give at least one scene")
+        twice = sorted({s for s in self.scenes if self.scenes.count(s) > 1})
+        if twice:  # its episodes would count twice in the row's mean
+            raise ValueError(f"scenes: {twice[0]} named twice")
         for k, v in self.observation.items():
             try:
                 check_override(k, v)
@@ -146,7 +157,7 @@ class FigureSpec:
     rows: list[str] = field(default_factory=list)
     """noise: evaluation rows in order of the noise level, one line through them;
     trajectory: the rows drawn, one panel each (a trained row: its first training seed)"""
-    episode: int = 0
+    episode: int = ranged(0, ge=0)
     """trajectory: which episode of each row's report (the same scene and seed in each)"""
     x: str = ""
     """noise: the observation override the rows differ in (position_noise_sd,
@@ -177,15 +188,38 @@ class ExperimentSpec:
     a run with several training seeds needs {train_seed}); rewritten only when it changed"""
 
 
+def repository_root(start: Path | None = None) -> Path | None:
+    """The checkout an experiment reads its specs, configs and checkpoints from and keeps
+    its runs/ in: the nearest folder at or above `start` (default: the current directory)
+    that holds configs/experiments and pyproject.toml, else the checkout this code runs
+    from (an editable install), else None. So the command works from anywhere."""
+    here = (start or Path.cwd()).resolve()
+    code = Path(__file__).resolve().parents[3]
+    for d in (*[here, *here.parents], code):
+        if (d / SPEC_DIR).is_dir() and (d / "pyproject.toml").is_file():
+            return d
+    return None
+
+
 def spec_path(name: str) -> Path:
-    """The spec file of NAME (configs/experiments/NAME.yaml), or NAME itself if a .yaml file."""
-    if name.endswith((".yaml", ".yml")) and Path(name).is_file():
-        return Path(name)
-    path = SPEC_DIR / f"{name}.yaml"
-    if not path.is_file():
-        known = ", ".join(sorted(p.stem for p in SPEC_DIR.glob("*.yaml"))) or "none"
-        raise ConfigError(f"experiment {name!r}: no spec {path} (known: {known})")
-    return path
+    """The spec file NAME names: a path (with a / or ending in .yaml / .yml) as given, or
+    else from the repository root; a bare name is configs/experiments/NAME.yaml of the
+    current directory or, not there, of the repository (`repository_root`)."""
+    root = repository_root()
+    if "/" in name or name.endswith((".yaml", ".yml")):
+        for p in (Path(name), *([root / name] if root and not Path(name).is_absolute() else [])):
+            if p.is_file():
+                return p
+        raise ConfigError(
+            f"experiment spec {name}: no such file (a NAME without .yaml is a spec of {SPEC_DIR}/)"
+        )
+    dirs = [SPEC_DIR, *([root / SPEC_DIR] if root else [])]
+    for d in dirs:
+        if (d / f"{name}.yaml").is_file():
+            return d / f"{name}.yaml"
+    known = ", ".join(sorted({p.stem for d in dirs for p in d.glob("*.yaml")})) or "none"
+    hint = "" if root else "; no repository here: run it in the checkout or give the spec's path"
+    raise ConfigError(f"experiment {name!r}: no spec {SPEC_DIR / name}.yaml (known: {known}){hint}")
 
 
 def load_spec(path: Path) -> ExperimentSpec:
@@ -200,6 +234,8 @@ def load_spec(path: Path) -> ExperimentSpec:
         for i, f in enumerate(spec.figures):
             _check_figure(f, spec, names, f"figures[{i}]")
         _check_exports(spec)
+        if not spec.runs and not spec.evals:  # nothing to do but write an empty page
+            raise ValueError("no runs and no evals: nothing to train or evaluate")
     except ValueError as e:
         raise ConfigError(f"{path}: {e}") from e
     return spec
@@ -278,17 +314,14 @@ def _check_figure(f: FigureSpec, spec: ExperimentSpec, names: list[str], where: 
         unknown = [r for r in f.rows if r not in names]
         if unknown or not f.rows:
             raise ValueError(f"{where}.rows: give rows of evals (not {unknown or 'none'})")
-    if f.kind == "trajectory":
-        if f.episode < 0:
-            raise ValueError(f"{where}.episode: must be >= 0")
-    elif f.kind == "noise":
+    if f.kind == "noise":
         if f.x not in OBS_VALUES:
             raise ValueError(f"{where}.x: {f.x!r} is not one of {', '.join(OBS_VALUES)}")
         for key, values in f.paper.items():
             if key not in f.columns or len(values) != len(f.rows):
                 raise ValueError(f"{where}.paper.{key}: a column, with one value per row")
         _check_measures(f.columns, f"{where}.columns")
-    else:
+    elif f.kind == "curves":
         unknown = [r for r in f.runs if r not in spec.runs]
         if unknown or not f.runs:
             raise ValueError(f"{where}.runs: give runs of this spec (not {unknown or 'none'})")
