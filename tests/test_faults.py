@@ -928,6 +928,31 @@ def test_resume_names_what_differs_and_extends_a_finished_run(tmp_path):
     assert "total_steps: 256" in (run / "config.yaml").read_text()
 
 
+def test_resume_past_a_deleted_log_says_the_curve_is_gone(tmp_path):
+    """Before: `--resume` after train_log.csv was deleted started a new log at the resumed
+    step, and the earlier curve was gone with no word (exit 0, stderr empty). Now the
+    resume says so in one line on stderr and goes on (the checkpoint holds the run)."""
+    cfg = tiny_config(tmp_path)
+    run = tmp_path / "run"
+    assert dsgnav("train", cfg, "--out", run, "--quiet", timeout=300).returncode == 0
+    (run / "train_log.csv").unlink()
+    r = dsgnav("train", cfg, "--out", run, "--resume", "--steps", "192", "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr
+    notes = [ln for ln in r.stderr.splitlines() if "train_log.csv" in ln]
+    assert len(notes) == 1 and "the curve before it is gone" in notes[0], r.stderr
+    from dsgnav_lab.train_log import read_train_log
+
+    rows = read_train_log(run / "train_log.csv")
+    assert [int(float(r["global_step"])) for r in rows] == [192]
+
+
+def test_dataset_of_a_missing_bag_is_only_its_error_line(tmp_path):
+    """Before: `dsgnav dataset` printed a fragment of its progress bar ("dataset: 0%|...")
+    before its error line, on the same line. Now the bags are checked before the bar."""
+    r = dsgnav("dataset", tmp_path / "nosuch", "--out", tmp_path / "d.npz")
+    assert r.returncode == 2 and r.stderr == f"dsgnav: error: {tmp_path / 'nosuch'}: no such bag\n"
+
+
 def test_eval_json_is_checked_before_the_evaluation(tmp_path, capsys):
     """Before: `eval --json` to a path under a file or an unwritable one raised
     (NotADirectoryError, PermissionError) after the whole evaluation had run, and the

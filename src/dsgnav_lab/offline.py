@@ -135,48 +135,53 @@ def extract_dataset(bags: Iterable[str | Path], progress: bool = False) -> Offli
     }
     episodes: dict[str, list] = {k: [] for k in ("len", "scene", "seed", "id", "source")}
     bags = [Path(b) for b in bags]
+    missing = [b for b in bags if not b.exists()]
+    if missing:  # before the progress bar: the error is the one line printed
+        raise DatasetError(f"{missing[0]}: no such bag")
     bar = tqdm(total=len(bags), unit="bag", desc="dataset", disable=not progress, leave=False)
-    for bag in bags:
-        try:
-            recorded = {t.type: t.name for t in bag_topics(bag)}
-        except BagError as e:
-            raise DatasetError(str(e)) from e
-        missing = [t.name for t in NEEDED_TOPICS if t.type not in recorded]
-        if missing:
-            raise DatasetError(
-                f"{bag}: no {', '.join(missing)} topic(s) in the bag (record "
-                "with the `default` or `training` profile)"
-            )
-        names = [recorded[t.type] for t in NEEDED_TOPICS]
-        for ep in read_episodes(bag, [n for n in names if n]):
-            steps = transitions(ep, *names)
-            if not steps:
-                continue  # the launcher's start-up episode, or cut before its first step
-            for tr in steps:
-                o = observation_from_msg(tr.observation)
-                cols["features"].append(o.features)
-                cols["node_layer"].append(o.node_layer)
-                cols["node_ids"].append(o.node_ids)
-                cols["edge_index"].append(o.edge_index.T)
-                cols["edge_weight"].append(o.edge_weight)
-                cols["n"].append(o.num_nodes)
-                cols["e"].append(o.edge_index.shape[1])
-                cols["num_action_nodes"].append(o.num_action_nodes)
-                cols["pruned"].append(o.pruned)
-                cols["hops"].append(int(tr.observation.receptive_hops))
-                cols["step"].append(tr.step)
-                cols["action"].append(int(tr.command.action))
-                cols["reward"].append(float(tr.status.reward))
-                cols["done"].append(bool(tr.status.done))
-                cols["collision"].append(bool(tr.status.collision))
-            info = ep.info
-            episodes["len"].append(len(steps))
-            episodes["scene"].append(str(info.scene_name) if info is not None else "")
-            episodes["seed"].append(int(info.seed) if info is not None else -1)
-            episodes["id"].append(ep.episode_id)
-            episodes["source"].append(str(bag))
-        bar.update(1)
-    bar.close()
+    try:  # a bag that fails clears the bar first: its error is the one line shown
+        for bag in bags:
+            try:
+                recorded = {t.type: t.name for t in bag_topics(bag)}
+            except BagError as e:
+                raise DatasetError(str(e)) from e
+            missing = [t.name for t in NEEDED_TOPICS if t.type not in recorded]
+            if missing:
+                raise DatasetError(
+                    f"{bag}: no {', '.join(missing)} topic(s) in the bag (record "
+                    "with the `default` or `training` profile)"
+                )
+            names = [recorded[t.type] for t in NEEDED_TOPICS]
+            for ep in read_episodes(bag, [n for n in names if n]):
+                steps = transitions(ep, *names)
+                if not steps:
+                    continue  # the launcher's start-up episode, or cut before its first step
+                for tr in steps:
+                    o = observation_from_msg(tr.observation)
+                    cols["features"].append(o.features)
+                    cols["node_layer"].append(o.node_layer)
+                    cols["node_ids"].append(o.node_ids)
+                    cols["edge_index"].append(o.edge_index.T)
+                    cols["edge_weight"].append(o.edge_weight)
+                    cols["n"].append(o.num_nodes)
+                    cols["e"].append(o.edge_index.shape[1])
+                    cols["num_action_nodes"].append(o.num_action_nodes)
+                    cols["pruned"].append(o.pruned)
+                    cols["hops"].append(int(tr.observation.receptive_hops))
+                    cols["step"].append(tr.step)
+                    cols["action"].append(int(tr.command.action))
+                    cols["reward"].append(float(tr.status.reward))
+                    cols["done"].append(bool(tr.status.done))
+                    cols["collision"].append(bool(tr.status.collision))
+                info = ep.info
+                episodes["len"].append(len(steps))
+                episodes["scene"].append(str(info.scene_name) if info is not None else "")
+                episodes["seed"].append(int(info.seed) if info is not None else -1)
+                episodes["id"].append(ep.episode_id)
+                episodes["source"].append(str(bag))
+            bar.update(1)
+    finally:
+        bar.close()
     if not cols["action"]:
         raise DatasetError(
             f"{', '.join(map(str, bags))}: no complete step (observation, "

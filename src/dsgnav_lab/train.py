@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import io
+import sys
 import time
 from contextlib import ExitStack
 from pathlib import Path
@@ -76,6 +77,12 @@ class _RunLog:
 
         self.csv_path = out / "train_log.csv"
         kept = [] if start_step == 0 else _rows_up_to(self.csv_path, start_step)
+        if start_step and not kept:  # resumed past a log that is gone: say so, once
+            print(
+                f"dsgnav train: note: {self.csv_path} holds no rows up to step {start_step:,} "
+                "(missing or emptied): the log restarts here; the curve before it is gone",
+                file=sys.stderr,
+            )
         # a resume redoes the updates after its checkpoint: their old rows go (as
         # TensorBoard's purge_step drops their events), wall_s goes on from the last kept
         self.wall_offset = float(kept[-1].get("wall_s") or 0.0) if kept else 0.0
