@@ -24,15 +24,8 @@ import torch
 
 from dsgnav_lab.distributed import RolloutWorker, object_search_envs, split_envs
 from dsgnav_lab.env import EnvConfig
-from dsgnav_lab.ppo import (
-    PPOConfig,
-    RolloutBuffer,
-    RolloutCollector,
-    merge_buffers,
-    seed_everything,
-    train,
-    update_seed,
-)
+from dsgnav_lab.ppo import PPOConfig, seed_everything, train, update_seed
+from dsgnav_lab.rollout import RolloutBuffer, RolloutCollector, merge_buffers
 from dsgnav_lab.train_config import TrainConfig, build_model
 from policy_node.atarinet import VisuomotorConfig
 from policy_node.model import ModelConfig

@@ -8,7 +8,8 @@ import torch
 
 from dsg_node.observation import ObservationConfig
 from dsgnav_lab.env import EnvConfig, ObjectSearchEnv, ObjectSearchVectorEnv
-from dsgnav_lab.ppo import PPOConfig, RolloutBuffer, RolloutCollector
+from dsgnav_lab.ppo import PPOConfig
+from dsgnav_lab.rollout import RolloutBuffer, RolloutCollector
 from policy_node.inference import GcnInference, log_softmax, softmax
 from policy_node.model import GraphPolicy, ModelConfig
 from sim_node.sim import SimConfig

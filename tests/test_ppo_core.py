@@ -9,14 +9,12 @@ import torch
 from dsgnav.config import ConfigError, from_dict, replace, to_dict
 from dsgnav_lab.ppo import (
     PPOConfig,
-    RolloutBuffer,
-    RolloutCollector,
-    compute_gae,
     hyperparameter_table,
     learning_rate_at,
     make_optimizer,
     ppo_update,
 )
+from dsgnav_lab.rollout import RolloutBuffer, RolloutCollector, compute_gae
 from dsgnav_lab.train_config import TrainConfig, train_config
 
 

@@ -13,7 +13,8 @@ from torch import nn
 from torch.distributions import Categorical
 
 from dsgnav.config import replace
-from dsgnav_lab.ppo import PPOConfig, RolloutBuffer, RolloutCollector, _minibatches, train
+from dsgnav_lab.ppo import PPOConfig, _minibatches, train
+from dsgnav_lab.rollout import RolloutBuffer, RolloutCollector
 from policy_node.atarinet import gru_unroll
 from policy_node.model import layer_init
 

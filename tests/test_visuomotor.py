@@ -10,7 +10,8 @@ import pytest
 import torch
 
 from dsgnav_lab.env import EnvConfig, ObjectSearchVectorEnv
-from dsgnav_lab.ppo import PPOConfig, RolloutBuffer, RolloutCollector, ppo_update
+from dsgnav_lab.ppo import PPOConfig, ppo_update
+from dsgnav_lab.rollout import RolloutBuffer, RolloutCollector
 from policy_node.atarinet import (
     DEPTH_MAX_M,
     AtariNetGRUPolicy,

@@ -6,11 +6,11 @@ environments and a copy of the policy, and fills a `RolloutBuffer` of its share 
 same `RolloutCollector` the in-process path runs. What stays: the learner, in the driver
 (`ppo.train` with `make_collector=`): once per update its weights go out through the
 object store (one `ray.put`, read by every worker) and the workers' buffers come back and
-are merged side by side (`ppo.merge_buffers`) into the batch the learner sees.
+are merged side by side (`rollout.merge_buffers`) into the batch the learner sees.
 
 The batch does not depend on the split: environment i's episode seeds come from
 (seed, i) (`ObjectSearchVectorEnv(first_env=...)`) and its action draws from its own
-generator (`ppo.ActionSampler`), so one worker of 8 environments, two of 4 and the
+generator (`rollout.ActionSampler`), so one worker of 8 environments, two of 4 and the
 in-process collector produce the same observations, actions, rewards and episodes
 (log-probabilities and values agree to float rounding: the forward pass batches
 differently).
@@ -39,7 +39,8 @@ from typing import Any
 import torch
 
 from dsgnav.config import ConfigError
-from dsgnav_lab.ppo import PPOConfig, RolloutBuffer, RolloutCollector, merge_buffers, update_seed
+from dsgnav_lab.ppo import PPOConfig, update_seed
+from dsgnav_lab.rollout import RolloutBuffer, RolloutCollector, merge_buffers
 
 
 @dataclass(frozen=True)

@@ -114,7 +114,7 @@ import json, statistics, sys, time
 import numpy as np, torch
 from dsgnav_lab.bench.train import bench_method
 from dsgnav_lab.env import ObjectSearchVectorEnv
-from dsgnav_lab.ppo import RolloutCollector
+from dsgnav_lab.rollout import RolloutCollector
 from dsgnav_lab.train_config import build_model, train_config
 out = bench_method(sys.argv[1], int(sys.argv[2]))
 cfg = train_config(sys.argv[1])
@@ -243,7 +243,8 @@ class _Trainer:
 
     def __init__(self, cfg: Any, make_collector: Any = None) -> None:
         from dsgnav_lab.env import ObjectSearchVectorEnv
-        from dsgnav_lab.ppo import RolloutBuffer, RolloutCollector, make_optimizer, seed_everything
+        from dsgnav_lab.ppo import make_optimizer, seed_everything
+        from dsgnav_lab.rollout import RolloutBuffer, RolloutCollector
         from dsgnav_lab.train_config import build_model
 
         seed_everything(cfg.ppo.seed)
@@ -296,7 +297,7 @@ def _batch_transfer(cfg: Any) -> dict[str, float]:
     dominate) and the seconds to pickle and unpickle it here (what Ray adds per update
     besides the transfer), on one in-process rollout of the config."""
     from dsgnav_lab.env import ObjectSearchVectorEnv
-    from dsgnav_lab.ppo import RolloutBuffer, RolloutCollector
+    from dsgnav_lab.rollout import RolloutBuffer, RolloutCollector
     from dsgnav_lab.train_config import build_model
 
     model = build_model(cfg)
