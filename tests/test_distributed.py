@@ -103,6 +103,10 @@ def assert_same_batch(a: RolloutBuffer, b: RolloutBuffer, fa: list, fb: list) ->
     np.testing.assert_allclose(a.rewards[boot], b.rewards[boot], rtol=0, atol=1e-6)
     for name in ("logprobs", "values", "next_value", "advantages", "returns"):
         np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-6)
+    for name in ("room_types", "privileged"):  # ground truth recorded per step: exact
+        assert (getattr(a, name) is None) == (getattr(b, name) is None), name
+        if getattr(a, name) is not None:
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
     assert (a.states is None) == (b.states is None)
     if a.states is not None:
         assert a.states.abs().sum() > 0  # the GRU state moved
@@ -141,6 +145,29 @@ def test_gcn_batch_of_two_in_process_workers_equals_one_collector() -> None:
     assert_same_batch(ref, merged, ref_eps, eps)
     # as Ray ships it: pickled with the observations packed into flat arrays
     assert_same_batch(ref, pickle.loads(pickle.dumps(merged)), ref_eps, eps)
+
+
+def test_privileged_critic_batch_of_two_in_process_workers_equals_one_collector() -> None:
+    """An asymmetric critic's privileged inputs travel with the workers' buffers: the
+    merged batch holds the in-process collector's, exactly, and the same values."""
+    from dsgnav_lab.privileged import PRIVILEGED_SIZE
+
+    model_cfg = ModelConfig(gcn_channels=16, mlp_hidden=(64,), critic_privileged=PRIVILEGED_SIZE)
+    cfg = dataclasses.replace(gcn_config(), model=model_cfg)
+    model, ref, ref_eps = in_process_batch(cfg)
+    assert ref.privileged is not None and ref.privileged.shape == (16, 4, PRIVILEGED_SIZE)
+    assert ref.room_types is not None
+    make_envs = functools.partial(object_search_envs, cfg.env)
+    make_agent = functools.partial(build_model, cfg)
+    parts, eps = [], []
+    for first, n in ((0, 3), (3, 1)):
+        w = RolloutWorker(make_envs, make_agent, cfg.ppo, first, n)
+        part, finished = w.collect(model.state_dict(), 0)
+        parts.append(pickle.loads(pickle.dumps(part)))  # as Ray ships it
+        eps += finished
+    merged = merge_buffers(RolloutBuffer(ref.num_steps, ref.num_envs), parts)
+    merged.compute_advantages(cfg.ppo.gamma, cfg.ppo.gae_lambda)
+    assert_same_batch(ref, merged, ref_eps, eps)
 
 
 def test_a_fresh_worker_asked_for_a_later_update_reseeds_from_seed_and_update() -> None:

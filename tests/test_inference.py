@@ -7,8 +7,10 @@ import pytest
 import torch
 
 from dsg_node.observation import ObservationConfig
+from dsgnav.config import replace
 from dsgnav_lab.env import EnvConfig, ObjectSearchEnv, ObjectSearchVectorEnv
 from dsgnav_lab.ppo import PPOConfig
+from dsgnav_lab.privileged import PRIVILEGED_SIZE
 from dsgnav_lab.rollout import RolloutBuffer, RolloutCollector
 from policy_node.inference import GcnInference, log_softmax, softmax
 from policy_node.model import GraphPolicy, ModelConfig
@@ -31,6 +33,10 @@ KINDS = {
     ),
     "four_layers": (ObservationConfig(hops=4), ModelConfig(gcn_layers=4, gcn_channels=32)),
     "no_hierarchy": (ObservationConfig(no_hierarchy=True), ModelConfig(mlp_hidden=(64,))),
+    "privileged_critic": (
+        ObservationConfig(),
+        ModelConfig(feature_scaling="unit", critic_privileged=PRIVILEGED_SIZE),
+    ),
 }
 
 
@@ -47,10 +53,13 @@ def recorded(obs_cfg: ObservationConfig, steps: int = 30) -> list[list]:
     return [out[i : i + 8] for i in range(0, len(out), 8)]
 
 
-def torch_forward(model: GraphPolicy, obs: list) -> tuple[np.ndarray, np.ndarray]:
+def torch_forward(
+    model: GraphPolicy, obs: list, privileged: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     with torch.inference_mode():
         hidden = model.hidden(model.collate(obs))
-        return model.actor(hidden).numpy(), model.critic(hidden).reshape(-1).numpy()
+        priv = None if privileged is None else torch.from_numpy(privileged)
+        return model.actor(hidden).numpy(), model.value_head(hidden, priv).reshape(-1).numpy()
 
 
 @pytest.mark.parametrize("kind", list(KINDS))
@@ -65,6 +74,8 @@ def test_logits_and_values_equal_the_torch_forward(kind: str) -> None:
     if kind == "unpruned":
         assert fast.collate(batches[0]).layers is not None  # the plan over whole graphs
     seen = []
+    k = model_cfg.critic_privileged
+    rng = np.random.default_rng(7)
     for obs in [*batches, batches[0][:1]]:
         logits, values = fast.decide(obs)
         seen.append(logits)
@@ -72,6 +83,13 @@ def test_logits_and_values_equal_the_torch_forward(kind: str) -> None:
         np.testing.assert_allclose(logits, want_logits, rtol=0, atol=1e-5)
         np.testing.assert_allclose(values, want_values, rtol=0, atol=1e-5)
         assert logits.dtype == values.dtype == np.float32
+        if k:  # the asymmetric critic's value with its privileged inputs, as torch's
+            priv = rng.uniform(0, 1, (len(obs), k)).astype(np.float32)
+            p_logits, p_values = fast.forward(fast.collate(obs), priv)
+            want_logits, want_values = torch_forward(model, obs, priv)
+            np.testing.assert_allclose(p_values, want_values, rtol=0, atol=1e-5)
+            np.testing.assert_array_equal(p_logits, logits)  # the actor reads none of it
+            assert np.abs(p_values - values).max() > 1e-3
     assert np.ptp(np.concatenate(seen), axis=0).max() > 1e-3  # the observations differ
 
 
@@ -108,13 +126,19 @@ def test_probabilities_match_torch() -> None:
     np.testing.assert_allclose(log_softmax(logits), want, atol=1e-6)
 
 
-def test_the_collector_acts_the_same_with_and_without_the_fast_path() -> None:
+@pytest.mark.parametrize("privileged", [0, PRIVILEGED_SIZE])
+def test_the_collector_acts_the_same_with_and_without_the_fast_path(privileged: int) -> None:
     """The same environments, seed and action generators: the same actions, and the
-    torch path's log-probabilities and values to float rounding."""
+    torch path's log-probabilities and values to float rounding (an asymmetric critic's
+    values too, with the privileged inputs the collector stores)."""
     cfg = PPOConfig(num_envs=4, batch_size=4 * 24, minibatch_size=32, seed=3)
-    env_cfg = EnvConfig(scenes=("office-5", "gen-3000"), sim=SIM)
+    # an asymmetric critic's run truncates episodes: the bootstrap reads final_privileged
+    sim = replace(SIM, max_steps=20) if privileged else SIM
+    env_cfg = EnvConfig(scenes=("office-5", "gen-3000"), sim=sim)
     torch.manual_seed(2)
-    model = GraphPolicy(ModelConfig(class_encoding="onehot", feature_scaling="unit"))
+    model = GraphPolicy(
+        ModelConfig(class_encoding="onehot", feature_scaling="unit", critic_privileged=privileged)
+    )
     with torch.no_grad():
         model.actor.weight.mul_(100.0)  # decisive policies: a flip would show
     buffers = []
@@ -132,6 +156,10 @@ def test_the_collector_acts_the_same_with_and_without_the_fast_path() -> None:
     np.testing.assert_allclose(a.logprobs, b.logprobs, atol=1e-5)
     np.testing.assert_allclose(a.values, b.values, atol=1e-5)
     np.testing.assert_allclose(a.advantages, b.advantages, atol=1e-4)
+    assert (a.privileged is None) == (not privileged)
+    if privileged:
+        np.testing.assert_array_equal(a.privileged, b.privileged)
+        np.testing.assert_allclose(a.rewards, b.rewards, atol=1e-5)  # truncation bootstraps
 
 
 def test_the_learner_update_is_the_one_of_collating_each_minibatch() -> None:

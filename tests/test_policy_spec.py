@@ -78,7 +78,7 @@ def test_the_policies_of_one_spec_share_its_network(gcn: Path, monkeypatch) -> N
 @pytest.mark.parametrize(
     ("text", "error"),
     [
-        ("nosuch", "neither a policy name (random, bump, explorer, oracle, sweeper)"),
+        ("nosuch", "neither a policy name (random, bump, explorer, frontier, oracle, sweeper)"),
         ("{tmp}", "a directory, not a checkpoint file"),
         ("{tmp}/missing.pt", "neither a policy name"),
         ("{tmp}/bad.pt", "not a readable checkpoint"),

@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
+import pytest
+
 from dsgnav_lab.train import LOG_FIELDS, _RunLog
 from dsgnav_lab.train_log import read_train_log, tidy_rows
 
@@ -44,3 +46,19 @@ def test_resuming_rewrites_the_log_up_to_the_checkpoint(tmp_path: Path) -> None:
     assert float(got[-1]["wall_s"]) >= 6.0  # goes on from the checkpoint's row
     assert path.read_text().splitlines()[0] == ",".join(LOG_FIELDS)
     assert path.read_text().count("1536") == 1
+
+
+def test_the_log_has_the_critics_explained_variance_by_room_type(tmp_path: Path) -> None:
+    from dsgnav_lab.privileged import ROOM_TYPES
+
+    cols = ["explained_variance", *(f"explained_variance_{r}" for r in ROOM_TYPES)]
+    assert list(LOG_FIELDS[-len(cols) :]) == cols  # new columns go last
+    stats = {f"losses/{c}": 0.1 * k for k, c in enumerate(cols)}
+    stats["losses/explained_variance_doorway"] = float("nan")  # no step in a doorway
+    log = _RunLog(tmp_path, total_steps=1024, start_step=0, quiet=True)
+    log.update(0, {"charts/SPS": 100.0, **stats}, [], 512)
+    log.close()
+    (row,) = read_train_log(tmp_path / "train_log.csv")
+    assert float(row["explained_variance_target"]) == pytest.approx(0.1)
+    assert row["explained_variance_doorway"] == "nan"
+    assert float(row["explained_variance"]) == 0.0

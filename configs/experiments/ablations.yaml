@@ -60,6 +60,7 @@ evals:
   - {<<: *office, name: no_occlusion_check, policy: no_occlusion_check, label: No Occ. Check, export: 'models/ablations/{name}/seed{train_seed}/eval_office5-7.json'}
   - {<<: *office, name: no_action_layer, policy: no_action_layer, label: No Action Layer, export: 'models/ablations/{name}/seed{train_seed}/eval_office5-7.json'}
   - {<<: *office, name: explorer, policy: explorer, label: explorer (baseline)}
+  - {<<: *office, name: frontier, policy: frontier, label: frontier, export: models/baselines/frontier/eval_office5-7.json}
   - {<<: *office, name: sweeper, policy: sweeper, label: sweeper (privileged)}
 
 table:

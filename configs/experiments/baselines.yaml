@@ -15,6 +15,7 @@ evals:
   - {name: gcn, label: "GCN policy (committed: models/dsgnav_gcn)", policy: models/dsgnav_gcn/policy.pt, generator: 2}
   - {name: gcn_v1, label: "GCN v1 (models/dsgnav_gcn_v1: trained on generator v1 offices)", policy: models/dsgnav_gcn_v1/policy.pt, generator: 2}
   - {name: explorer, policy: explorer, generator: 2}
+  - {name: frontier, policy: frontier, generator: 2, export: models/baselines/frontier/eval_office5-7.json}
   - {name: bump, policy: bump, generator: 2}
   - {name: random, policy: random, generator: 2}
   - {name: oracle, policy: oracle, generator: 2}

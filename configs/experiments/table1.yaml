@@ -47,6 +47,7 @@ evals:
   - {<<: *office, name: esdf, policy: esdf, label: ESDF, export: 'models/baselines/{name}/eval_office5-7.json'}
   - {<<: *office, name: gcn_committed, policy: models/dsgnav_gcn/policy.pt, label: "GCN committed (models/dsgnav_gcn: its own budget, 2 x 10^6 steps)"}
   - {<<: *office, name: explorer, policy: explorer, label: explorer (scripted)}
+  - {<<: *office, name: frontier, policy: frontier, label: frontier, export: models/baselines/frontier/eval_office5-7.json}
   - {<<: *office, name: bump, policy: bump, label: bump (scripted)}
   - {<<: *office, name: random, policy: random, label: random}
   - {<<: *office, name: sweeper, policy: sweeper, label: sweeper (privileged)}

@@ -18,6 +18,19 @@ Node features, 10 columns (action nodes first, then DSG nodes in graph-row order
     9    ESDF value: places their clearance, action nodes the ESDF at the node, objects 0,
          rooms NULL
 
+Optional columns follow, in this order, each only when its `ObservationConfig` switch is
+on (`num_features(config)` is the width; dsg_node.memory_features computes them):
+
+    frontier          (`frontier_feature`) places: 1 if a neighbour place of the source
+                      graph was not seen by the sensor, else 0
+    entered           (`room_memory`) rooms: 1 once the place nearest the robot was one of
+                      the room's
+    visited fraction  (`room_memory`) rooms: traversed / observed places of the room
+
+and every other node has NULL there. `room_links` adds room-room edges through the doors
+(a place-place edge between two rooms' places) and `reveal_neighbours` reveals a visible
+place's neighbour places; both leave the width as it is.
+
 NULL is `NULL_VALUE` = -1.0 (finite: a GCN cannot take NaN; the authors' code mixed -1
 and NaN). Bounding box dimensions and class ids are never negative, so -1 is unambiguous
 there; for rooms' ESDF -1 reads as "no free space", the closest neutral meaning.
@@ -37,6 +50,7 @@ from numba import njit
 
 from dsg_node.dsg import SceneGraph
 from dsg_node.free_space import EsdfFreeSpace, cell_of, line_free
+from dsg_node.memory_features import RoomMemory, csr_with_room_links, frontier_places
 from dsg_node.prune import assemble_observation_graph
 from dsg_node.sources import DsgSource, RevealSource
 from dsgnav.config import check_ranges, field_range, ranged
@@ -51,11 +65,19 @@ F_CLASS = 7
 F_TRAVERSED = 8
 F_ESDF = 9
 NULL_VALUE = -1.0
-OBSERVATION_VERSION = 1
+EXTRA_FEATURES = ("frontier", "entered", "visited_fraction")
+"""The optional columns after the paper's 10, in their order (`extra_features`)."""
+MAX_FEATURES = NUM_FEATURES + len(EXTRA_FEATURES)
+OBSERVATION_VERSION = 2
 """The semantics of the graph observation built here (features, edges, reveal, noise).
 Bump it whenever a change makes the same config give a different observation: every
 cached run and evaluation of `dsgnav experiment` (whose cache keys include it) is then
-stale. A new config field whose default keeps today's observation needs no bump."""
+stale. A new config field whose default keeps today's observation needs no bump.
+
+Version 2 added the switches `reveal_neighbours`, `frontier_feature`, `room_memory` and
+`room_links` (issue 27). All default off, which is version 1's observation bit for bit: a
+version-1 checkpoint (its stored config has none of these fields) loads with the
+defaults and meets the same 10-column observation it was trained on."""
 
 
 @dataclass
@@ -99,9 +121,36 @@ class ObservationConfig:
     """Fraction of objects and rooms whose class is replaced by another of the same kind."""
     delayed_rooms: float = ranged(0.0, ge=0, le=1)
     """A room appears once this fraction of its places was seen (paper: 0.5); 0 = at once."""
+    reveal_neighbours: bool = False
+    """The authors' code: a visible place's neighbour places (place-place edges of the
+    source graph) are revealed too, as nodes only (not seen: no objects, no rooms)."""
+    frontier_feature: bool = False
+    """One more column: places 1 when a neighbour place was not seen by the sensor
+    (unrevealed or only revealed as a neighbour), else 0; other nodes NULL."""
+    room_memory: bool = False
+    """Two more columns on rooms: entered (1 once the place nearest the robot was one of
+    the room's) and the traversed fraction of its observed places; other nodes NULL."""
+    room_links: bool = False
+    """Room-room edges between rooms joined by a place-place edge (a door), so action nodes
+    reach rooms beyond the current one in a few hops; normalised and pruned as any edge."""
 
     def __post_init__(self) -> None:
         check_ranges(self)  # the fields' ranges (`ranged`), also what `check_override` uses
+
+
+def extra_features(config: ObservationConfig) -> tuple[str, ...]:
+    """The optional columns `config` switches on, in their order after the paper's 10."""
+    on = {
+        "frontier": config.frontier_feature,
+        "entered": config.room_memory,
+        "visited_fraction": config.room_memory,
+    }
+    return tuple(name for name in EXTRA_FEATURES if on[name])
+
+
+def num_features(config: ObservationConfig) -> int:
+    """Node feature width of the observations `config` gives (the paper's: 10)."""
+    return NUM_FEATURES + len(extra_features(config))
 
 
 OBS_FLAGS = {
@@ -144,7 +193,7 @@ def check_override(name: str, value: object) -> None:
 class GraphObservation:
     """One step's graph observation (docs/interfaces.md; the ROS message mirrors it)."""
 
-    features: np.ndarray  # float32[N, 10]
+    features: np.ndarray  # float32[N, F]: F = num_features(config), 10 by default
     edge_index: np.ndarray  # int64[2, E] row 0 source j, row 1 target i; self loops included
     edge_weight: np.ndarray  # float32[E] full-graph GCN coefficients
     num_action_nodes: int
@@ -159,11 +208,15 @@ class GraphObservation:
     def num_nodes(self) -> int:
         return int(self.features.shape[0])
 
-    def check(self) -> None:
-        """Raise ValueError when the observation breaks the contract."""
+    def check(self, num_features: int | None = None) -> None:
+        """Raise ValueError when the observation breaks the contract; `num_features`: the
+        width its config gives (None: any width a config can give, 10 to MAX_FEATURES)."""
         n = self.num_nodes
-        if self.features.shape != (n, NUM_FEATURES) or self.features.dtype != np.float32:
-            raise ValueError(f"features must be float32[N, 10], got {self.features.shape}")
+        f = self.features.shape[1] if self.features.ndim == 2 else -1
+        ok = f == num_features if num_features is not None else NUM_FEATURES <= f <= MAX_FEATURES
+        if self.features.shape != (n, f) or not ok or self.features.dtype != np.float32:
+            want = num_features if num_features is not None else f"{NUM_FEATURES}..{MAX_FEATURES}"
+            raise ValueError(f"features must be float32[N, {want}], got {self.features.shape}")
         if not np.isfinite(self.features).all():
             raise ValueError("features must be finite")
         ei = self.edge_index
@@ -255,6 +308,7 @@ class ObservationBuilder:
                 max_range=cfg.max_range,
                 memory=not cfg.no_memory,
                 delayed_rooms=cfg.delayed_rooms,
+                reveal_neighbours=cfg.reveal_neighbours,
             )
         source.reset()
         self.source = source
@@ -268,7 +322,11 @@ class ObservationBuilder:
         self._act_local = np.stack(
             [cfg.action_radius * np.cos(angles), cfg.action_radius * np.sin(angles)], axis=1
         )
-        self._act_static = np.full((a, NUM_FEATURES), NULL_VALUE, dtype=np.float32)
+        self._width = num_features(cfg)
+        extra = extra_features(cfg)
+        self._col = {name: NUM_FEATURES + k for k, name in enumerate(extra)}
+        self._rooms = RoomMemory() if cfg.room_memory else None
+        self._act_static = np.full((a, self._width), NULL_VALUE, dtype=np.float32)
         self._act_static[:, 0:2] = self._act_local
         self._act_static[:, 2] = 0.0
         self._act_static[:, F_CATEGORY] = ACTION
@@ -298,7 +356,7 @@ class ObservationBuilder:
                 others = ids[ids != semantic[r]]
                 semantic[r] = others[int(u * others.size)]
         self.semantic = semantic
-        static = np.full((n, NUM_FEATURES), NULL_VALUE, dtype=np.float32)
+        static = np.full((n, self._width), NULL_VALUE, dtype=np.float32)
         static[:, F_CATEGORY] = g.layer
         is_obj = g.layer == OBJECTS
         box = np.where(np.isfinite(g.bbox), g.bbox, NULL_VALUE)
@@ -313,10 +371,13 @@ class ObservationBuilder:
         self._static = static
         kept = (PLACES,) if cfg.no_hierarchy else (OBJECTS, PLACES, ROOMS)
         self._layer_ok = np.isin(g.layer, kept)
-        self._indptr, self._indices = g.csr()
+        self._indptr, self._indices = csr_with_room_links(g) if cfg.room_links else g.csr()
         self.traversed = np.zeros(n, dtype=np.bool_)
         for x, y in self.trajectory:
             _mark_traversed(self._pos_xy, x, y, cfg.traversal_distance, self.traversed)
+        self._is_place = is_place
+        if self._rooms is not None:
+            self._rooms.bind(g, self._pos_xy)
 
     def _node_noise(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Per-node noise draws (position offset, corruption and pick uniforms), fixed per
@@ -348,6 +409,8 @@ class ObservationBuilder:
         observed = self.source.update(x, y, yaw)
         self.trajectory.append((float(x), float(y)))
         _mark_traversed(self._pos_xy, x, y, cfg.traversal_distance, self.traversed)
+        if self._rooms is not None:
+            self._rooms.enter(x, y, memory=not cfg.no_memory)
         sel = np.flatnonzero(observed & self._layer_ok)
         local = np.full(observed.shape[0], -1, dtype=np.int64)
         local[sel] = np.arange(sel.size)
@@ -377,7 +440,7 @@ class ObservationBuilder:
         )
         n_act = a  # action nodes are hop 0: always kept, always first
         rows = sel[keep[n_act:] - a]
-        feats = np.empty((keep.size, NUM_FEATURES), dtype=np.float32)
+        feats = np.empty((keep.size, self._width), dtype=np.float32)
         feats[:n_act] = self._act_static
         feats[:n_act, F_TRAVERSED] = act_free
         feats[:n_act, F_ESDF] = act_dist
@@ -388,6 +451,8 @@ class ObservationBuilder:
         dsg[:, 2] = rel[:, 2]
         if not cfg.no_memory:
             dsg[:, F_TRAVERSED] = self.traversed[rows]
+        if self._col:
+            self._memory_columns(dsg, rows, observed)
         feats[n_act:] = dsg
         layer = np.empty(keep.size, dtype=np.uint8)
         layer[:n_act] = ACTION
@@ -408,3 +473,19 @@ class ObservationBuilder:
         )
         self.step += 1
         return obs
+
+    def _memory_columns(self, dsg: np.ndarray, rows: np.ndarray, observed: np.ndarray) -> None:
+        """The optional columns of the DSG nodes `rows` (dsg_node.memory_features), from
+        the full observed graph, so that pruning does not change them."""
+        g = self.source.graph
+        if "frontier" in self._col:
+            seen = getattr(self.source, "seen_places", None)
+            seen = seen() if seen is not None else observed & self._is_place
+            place = self._is_place[rows]
+            dsg[place, self._col["frontier"]] = frontier_places(g, seen)[rows[place]]
+        if self._rooms is not None:
+            room = g.layer[rows] == ROOMS
+            traversed = self.traversed if not self.config.no_memory else np.zeros_like(observed)
+            fraction = self._rooms.visited_fraction(observed, traversed)
+            dsg[room, self._col["entered"]] = self._rooms.entered[rows[room]]
+            dsg[room, self._col["visited_fraction"]] = fraction[rows[room]]

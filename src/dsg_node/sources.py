@@ -7,7 +7,9 @@
   threshold (0.05 m) in every cell; an optional max range. Then the objects linked to
   them (the authors' code never admitted objects; we do) and their rooms (at once, or, with
   `delayed_rooms`, once that fraction of the room's places was seen). Edges are those of
-  the source graph among observed nodes (the observation builder selects them).
+  the source graph among observed nodes (the observation builder selects them). With
+  `reveal_neighbours` (the authors' code) a visible place's neighbour places are observed
+  too, as nodes: revealed but not seen (the frontier feature tells the two apart).
 - `ObservedSource`: a graph taken as observed in full: a spark_dsg file, or the latest
   live snapshot (Hydra's `DsgUpdate`), swapped in with `replace`.
 """
@@ -41,6 +43,10 @@ class DsgSource(Protocol):
         """bool[N] over `graph` rows: the nodes observed (accumulated unless no_memory)."""
         ...
 
+    def seen_places(self) -> np.ndarray:
+        """bool[N] over `graph` rows: the places the sensor has seen (the frontier feature)."""
+        ...
+
 
 @njit(cache=True)
 def reveal_step(
@@ -56,11 +62,14 @@ def reveal_step(
     threshold,
     check_occlusion,
     memory,
+    neighbours,
     place_rows,
     place_xy,
     place_cells,
     p2o_ptr,
     p2o_rows,
+    nb_ptr,
+    nb_places,
     place_room,
     room_need,
     room_seen,
@@ -74,6 +83,9 @@ def reveal_step(
     field of view of the heading, (2) max_range <= 0 or it lies within max_range, and (3)
     `check_occlusion` is off or the Bresenham line robot -> p is free (> threshold).
     With memory, places already seen are not tested again (the observed set only grows).
+    With `neighbours`, a visible place's neighbour places (`nb_ptr`/`nb_places`, CSR in
+    place index space) are observed too, as nodes only: not seen, and without their
+    objects and rooms.
     """
     r0, c0 = cell_of(rx, ry, res, ox, oy)
     hx, hy = math.cos(yaw), math.sin(yaw)
@@ -102,6 +114,9 @@ def reveal_step(
         observed[place_rows[p]] = True
         for q in range(p2o_ptr[p], p2o_ptr[p + 1]):
             observed[p2o_rows[q]] = True
+        if neighbours:
+            for q in range(nb_ptr[p], nb_ptr[p + 1]):
+                observed[place_rows[nb_places[q]]] = True
         room = place_room[p]
         if room >= 0:
             if first:
@@ -124,6 +139,7 @@ class RevealSource:
         check_occlusion: bool = True,
         memory: bool = True,
         delayed_rooms: float = 0.0,
+        reveal_neighbours: bool = False,
     ):
         self.graph = graph
         self.version = 0
@@ -133,6 +149,7 @@ class RevealSource:
         self.max_range = float(max_range)
         self.check_occlusion = bool(check_occlusion)
         self.memory = bool(memory)
+        self.reveal_neighbours = bool(reveal_neighbours)
         n = graph.num_nodes
         self.place_rows = np.flatnonzero(graph.layer == PLACES).astype(np.int64)
         self.place_xy = np.ascontiguousarray(graph.position[self.place_rows, :2])
@@ -152,6 +169,14 @@ class RevealSource:
         self.p2o_rows = ob[order].astype(np.int64)
         self.p2o_ptr = np.zeros(self.place_rows.size + 1, dtype=np.int64)
         np.cumsum(np.bincount(place_pos[po], minlength=self.place_rows.size), out=self.p2o_ptr[1:])
+        # place -> neighbour places (CSR in place index space), for `reveal_neighbours`
+        e = graph.edges
+        pp = (graph.layer[e[:, 0]] == PLACES) & (graph.layer[e[:, 1]] == PLACES)
+        a = place_pos[np.concatenate([e[pp, 0], e[pp, 1]])]
+        b = place_pos[np.concatenate([e[pp, 1], e[pp, 0]])]
+        self.nb_places = b[np.argsort(a, kind="stable")].astype(np.int64)
+        self.nb_ptr = np.zeros(self.place_rows.size + 1, dtype=np.int64)
+        np.cumsum(np.bincount(a, minlength=self.place_rows.size), out=self.nb_ptr[1:])
         pr, ro = graph.linked(PLACES, ROOMS)
         self.place_room = np.full(self.place_rows.size, -1, dtype=np.int64)
         self.place_room[place_pos[pr]] = ro  # a place linked to two rooms keeps the last
@@ -181,11 +206,14 @@ class RevealSource:
             self.occlusion_threshold,
             self.check_occlusion,
             self.memory,
+            self.reveal_neighbours,
             self.place_rows,
             self.place_xy,
             self.place_cells,
             self.p2o_ptr,
             self.p2o_rows,
+            self.nb_ptr,
+            self.nb_places,
             self.place_room,
             self.room_need,
             self.room_seen,
@@ -194,6 +222,13 @@ class RevealSource:
             self.observed,
         )
         return self.observed
+
+    def seen_places(self) -> np.ndarray:
+        """bool[N]: the places the sensor has seen (with memory: ever; without: this step),
+        not those observed only as a revealed neighbour."""
+        seen = np.zeros(self.graph.num_nodes, dtype=np.bool_)
+        seen[self.place_rows[self.place_seen if self.memory else self.visible]] = True
+        return seen
 
 
 class ObservedSource:
@@ -227,3 +262,7 @@ class ObservedSource:
 
     def update(self, x: float, y: float, yaw: float) -> np.ndarray:
         return self.observed
+
+    def seen_places(self) -> np.ndarray:
+        """bool[N]: a graph taken as observed counts as seen in full."""
+        return self.observed & (self.graph.layer == PLACES)

@@ -6,7 +6,10 @@ environments and a copy of the policy, and fills a `RolloutBuffer` of its share 
 same `RolloutCollector` the in-process path runs. What stays: the learner, in the driver
 (`ppo.train` with `make_collector=`): once per update its weights go out through the
 object store (one `ray.put`, read by every worker) and the workers' buffers come back and
-are merged side by side (`rollout.merge_buffers`) into the batch the learner sees.
+are merged side by side (`rollout.merge_buffers`) into the batch the learner sees, with
+what the collector records per step beside the observations (episode seeds, the robot's
+room type, an asymmetric critic's privileged inputs: a worker's collector switches its
+environments' report of those on itself, as the in-process one does).
 
 The batch does not depend on the split: environment i's episode seeds come from
 (seed, i) (`ObjectSearchVectorEnv(first_env=...)`) and its action draws from its own

@@ -9,8 +9,9 @@ the simulator publishes (`dsgnav_lab.scenes.observation_inputs`),
 
 Observations are `dsg_node.observation.GraphObservation` objects of varying size, which
 no fixed gymnasium space describes; the declared `observation_space` is a
-`gymnasium.spaces.Graph` of 10-d nodes for documentation, and the vector env returns a
-list of observations (PPO collates them with `policy_node.gcn.batch_graphs`).
+`gymnasium.spaces.Graph` of `num_features(config)`-d nodes (10 by default) for
+documentation, and the vector env returns a list of observations (PPO collates them
+with `policy_node.gcn.batch_graphs`).
 """
 
 from __future__ import annotations
@@ -23,13 +24,14 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 from dsg_node.observation import (
-    NUM_FEATURES,
     GraphObservation,
     ObservationBuilder,
     ObservationConfig,
+    num_features,
 )
 from dsgnav.actions import NUM_ACTIONS
 from dsgnav.config import MAX_COUNT, check_ranges, ranged
+from dsgnav_lab.privileged import PRIVILEGED_SIZE, privileged_inputs, room_type
 from dsgnav_lab.scenes import observation_inputs
 from sim_node.metrics import EpisodeMetrics
 from sim_node.scene import TRAIN_SCENES, expand_scene_names, parse_scene_name
@@ -57,6 +59,16 @@ class EnvConfig:
     collision_reward: float = ranged(0.0, le=0, note="a penalty")
     """Reward added on a step whose move collided: a training variant only (the paper's
     reward, and the default, is 0; the simulator's reward and metrics ignore it)."""
+    coverage_reward: float = ranged(0.0, ge=0)
+    """Reward added per m^2 of target-room floor newly covered in a step (come within the
+    2 m collection radius of the robot for the first time in the episode: the simulator's
+    `target_floor_covered_m2`, whose start disc earns nothing): a training variant that
+    rewards searching where targets can be before any is found (the paper's reward, and
+    the default, is 0; the simulator's reward and metrics ignore it)."""
+    graph_sensors: tuple[str, ...] = ()
+    """Sensor images handed with each graph observation (a `policy_node.frames.SensedGraph`
+    of the graph, these images and the odometry pose): for a policy that reads both, the
+    frontier planner's local `esdf_crop`. Empty: the graph observation alone."""
     visual: str = ""
     """Empty: graph observations (the GNN). `rgb`, `rgbd_sem` or `esdf`: the visuomotor
     baselines' observation instead, `policy_node.atarinet.pack_observation` of the
@@ -83,8 +95,10 @@ class ObjectSearchEnv(gym.Env):
     the episode seed is drawn from the env's RNG, without a scene one of
     `config.scenes`. Episodes end with `terminated` when every target is found and with
     `truncated` at the step limit. `info` holds `collision` (this step's move was
-    blocked), `found` (targets collected this step), `scene`, `seed` and, on the last
-    step, `episode_metrics` (`sim_node.metrics.EpisodeMetrics`).
+    blocked), `found` (targets collected this step), `scene`, `seed`, `room_type` (of
+    the robot's position, an index into `dsgnav_lab.privileged.ROOM_TYPES`: ground
+    truth, for the learner's diagnostics only) and, on the last step, `episode_metrics`
+    (`sim_node.metrics.EpisodeMetrics`).
     """
 
     metadata = {"render_modes": []}
@@ -94,11 +108,13 @@ class ObjectSearchEnv(gym.Env):
         self.sim = OfficeSim(self.config.sim)
         self.builder = ObservationBuilder(self.config.observation)
         self.action_space = gym.spaces.Discrete(NUM_ACTIONS)
+        width = num_features(self.config.observation)
         self.observation_space = gym.spaces.Graph(
-            node_space=gym.spaces.Box(-np.inf, np.inf, (NUM_FEATURES,), np.float32), edge_space=None
+            node_space=gym.spaces.Box(-np.inf, np.inf, (width,), np.float32), edge_space=None
         )
         self.episode_seed = 0
         self.scene_name = self.config.scene_names[0]
+        self._covered_m2 = 0.0  # target floor covered so far (`coverage_reward`)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
@@ -115,8 +131,10 @@ class ObjectSearchEnv(gym.Env):
         if not self.config.visual:
             graph, free = observation_inputs(self.scene_name, self.config.sim.generator)
             self.builder.reset(graph, free, self.episode_seed)
+        self._covered_m2 = self.sim.metrics.target_floor_covered_m2
         obs = self._observe()
-        return obs, {"scene": self.scene_name, "seed": self.episode_seed, "collision": False}
+        info = {"scene": self.scene_name, "seed": self.episode_seed, "collision": False}
+        return obs, {**info, "room_type": room_type(self.sim)}
 
     def _observe(self) -> Any:
         x, y, yaw = self.sim.pose
@@ -125,13 +143,23 @@ class ObjectSearchEnv(gym.Env):
 
             images = self.sim.render(SENSORS[self.config.visual])
             return pack_observation(self.config.visual, images, (x, y, yaw))
-        return self.builder.observe(x, y, yaw)
+        graph = self.builder.observe(x, y, yaw)
+        if self.config.graph_sensors:
+            from policy_node.frames import SensedGraph
+
+            images = self.sim.render(self.config.graph_sensors)
+            return SensedGraph(graph, images, (float(x), float(y), float(yaw)))
+        return graph
 
     def step(self, action: int) -> tuple[GraphObservation, float, bool, bool, dict[str, Any]]:
         result = self.sim.step(int(action))
         obs = self._observe()
         m = result.metrics
         reward = result.reward + (self.config.collision_reward if result.collision else 0.0)
+        if self.config.coverage_reward:
+            newly = m.target_floor_covered_m2 - self._covered_m2
+            reward += self.config.coverage_reward * newly
+        self._covered_m2 = m.target_floor_covered_m2
         terminated = m.targets_found >= m.num_targets
         truncated = result.done and not terminated
         info: dict[str, Any] = {
@@ -139,6 +167,7 @@ class ObjectSearchEnv(gym.Env):
             "found": result.found_target_ids,
             "scene": self.scene_name,
             "seed": self.episode_seed,
+            "room_type": room_type(self.sim),
         }
         if result.done:
             info["episode_metrics"] = m
@@ -154,15 +183,28 @@ class ObjectSearchVectorEnv(gym.vector.VectorEnv):
     Episode seeds and scenes are drawn from per-env RNGs seeded from `reset(seed=S)`:
     environment i's from (S, first_env + i), so a Ray worker that steps environments
     4..7 of 8 (`first_env=4`) plays exactly their episodes. `infos["episode_seed"]`
-    (reset and step) holds the seed of each returned observation's episode.
+    (reset and step) holds the seed of each returned observation's episode, and
+    `infos["room_type"]` its robot's room type (int8[N], `dsgnav_lab.privileged`).
+
+    With `privileged` (set by the PPO collector for an asymmetric critic) reset and step
+    also report `infos["privileged"]`, float32[N, PRIVILEGED_SIZE] of the returned
+    observations' states, and step `infos["final_privileged"]` of the final ones (rows of
+    unfinished episodes zero): ground truth for the critic, never an observation.
     """
 
     metadata = {"autoreset_mode": AutoresetMode.SAME_STEP}
 
-    def __init__(self, num_envs: int, config: EnvConfig | None = None, first_env: int = 0) -> None:
+    def __init__(
+        self,
+        num_envs: int,
+        config: EnvConfig | None = None,
+        first_env: int = 0,
+        privileged: bool = False,
+    ) -> None:
         self.config = config or EnvConfig()
         self.num_envs = int(num_envs)
         self.first_env = int(first_env)
+        self.privileged = privileged
         self.envs = [ObjectSearchEnv(self.config) for _ in range(self.num_envs)]
         self.single_action_space = self.envs[0].action_space
         self.single_observation_space = self.envs[0].observation_space
@@ -188,8 +230,19 @@ class ObjectSearchVectorEnv(gym.vector.VectorEnv):
             ids = range(self.first_env, self.first_env + self.num_envs)
             self._rngs = [np.random.default_rng([int(seed), i]) for i in ids]
         self._played = [0] * self.num_envs
-        obs = [self._next_episode(i)[0] for i in range(self.num_envs)]
-        return obs, {"episode_seed": self._episode_seeds()}
+        starts = [self._next_episode(i) for i in range(self.num_envs)]
+        infos: dict[str, Any] = {
+            "episode_seed": self._episode_seeds(),
+            "room_type": np.array([info["room_type"] for _, info in starts], np.int8),
+        }
+        if self.privileged:
+            infos["privileged"] = np.stack(
+                [
+                    privileged_inputs(env.sim, int(r))
+                    for env, r in zip(self.envs, infos["room_type"], strict=True)
+                ]
+            )
+        return [o for o, _ in starts], infos
 
     def _episode_seeds(self) -> np.ndarray:
         return np.array([env.episode_seed for env in self.envs], np.int64)
@@ -203,22 +256,34 @@ class ObjectSearchVectorEnv(gym.vector.VectorEnv):
         terminated = np.zeros(n, bool)
         truncated = np.zeros(n, bool)
         collision = np.zeros(n, bool)
+        room = np.zeros(n, np.int8)
         final_obs: list[GraphObservation | None] = [None] * n
         metrics: list[EpisodeMetrics | None] = [None] * n
+        priv = final_priv = None
+        if self.privileged:
+            priv, final_priv = np.zeros((2, n, PRIVILEGED_SIZE), np.float32)
         for i, env in enumerate(self.envs):
             o, r, term, trunc, info = env.step(int(actions[i]))
             rewards[i], terminated[i], truncated[i] = r, term, trunc
-            collision[i] = info["collision"]
+            collision[i], room[i] = info["collision"], info["room_type"]
             if term or trunc:
                 final_obs[i], metrics[i] = o, info["episode_metrics"]
-                o, _ = self._next_episode(i)
+                if final_priv is not None:
+                    final_priv[i] = privileged_inputs(env.sim, int(room[i]))
+                o, info = self._next_episode(i)
+                room[i] = info["room_type"]
+            if priv is not None:
+                priv[i] = privileged_inputs(env.sim, int(room[i]))
             obs[i] = o
         infos = {
             "collision": collision,
             "final_obs": final_obs,
             "episode_metrics": metrics,
             "episode_seed": self._episode_seeds(),
+            "room_type": room,
         }
+        if priv is not None:
+            infos["privileged"], infos["final_privileged"] = priv, final_priv
         return obs, rewards, terminated, truncated, infos
 
 

@@ -24,7 +24,7 @@ from dsgnav_lab import stats
 from dsgnav_lab.env import EnvConfig, ObjectSearchEnv
 from policy_node.baselines import Policy
 from policy_node.policies import policy_rng
-from policy_node.spec import PolicySpec, is_privileged
+from policy_node.spec import PolicySpec, is_privileged, policy_tag
 from sim_node.metrics import EpisodeMetrics
 
 SEEDS_PER_BASE = 100_000
@@ -173,8 +173,9 @@ def report_markdown(report: dict[str, Any], metrics: Sequence[str] = tuple(stats
     """A table of a report, one row per scene and one for all of them: the paper's
     measures, or `metrics` (e.g. `stats.DIAGNOSTICS`)."""
     name = report["policy"]
-    if report.get("privileged"):  # reads the simulator's ground truth: never a robot's result
-        name = f"{name} (privileged)"
+    tag = "privileged" if report.get("privileged") else policy_tag(name)
+    if tag:  # privileged: reads the simulator's ground truth, never a robot's result
+        name = f"{name} ({tag})"
     rows = {f"{name} {s}": v for s, v in report["scenes"].items()}
     rows[f"{name} (all, n={report['overall']['episodes']})"] = report["overall"]
     return stats.markdown_table(rows, tuple(metrics))
@@ -243,6 +244,7 @@ def evaluate(
         sim=replace(base.sim, generator=generator),
         observation=obs,
         visual=policy.visual,  # an image baseline sees rendered images, no graph
+        graph_sensors=policy.graph_sensors,  # the frontier planner's local ESDF
     )
     seeds = [episode_seed(seed, i) for i in range(episodes)]
     records = []

@@ -109,12 +109,9 @@ class RunSpec:
         return self.policy.visual
 
     def policy_sensors(self) -> tuple[str, ...]:
-        """Sensors the policy reads (an image policy's input), none for a graph policy."""
-        if not self.visual:
-            return ()
-        from policy_node.atarinet import SENSORS
-
-        return SENSORS[self.visual]
+        """Sensors the policy reads (an image policy's input, the frontier planner's local
+        ESDF), none for a graph policy."""
+        return self.policy.sensors
 
     def sim_sensors(self) -> tuple[str, ...]:
         """Sensors sim_node renders: `sensors`, else those the record profile holds (images
@@ -239,7 +236,9 @@ class _Driver:
         # Step 0's messages are volatile: every subscriber must be matched before a reset.
         graph = not self.spec.visual
         subs = {  # topic -> subscribers expected besides the recorder
-            topics.ODOM: 1,  # dsg_node (an image policy: policy_node)
+            # dsg_node (an image policy: policy_node; a policy reading images with its
+            # graph, such as the frontier planner: both)
+            topics.ODOM: 1 + int(graph and bool(self.spec.policy.graph_sensors)),
             topics.EPISODE_INFO: 1 + graph,  # dsg_node, policy_node
             topics.EPISODE_STATUS: 2,  # policy_node, this launcher
             topics.GRAPH_OBSERVATION: int(graph),  # policy_node

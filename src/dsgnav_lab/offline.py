@@ -187,9 +187,15 @@ def extract_dataset(bags: Iterable[str | Path], progress: bool = False) -> Offli
             f"{', '.join(map(str, bags))}: no complete step (observation, "
             "command and the status after it) in any episode"
         )
+    return assemble_dataset(cols, episodes)
+
+
+def assemble_dataset(cols: dict[str, list], episodes: dict[str, list]) -> OfflineDataset:
+    """The flat arrays of steps gathered per column (`extract_dataset`'s, DAgger's)."""
+    width = cols["features"][0].shape[1] if cols["features"] else 10
     arrays = {
         "format": np.array(DATASET_FORMAT),
-        "features": _concat(cols["features"], np.float32, (10,)),
+        "features": _concat(cols["features"], np.float32, (width,)),
         "node_layer": _concat(cols["node_layer"], np.uint8),
         "node_ids": _concat(cols["node_ids"], np.uint64),
         "node_offsets": _offsets(cols["n"]),
@@ -317,7 +323,9 @@ def behaviour_cloning(
             logp = torch.log_softmax(logits, dim=-1)
             policy_loss = torch.nn.functional.nll_loss(logp, act)
             entropy = -(logp.exp() * logp).sum(-1).mean()
-            value_loss = 0.5 * ((model.critic(hidden).reshape(-1) - returns[idx]) ** 2).mean()
+            # an asymmetric critic reads zeros for its privileged inputs: none are recorded
+            value = model.value_head(hidden).reshape(-1)
+            value_loss = 0.5 * ((value - returns[idx]) ** 2).mean()
             loss = policy_loss + bc.value_coef * value_loss - bc.entropy_coef * entropy
             opt.zero_grad()
             loss.backward()

@@ -23,6 +23,7 @@ in-process draws too (issue 14): a run trained before it is not replayed step fo
 
 from __future__ import annotations
 
+import math
 import random
 import signal
 import threading
@@ -46,6 +47,7 @@ from dsgnav.config import (
     replace,
     to_dict,
 )
+from dsgnav_lab.privileged import ROOM_TYPES
 from dsgnav_lab.rollout import Collate, RolloutBuffer, RolloutCollector
 
 # ---- hyperparameters ----------------------------------------------------------------------
@@ -196,6 +198,9 @@ def ppo_update(
     b_advantages = torch.from_numpy(buffer.advantages.reshape(-1))
     b_returns = torch.from_numpy(buffer.returns.reshape(-1))
     b_values = torch.from_numpy(buffer.values.reshape(-1))
+    b_priv = None  # an asymmetric critic's inputs: to the value only (`GraphPolicy.heads`)
+    if buffer.privileged is not None:
+        b_priv = torch.from_numpy(buffer.privileged.reshape(-1, buffer.privileged.shape[-1]))
     clipfracs, approx_kl, old_approx_kl = [], torch.zeros(()), torch.zeros(())
     pg_loss = v_loss = entropy_loss = torch.zeros(())
     agent.train()
@@ -210,7 +215,10 @@ def ppo_update(
             mb_t = torch.from_numpy(mb)
             x = packed.batch(mb) if packed is not None else collate([b_obs[i] for i in mb])
             if seqs is None:
-                _, newlogprob, entropy, newvalue = agent.get_action_and_value(x, b_actions[mb_t])
+                priv = {} if b_priv is None else {"privileged": b_priv[mb_t]}
+                _, newlogprob, entropy, newvalue = agent.get_action_and_value(
+                    x, b_actions[mb_t], **priv
+                )
             else:  # mb is time-major over the sequences: replay each from its stored state
                 t0, env = seqs
                 state = buffer.states[t0, :, env].transpose(0, 1).contiguous()
@@ -250,9 +258,7 @@ def ppo_update(
             optimizer.step()
         if cfg.target_kl is not None and approx_kl.item() > cfg.target_kl:
             break
-    y_pred, y_true = buffer.values.reshape(-1), buffer.returns.reshape(-1)
-    var_y = float(np.var(y_true))
-    explained_var = float("nan") if var_y == 0 else 1.0 - float(np.var(y_true - y_pred)) / var_y
+    stats = explained_variances(buffer)
     return {
         "losses/value_loss": float(v_loss.item()),
         "losses/policy_loss": float(pg_loss.item()),
@@ -260,8 +266,34 @@ def ppo_update(
         "losses/old_approx_kl": float(old_approx_kl.item()),
         "losses/approx_kl": float(approx_kl.item()),
         "losses/clipfrac": float(np.mean(clipfracs)) if clipfracs else 0.0,
-        "losses/explained_variance": explained_var,
+        **stats,
     }
+
+
+def explained_variance(values: np.ndarray, returns: np.ndarray) -> float:
+    """1 - Var(returns - values) / Var(returns): how much of the returns' variance the
+    critic explains (1 perfect, 0 no better than their mean, NaN with under 2 samples
+    or constant returns: `math.nan` itself, so equal statistics compare equal)."""
+    if values.size < 2:
+        return math.nan
+    var_y = float(np.var(returns))
+    return math.nan if var_y == 0 else 1.0 - float(np.var(returns - values)) / var_y
+
+
+def explained_variances(buffer: RolloutBuffer) -> dict[str, float]:
+    """The critic's explained variance over the batch (values at collection time against
+    the GAE returns), `losses/explained_variance`, and, where the environment reported
+    the robot's room type per step (`buffer.room_types`), over the steps of each room type
+    of `dsgnav_lab.privileged.ROOM_TYPES` (`losses/explained_variance_target`, ...): a
+    critic that fits hallways but not target rooms shows here, not in the total."""
+    y_pred, y_true = buffer.values.reshape(-1), buffer.returns.reshape(-1)
+    out = {"losses/explained_variance": explained_variance(y_pred, y_true)}
+    if buffer.room_types is not None:
+        rooms = buffer.room_types.reshape(-1)
+        for k, name in enumerate(ROOM_TYPES):
+            sel = rooms == k
+            out[f"losses/explained_variance_{name}"] = explained_variance(y_pred[sel], y_true[sel])
+    return out
 
 
 def _minibatches(

@@ -99,6 +99,13 @@ class RolloutBuffer:
     episode_seeds: np.ndarray | None = None
     """`[T, N]` seed of the episode each step belongs to, when the environment reports it
     (`infos["episode_seed"]`; a record for checks, the learner ignores it)."""
+    privileged: np.ndarray | None = None
+    """`[T, N, P]` the asymmetric critic's privileged inputs of each step's observation
+    (`infos["privileged"]`, `dsgnav_lab.privileged`), when the agent's critic reads them:
+    the learner passes them to the value, never to the actor."""
+    room_types: np.ndarray | None = None
+    """`[T, N]` int8 room type of the robot at each step's observation, when the
+    environment reports it (`infos["room_type"]`; for the per-room explained variance)."""
 
     def __post_init__(self) -> None:
         shape = (self.num_steps, self.num_envs)
@@ -113,7 +120,7 @@ class RolloutBuffer:
     def clear(self) -> None:
         self.obs = []
         self.advantages = self.returns = None
-        self.episode_seeds = None
+        self.episode_seeds = self.privileged = self.room_types = None
 
     def add(
         self,
@@ -226,8 +233,9 @@ def merge_buffers(buffer: RolloutBuffer, parts: Sequence[RolloutBuffer]) -> Roll
     buffer.next_episode_start = np.concatenate([p.next_episode_start for p in parts])
     if parts[0].states is not None:  # [T, layers, n, hidden]
         buffer.states = torch.cat([p.states for p in parts], dim=2)
-    if all(p.episode_seeds is not None for p in parts):
-        buffer.episode_seeds = np.concatenate([p.episode_seeds for p in parts], axis=1)
+    for name in ("episode_seeds", "privileged", "room_types"):
+        if all(getattr(p, name) is not None for p in parts):
+            setattr(buffer, name, np.concatenate([getattr(p, name) for p in parts], axis=1))
     return buffer
 
 
@@ -291,6 +299,12 @@ class RolloutCollector:
     Keeps the environments' state between batches; returns the episodes finished while
     collecting (`{"return", "length"}` plus the env's `infos["episode_metrics"]` entry when
     it provides one).
+
+    An agent whose critic reads privileged inputs (`privileged_size > 0`, the GCN's
+    `ModelConfig.critic_privileged`) switches the environments' report of them on
+    (`envs.privileged = True`, before their first reset), stores them per step in the
+    buffer and passes them to every value it asks for (acting, the truncation bootstrap,
+    the batch's last step); the actor never sees them.
     """
 
     def __init__(
@@ -315,6 +329,14 @@ class RolloutCollector:
         # the GCN acts through its numpy forward (policy_node.inference), its weights
         # copied from the agent at the start of every batch
         self.fast = None if self.recurrent else fast_forward_for(agent)
+        self.privileged_size = int(getattr(agent, "privileged_size", 0) or 0)
+        if self.privileged_size:
+            if self.recurrent or not hasattr(envs, "privileged"):
+                raise ValueError(
+                    "RolloutCollector: the agent's critic reads privileged inputs, which "
+                    + ("a recurrent agent cannot" if self.recurrent else "these envs do not report")
+                )
+            envs.privileged = True
         self.global_step = 0
         self.policy_s = 0.0
         """seconds spent choosing actions (collate, forward, sampling) since the start"""
@@ -329,29 +351,63 @@ class RolloutCollector:
         obs, infos = self.envs.reset(seed=seed)
         self.next_obs = list(obs)
         self.next_seeds = _episode_seeds(infos)
+        self.next_privileged = self._privileged(infos)
+        self.next_room_types = _room_types(infos)
         self.next_episode_start = np.ones(self.num_envs, bool)
         self.episode_return = np.zeros(self.num_envs)
         self.episode_length = np.zeros(self.num_envs, np.int64)
 
-    def act(self, obs: list[Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _privileged(self, infos: Any) -> np.ndarray | None:
+        """The environments' privileged inputs float32[N, P] where the agent reads them."""
+        if not self.privileged_size:
+            return None
+        priv = infos.get("privileged") if isinstance(infos, dict) else None
+        if priv is None or np.shape(priv)[1:] != (self.privileged_size,):
+            got = "none" if priv is None else f"shape {np.shape(priv)}"
+            raise ValueError(
+                f"RolloutCollector: the critic reads {self.privileged_size} privileged "
+                f"inputs, the environments report {got}"
+            )
+        return np.asarray(priv, np.float32).copy()
+
+    def _final_privileged(self, infos: dict[str, Any]) -> np.ndarray:
+        """The privileged inputs of the finished episodes' final observations (the
+        truncation bootstrap's value), float32[N, P]."""
+        final = infos.get("final_privileged")
+        if final is None:
+            raise ValueError("RolloutCollector: the environments report no final_privileged")
+        return np.asarray(final, np.float32)
+
+    def act(
+        self, obs: list[Any], privileged: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A feed-forward agent's actions, their log-probabilities and the values of one
         vector step's observations (the fast path where the agent has one), sampled with
-        the environments' generators."""
+        the environments' generators; `privileged` reaches the value only."""
         if self.fast is not None:
-            logits, value = self.fast.forward(self.collate(obs))
+            logits, value = self.fast.forward(self.collate(obs), privileged)
             action = self.sampler.draw(logits)
             return action, log_softmax(logits)[np.arange(len(action)), action], value
-        sample = {"sample": self.sampler} if self.takes_sample else {}
-        action, logprob, _, value = self.agent.get_action_and_value(self.collate(obs), **sample)
+        kwargs: dict[str, Any] = {"sample": self.sampler} if self.takes_sample else {}
+        if privileged is not None:
+            kwargs["privileged"] = torch.from_numpy(privileged)
+        action, logprob, _, value = self.agent.get_action_and_value(self.collate(obs), **kwargs)
         return action.numpy(), logprob.numpy(), value.reshape(-1).numpy()
 
-    def _value(self, obs: list[Any], rows: np.ndarray | None = None) -> np.ndarray:
-        """V(obs) for the environments `rows` (all by default); a recurrent agent reads
-        them with its current state, not as episode starts."""
+    def _value(
+        self,
+        obs: list[Any],
+        rows: np.ndarray | None = None,
+        privileged: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """V(obs) for the environments `rows` (all by default), with their privileged
+        inputs where the critic reads them; a recurrent agent reads them with its
+        current state, not as episode starts."""
         if self.fast is not None:
-            return self.fast.forward(self.collate(obs))[1]
+            return self.fast.forward(self.collate(obs), privileged)[1]
         if not self.recurrent:
-            return self.agent.get_value(self.collate(obs)).reshape(-1).numpy()
+            priv = {} if privileged is None else {"privileged": torch.from_numpy(privileged)}
+            return self.agent.get_value(self.collate(obs), **priv).reshape(-1).numpy()
         state = self.state if rows is None else self.state[:, torch.from_numpy(rows)]
         start = torch.zeros(len(obs), dtype=torch.bool)
         return self.agent.get_value(self.collate(obs), state, start).reshape(-1).numpy()
@@ -367,10 +423,15 @@ class RolloutCollector:
         sample = {"sample": self.sampler} if self.takes_sample else {}
         if self.recurrent:
             buffer.states = torch.zeros((buffer.num_steps, *self.state.shape))
+        shape = (buffer.num_steps, self.num_envs)
         if self.next_seeds is not None:
-            buffer.episode_seeds = np.zeros((buffer.num_steps, self.num_envs), np.int64)
+            buffer.episode_seeds = np.zeros(shape, np.int64)
+        if self.next_privileged is not None:
+            buffer.privileged = np.zeros((*shape, self.privileged_size), np.float32)
+        if self.next_room_types is not None:
+            buffer.room_types = np.zeros(shape, np.int8)
         for t in range(buffer.num_steps):
-            obs = self.next_obs
+            obs, priv = self.next_obs, self.next_privileged
             t0 = time.perf_counter()
             if self.recurrent:
                 buffer.states[t] = self.state
@@ -379,10 +440,14 @@ class RolloutCollector:
                     self.collate(obs), state=self.state, episode_start=start, **sample
                 )
             else:
-                action, logprob, value = self.act(obs)
+                action, logprob, value = self.act(obs, priv)
             self.policy_s += time.perf_counter() - t0
             if buffer.episode_seeds is not None:
                 buffer.episode_seeds[t] = self.next_seeds
+            if buffer.privileged is not None:
+                buffer.privileged[t] = priv
+            if buffer.room_types is not None:
+                buffer.room_types[t] = self.next_room_types
             action_np = np.asarray(action)
             next_obs, reward, terminated, truncated, infos = self.envs.step(action_np)
             reward = np.asarray(reward, np.float32)
@@ -394,7 +459,8 @@ class RolloutCollector:
                 cut = np.flatnonzero(np.logical_and(truncated, np.logical_not(terminated)))
                 if len(cut):
                     final = [infos["final_obs"][i] for i in cut]
-                    boot[cut] += cfg.gamma * self._value(final, cut)
+                    fp = None if priv is None else self._final_privileged(infos)[cut]
+                    boot[cut] += cfg.gamma * self._value(final, cut, fp)
             buffer.add(
                 t,
                 obs,
@@ -420,6 +486,8 @@ class RolloutCollector:
             self.episode_length[done] = 0
             self.next_obs = list(next_obs)
             self.next_seeds = _episode_seeds(infos)
+            self.next_privileged = self._privileged(infos)
+            self.next_room_types = _room_types(infos)
             self.next_episode_start = done
             self.global_step += self.num_envs
         if self.recurrent:
@@ -427,11 +495,17 @@ class RolloutCollector:
             x = self.collate(self.next_obs)
             buffer.next_value = self.agent.get_value(x, self.state, start).reshape(-1).numpy()
         else:
-            buffer.next_value = self._value(self.next_obs)
+            buffer.next_value = self._value(self.next_obs, privileged=self.next_privileged)
         buffer.next_episode_start = self.next_episode_start.copy()
         if advantages:
             buffer.compute_advantages(cfg.gamma, cfg.gae_lambda)
         return finished
+
+
+def _room_types(infos: Any) -> np.ndarray | None:
+    """The robot's room type in each environment, where the vector env reports it."""
+    rooms = infos.get("room_type") if isinstance(infos, dict) else None
+    return None if rooms is None else np.asarray(rooms, np.int8).copy()
 
 
 def _episode_seeds(infos: Any) -> np.ndarray | None:

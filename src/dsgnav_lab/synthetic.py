@@ -23,6 +23,7 @@ from dsg_node.observation import (
     NULL_VALUE,
     NUM_FEATURES,
     ObservationConfig,
+    extra_features,
 )
 from dsg_node.prune import gcn_coefficients  # the one GCN normalisation
 from dsgnav.labels import OBJECT_CLASSES, ROOM_CLASSES
@@ -55,9 +56,14 @@ def _undirected_with_self_loops(
 
 
 def synthetic_observation(
-    rng: np.random.Generator, num_nodes: int | None = None, action_layer: bool = True
+    rng: np.random.Generator,
+    num_nodes: int | None = None,
+    action_layer: bool = True,
+    config: ObservationConfig | None = None,
 ) -> SyntheticObservation:
-    """One random office-like graph observation (places on a floor, rooms, objects)."""
+    """One random office-like graph observation (places on a floor, rooms, objects), with
+    the optional columns `config` switches on (drawn last: the paper's 10 columns, and the
+    draws they take, are those of the default config)."""
     n = int(num_nodes if num_nodes is not None else rng.integers(50, 401))
     a = ObservationConfig.num_action_nodes if action_layer else 0
     n_dsg = n - a
@@ -111,7 +117,8 @@ def synthetic_observation(
             np.full(n_rooms, ROOMS),
         ]
     )
-    feats = np.full((n, NUM_FEATURES), NULL_VALUE, np.float32)
+    extra = extra_features(config) if config is not None else ()
+    feats = np.full((n, NUM_FEATURES + len(extra)), NULL_VALUE, np.float32)
     feats[:, 0:2] = xy - robot
     feats[:, 2] = np.where(layer == ROOMS, 1.5, 0.0)
     is_obj = layer == OBJECTS
@@ -126,6 +133,15 @@ def synthetic_observation(
     feats[:, F_TRAVERSED] = rng.random(n) < 0.3
     feats[:, F_ESDF] = np.where(is_obj, 0.0, rng.uniform(0.1, 2.0, n))
     feats[layer == ROOMS, F_ESDF] = np.nan
+    on = {
+        "frontier": layer == PLACES,
+        "entered": layer == ROOMS,
+        "visited_fraction": layer == ROOMS,
+    }
+    for k, name in enumerate(extra):
+        rows = on[name]
+        draw = rng.random(int(rows.sum()))
+        feats[rows, NUM_FEATURES + k] = draw if name == "visited_fraction" else draw < 0.3
     return SyntheticObservation(
         features=feats,
         edge_index=edge_index,
@@ -140,10 +156,13 @@ def synthetic_observations(
     count: int,
     seed: int = 0,
     action_layer: bool = True,
+    config: ObservationConfig | None = None,
 ) -> list[SyntheticObservation]:
     """`count` independent observations from one seeded generator."""
     rng = np.random.default_rng(seed)
-    return [synthetic_observation(rng, action_layer=action_layer) for _ in range(count)]
+    return [
+        synthetic_observation(rng, action_layer=action_layer, config=config) for _ in range(count)
+    ]
 
 
 def prune_k_hop(obs, hops: int = 3):

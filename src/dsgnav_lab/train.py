@@ -26,6 +26,7 @@ from dsgnav.config import ConfigError, load_yaml, save_yaml, to_dict
 from dsgnav.files import DirClaim, claim_dir, write_bytes_atomic
 from dsgnav_lab.env import ObjectSearchVectorEnv
 from dsgnav_lab.ppo import make_optimizer, seed_everything, train
+from dsgnav_lab.privileged import ROOM_TYPES
 from dsgnav_lab.train_config import TrainConfig, build_model
 from dsgnav_lab.train_log import read_train_log
 from policy_node.policies import load_checkpoint, model_kind, save_checkpoint
@@ -49,7 +50,14 @@ LOG_FIELDS = (
     "entropy",
     "approx_kl",
     "clipfrac",
+    # the critic's explained variance over the batch, then over the steps of each room
+    # type of the robot (`dsgnav_lab.ppo.explained_variances`; NaN: too few steps there)
+    "explained_variance",
+    *(f"explained_variance_{room}" for room in ROOM_TYPES),
 )
+"""Columns of train_log.csv, in order (new ones go last: readers index the first ones)."""
+LOSS_FIELDS = LOG_FIELDS[LOG_FIELDS.index("policy_loss") :]
+"""The columns that are `ppo_update`'s statistics `losses/<column>`."""
 
 
 def _rows_up_to(path: Path, step: int) -> list[dict[str, str]]:
@@ -113,7 +121,7 @@ class _RunLog:
             "episodes": len(finished),
             "learning_rate": stats.get("charts/learning_rate"),
         }
-        for k in ("policy_loss", "value_loss", "entropy", "approx_kl", "clipfrac"):
+        for k in LOSS_FIELDS:
             row[k] = stats.get(f"losses/{k}")
         if finished:
             ms = [e["metrics"] for e in finished if "metrics" in e]
@@ -266,6 +274,11 @@ def _run_training(
         model = build_model(cfg)  # the GNN, or an image baseline when env.visual is set
         optimizer = make_optimizer(model, cfg.ppo.learning_rate, cfg.ppo.adam_eps)
         start_update, start_step = _start_point(cfg, out, resume, init_checkpoint, model, optimizer)
+        if cfg.dagger.rounds and not resume and init_checkpoint is None:
+            from dsgnav_lab.dagger import dagger_warm_start
+
+            claim.track("dagger_log.csv")  # a fresh run: imitation first, then PPO
+            dagger_warm_start(model, cfg, out / "dagger_log.csv", quiet)
     except BaseException:
         claim.rollback()  # a folder the claim made goes again
         raise

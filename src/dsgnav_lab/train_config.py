@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dsg_node.observation import extra_features, num_features
 from dsgnav.config import (
     MAX_COUNT,
     MAX_STEPS,
@@ -21,6 +22,7 @@ from dsgnav.config import (
 )
 from dsgnav_lab.env import EnvConfig
 from dsgnav_lab.ppo import PPO_CONFIGS, PPOConfig
+from dsgnav_lab.privileged import PRIVILEGED_INPUTS, PRIVILEGED_SIZE
 from policy_node.atarinet import VisuomotorConfig
 from policy_node.model import ModelConfig
 
@@ -48,6 +50,22 @@ class BCConfig:
 
 
 @dataclass
+class DaggerConfig:
+    """DAgger from the frontier planner before PPO (dsgnav_lab.dagger; `rounds: 0`, the
+    default: none)."""
+
+    rounds: int = ranged(0, ge=0, le=100)
+    """imitation rounds before PPO (0: PPO from the initial weights, the paper's)"""
+    episodes_per_round: int = ranged(8, ge=1, le=MAX_COUNT)
+    """training episodes each round runs (each labelled at every step)"""
+    expert_decay: float = ranged(0.5, ge=0, le=1)
+    """the expert drives a step with probability expert_decay^round"""
+
+    def __post_init__(self) -> None:
+        check_ranges(self)
+
+
+@dataclass
 class TrainConfig:
     """Everything one training run needs (a YAML file of these fields, or a preset name)."""
 
@@ -65,7 +83,10 @@ class TrainConfig:
     torch_threads: int = ranged(2, ge=1, le=1024)
     """Threads torch may use (the machine has 2 cores)."""
     bc: BCConfig = field(default_factory=BCConfig)
-    """Behaviour cloning for `dsgnav train CONFIG --offline FILE` (dsgnav_lab.offline)."""
+    """Behaviour cloning for `dsgnav train CONFIG --offline FILE` (dsgnav_lab.offline), and
+    the fit of each DAgger round."""
+    dagger: DaggerConfig = field(default_factory=DaggerConfig)
+    """A warm start by DAgger from the frontier planner before PPO (dsgnav_lab.dagger)."""
 
     def __post_init__(self) -> None:
         check_ranges(self)
@@ -111,6 +132,18 @@ def model_config(cfg: TrainConfig) -> ModelConfig:
         raise ConfigError("env.observation.no_action_layer needs model.readout: mean_pool")
     if not obs.no_action_layer and cfg.model.num_action_nodes != obs.num_action_nodes:
         raise ConfigError("model.num_action_nodes must equal env.observation.num_action_nodes")
+    if cfg.model.critic_privileged not in (0, PRIVILEGED_SIZE):
+        raise ConfigError(
+            f"model.critic_privileged must be 0 or {PRIVILEGED_SIZE} (the training "
+            f"environment's privileged inputs: {', '.join(PRIVILEGED_INPUTS)})"
+        )
     if obs.prune and obs.hops < cfg.model.gcn_layers:
         raise ConfigError("env.observation.hops must be >= model.gcn_layers when pruning")
+    width = num_features(obs)
+    if not cfg.env.visual and cfg.model.in_features != width:
+        extra = ", ".join(extra_features(obs)) or "none"
+        raise ConfigError(
+            f"model.in_features ({cfg.model.in_features}) must equal the observation's "
+            f"width {width} (10 + optional columns: {extra})"
+        )
     return cfg.model

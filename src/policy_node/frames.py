@@ -71,3 +71,16 @@ class FrameSync:
             if not done:
                 out.append(StepFrames(stamp, ep, step, collision and step > 0, frames))
         return out
+
+
+@dataclass(frozen=True)
+class SensedGraph:
+    """A graph observation with the sensor images and the odometry pose of its step: the
+    input of a policy that reads both (the frontier planner), alike in every driver."""
+
+    graph: Any
+    """the step's `dsg_node.observation.GraphObservation`"""
+    images: dict[str, Any]
+    """one array per sensor the policy reads (`sim_node` renders them)"""
+    pose: tuple[float, float, float]
+    """x, y, yaw in the odometry frame"""

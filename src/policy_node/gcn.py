@@ -37,7 +37,7 @@ warnings.filterwarnings("ignore", message="Sparse CSR tensor support is in beta 
 class GraphObservationLike(Protocol):
     """The fields of `dsg_node.observation.GraphObservation` that the policy reads."""
 
-    features: np.ndarray  # float32[N, 10], action nodes first
+    features: np.ndarray  # float32[N, F] (10 by default), action nodes first
     edge_index: np.ndarray  # int64[2, E], row 0 source j, row 1 target i
     edge_weight: np.ndarray  # float32[E]
     num_action_nodes: int

@@ -102,13 +102,28 @@ class GcnInference:
         """Logits float32[B, num_actions] and values float32[B] of the observations."""
         return self.forward(self.collate(obs_list))
 
-    def forward(self, batch: GraphBatch) -> tuple[np.ndarray, np.ndarray]:
-        """Logits float32[B, num_actions] and values float32[B] of a collated batch."""
+    def forward(
+        self, batch: GraphBatch, privileged: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Logits float32[B, num_actions] and values float32[B] of a collated batch; an
+        asymmetric critic (`ModelConfig.critic_privileged`) reads `privileged`
+        float32[B, critic_privileged] (None: zeros, as `GraphPolicy.value_head`)."""
         hidden = self._readout(batch)
         for w, bias in self._mlp:
             hidden = _relu(hidden @ w + bias)
         logits = hidden @ self._actor[0] + self._actor[1]
-        values = (hidden @ self._critic[0] + self._critic[1]).reshape(-1)
+        k = self.config.critic_privileged
+        critic_in = hidden
+        if k:  # the critic's extra columns, in the order torch concatenates them
+            if privileged is None:
+                privileged = np.zeros((hidden.shape[0], k), np.float32)
+            elif privileged.shape != (hidden.shape[0], k):
+                raise ValueError(
+                    f"forward: privileged inputs of shape {privileged.shape}, "
+                    f"expected ({hidden.shape[0]}, {k})"
+                )
+            critic_in = np.concatenate([hidden, privileged.astype(np.float32)], axis=1)
+        values = (critic_in @ self._critic[0] + self._critic[1]).reshape(-1)
         return logits, values
 
     # ---- the backbone, as GraphPolicy.readout computes it --------------------------------

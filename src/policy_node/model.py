@@ -39,7 +39,8 @@ class ModelConfig:
     """Shape of the GNN policy (defaults: the paper's network)."""
 
     in_features: int = 10
-    """Node feature width of the graph observation (docs/interfaces.md)."""
+    """Node feature width of the graph observation, `num_features(observation)`: 10, plus
+    the optional columns (frontier, room memory), which enter unscaled after the rest."""
     gcn_channels: int = 64
     """Channels of each GCN layer (paper: 64)."""
     gcn_layers: int = 3
@@ -53,6 +54,15 @@ class ModelConfig:
     """Readout MLP widths (paper: two layers of 512)."""
     num_actions: int = 3
     """Discrete actions: forward, turn left, turn right (dsgnav.actions)."""
+    critic_privileged: int = 0
+    """Asymmetric critic: how many privileged inputs the critic head (only) reads beside
+    the backbone's output, its linear layer widened by as many columns; 0 (the paper's,
+    the default) reads none. Training sets it to the training environment's vector
+    (`dsgnav_lab.privileged.PRIVILEGED_SIZE`, 6: ground truth such as the uncovered target
+    floor near the robot and the share of steps left). A width, not a flag, so that a
+    checkpoint records its critic's shape, and the deployed policy needs no knowledge of
+    the vector: the actor and its observation do not change, acting never reads the
+    critic, and a value asked without the inputs (evaluation) reads zeros in their place."""
     class_encoding: Literal["raw", "onehot"] = "raw"
     """How the semantic class feature enters the first GCN layer: `raw`, the class id as
     one scalar (the paper's feature vector as it is), or `onehot`, one input per
@@ -71,6 +81,8 @@ class ModelConfig:
             raise ValueError("readout action_nodes needs num_action_nodes >= 1")
         if self.gcn_layers < 1 or self.gcn_channels < 1:
             raise ValueError("gcn_layers and gcn_channels must be >= 1")
+        if not 0 <= self.critic_privileged <= 1024:
+            raise ValueError(f"critic_privileged: {self.critic_privileged} is not in [0, 1024]")
         if self.class_encoding not in ("raw", "onehot"):
             raise ValueError(f"class_encoding: {self.class_encoding!r} is not raw or onehot")
         if self.feature_scaling not in ("none", "unit"):
@@ -138,7 +150,9 @@ class GraphPolicy(nn.Module):
             readout_in = w
         self.readout_mlp = nn.Sequential(*mlp)
         self.actor = layer_init(nn.Linear(readout_in, cfg.num_actions), std=0.01)
-        self.critic = layer_init(nn.Linear(readout_in, 1), std=1.0)
+        # the asymmetric critic's privileged inputs enter as extra columns of the same
+        # linear head (none by default: the paper's critic, parameter for parameter)
+        self.critic = layer_init(nn.Linear(readout_in + cfg.critic_privileged, 1), std=1.0)
 
     # ---- backbone -----------------------------------------------------------------------
 
@@ -213,22 +227,56 @@ class GraphPolicy(nn.Module):
 
     # ---- CleanRL agent API --------------------------------------------------------------
 
-    def get_value(self, x: GraphBatch) -> torch.Tensor:
-        return self.critic(self.hidden(x))
+    def get_value(self, x: GraphBatch, privileged: torch.Tensor | None = None) -> torch.Tensor:
+        return self.value_head(self.hidden(x), privileged)
 
     def get_action_and_value(
-        self, x: GraphBatch, action: torch.Tensor | None = None, sample: Sampler | None = None
+        self,
+        x: GraphBatch,
+        action: torch.Tensor | None = None,
+        sample: Sampler | None = None,
+        privileged: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Sample (or score) actions: (action, log_prob, entropy, value[B, 1])."""
-        return self.heads(self.hidden(x), action, sample)
+        """Sample (or score) actions: (action, log_prob, entropy, value[B, 1]);
+        `privileged` float[B, critic_privileged] reaches the value only."""
+        return self.heads(self.hidden(x), action, sample, privileged)
 
     def heads(
         self,
         hidden: torch.Tensor,
         action: torch.Tensor | None = None,
         sample: Sampler | None = None,
+        privileged: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        return actor_critic_heads(self.actor, self.critic, hidden, action, sample)
+        if not self.config.critic_privileged:
+            return actor_critic_heads(self.actor, self.critic, hidden, action, sample)
+        return actor_critic_heads(
+            self.actor, lambda h: self.value_head(h, privileged), hidden, action, sample
+        )
+
+    @property
+    def privileged_size(self) -> int:
+        """Width of the privileged vector the critic reads (0: none; the collector asks
+        the environment for it when > 0)."""
+        return self.config.critic_privileged
+
+    def value_head(
+        self, hidden: torch.Tensor, privileged: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """V float[B, 1] from the backbone output and, for an asymmetric critic, the
+        privileged inputs float[B, critic_privileged] (None: zeros, e.g. where no
+        environment computes them: behaviour cloning, evaluation)."""
+        k = self.config.critic_privileged
+        if not k:
+            return self.critic(hidden)
+        if privileged is None:
+            privileged = hidden.new_zeros(hidden.shape[0], k)
+        elif privileged.shape != (hidden.shape[0], k):
+            raise ValueError(
+                f"value_head: privileged inputs of shape {tuple(privileged.shape)}, "
+                f"expected ({hidden.shape[0]}, {k})"
+            )
+        return self.critic(torch.cat([hidden, privileged.to(hidden.dtype)], dim=1))
 
     def logits(self, x: GraphBatch) -> torch.Tensor:
         """Action logits float[B, num_actions] (greedy evaluation, inference node)."""

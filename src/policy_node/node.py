@@ -57,6 +57,10 @@ STRUCTURAL_FIELDS = (
     "no_memory",
     "no_occlusion_check",
     "no_action_layer",
+    "reveal_neighbours",
+    "frontier_feature",
+    "room_memory",
+    "room_links",
 )
 
 
@@ -130,6 +134,8 @@ class PolicyNode(Node):
         self.rng = policy_rng(self.cfg.seed)
         self.answered: set[tuple[int, int]] = set()
         self.visual = spec.visual
+        self.graph_sensors = spec.graph_sensors  # images read with the graph (frontier)
+        self.by_frames = bool(self.visual or self.graph_sensors)  # matched by stamp
         q = topics.qos
         # publishers and subscriptions counted for `dsgnav bench loop` (the relay's
         # transport is checked against these counts; the publisher itself when not timed)
@@ -147,9 +153,9 @@ class PolicyNode(Node):
         self._twist_timer = None
         # raw: the per-step observation and status are read from their CDR bytes
         # (`graph_observation`, `episode_status`), never built as Python messages
-        if self.visual:
+        if self.by_frames:
             self._subscribe_images(q)
-        else:
+        if not self.visual:
             self.create_subscription(
                 GraphObservation,
                 topics.GRAPH_OBSERVATION.name,
@@ -173,7 +179,8 @@ class PolicyNode(Node):
         self.get_logger().info(f"policy {self.cfg.policy} ready")
 
     def _subscribe_images(self, q) -> None:
-        """Image policy: odometry and the sensor images of its input, matched by stamp."""
+        """Odometry and the sensor images a policy reads (an image policy's input, or the
+        images read with the graph observation: then the graph too), matched by stamp."""
         from nav_msgs.msg import Odometry
         from sensor_msgs.msg import Image
 
@@ -183,11 +190,11 @@ class PolicyNode(Node):
 
         if not self.cfg.wait_for_status:
             raise ParameterError(
-                f"policy {self.cfg.policy} is an image policy: it steps with the simulator's "
-                "episode/status (wait_for_status:=true)"
+                f"policy {self.cfg.policy} reads the simulator's images: it steps with the "
+                "simulator's episode/status (wait_for_status:=true)"
             )
-        sensors = SENSORS[self.visual]
-        self.frames = FrameSync(sensors)
+        sensors = SENSORS[self.visual] if self.visual else self.graph_sensors
+        self.frames = FrameSync(tuple(sensors) if self.visual else ("graph", *sensors))
 
         def on_odom(msg: Any) -> None:
             stamp, x, y, yaw = self.conv.odometry_pose(msg)
@@ -209,17 +216,21 @@ class PolicyNode(Node):
 
     def drain_frames(self) -> None:
         from policy_node.atarinet import pack_observation
+        from policy_node.frames import SensedGraph
 
         for f in self.frames.drain(lambda ep: ep in self.seeds):
-            images = {k: v for k, v in f.frames.items() if k != "pose"}
-            obs = pack_observation(self.visual, images, f.frames["pose"])
+            images = {k: v for k, v in f.frames.items() if k not in ("pose", "graph")}
+            if self.visual:
+                obs = pack_observation(self.visual, images, f.frames["pose"])
+            else:
+                obs = SensedGraph(f.frames["graph"], images, f.frames["pose"])
             self.decide_step(f.episode_id, f.step, f.collided, f.stamp_ns, obs)
 
     # ---- inputs -------------------------------------------------------------------------
 
     def on_info(self, msg: Any) -> None:
         self.seeds[int(msg.episode_id)] = int(msg.seed)
-        if self.visual:
+        if self.by_frames:
             self.drain_frames()
         else:
             self.drain()
@@ -227,7 +238,7 @@ class PolicyNode(Node):
     def on_status(self, msg: Any) -> None:
         """An EpisodeStatus, or its CDR bytes (what the raw subscription hands over)."""
         s = self.episode_status(msg)
-        if self.visual:
+        if self.by_frames:
             self.frames.add_status(s.stamp_ns, s.episode_id, s.step, s.collision, s.done)
             self.drain_frames()
             return
@@ -238,6 +249,10 @@ class PolicyNode(Node):
         """A GraphObservation, or its CDR bytes (what the raw subscription hands over)."""
         with steptime.phase("convert"):
             stamp, ep, obs = self.conv.graph_observation(msg)
+        if self.by_frames:  # the graph is one of the step's frames
+            self.frames.add_frame(stamp, "graph", obs)
+            self.drain_frames()
+            return
         self.pending.append((ep, obs.step, stamp, obs))
         self.drain()
 

@@ -22,6 +22,7 @@ from dsg_node.observation import ObservationConfig
 from policy_node.atarinet import AtariNetGRUPolicy
 from policy_node.baselines import BumpPolicy, Policy, RandomPolicy
 from policy_node.explorer import ExplorerPolicy
+from policy_node.frontier import FrontierPolicy
 from policy_node.policies import Checkpoint, GnnPolicy, ImagePolicy, load_checkpoint
 
 
@@ -38,11 +39,19 @@ class PolicyKind(StrEnum):
     """a reference agent that reads the simulator's ground truth: in-process only"""
 
 
-SCRIPTED: dict[str, type] = {"random": RandomPolicy, "bump": BumpPolicy, "explorer": ExplorerPolicy}
+SCRIPTED: dict[str, type] = {
+    "random": RandomPolicy,
+    "bump": BumpPolicy,
+    "explorer": ExplorerPolicy,
+    "frontier": FrontierPolicy,
+}
 """Scripted policies by name: a fresh one per episode slot (they keep per-episode state);
 a class's `observation_config`, where it has one, is the graph observation it needs."""
 PRIVILEGED = ("oracle", "sweeper")
 """Privileged reference agents by name (`dsgnav_lab.reference` implements them)."""
+CLASSICAL = ("frontier",)
+"""Scripted policies that are classical reference planners (a robot could run them): every
+table names them so, beside the privileged agents."""
 
 
 class PolicySpecError(ValueError):
@@ -67,6 +76,15 @@ def named_kind(text: str) -> PolicyKind | None:
 def is_privileged(text: str) -> bool:
     """Whether `text` names a privileged reference agent (a row, a report: labelled so)."""
     return named_kind(text) is PolicyKind.PRIVILEGED
+
+
+def policy_tag(text: str) -> str:
+    """What a table says beside a policy's name: `privileged` (reads the simulator's ground
+    truth), `classical, non-privileged` (a reference planner on what the robot observed),
+    "" for the rest."""
+    if is_privileged(text):
+        return "privileged"
+    return "classical, non-privileged" if text in CLASSICAL else ""
 
 
 @dataclass(frozen=True)
@@ -97,6 +115,23 @@ class PolicySpec:
         if self.kind is PolicyKind.IMAGE:
             return str(self.checkpoint.model.config.inputs)
         return ""
+
+    @property
+    def graph_sensors(self) -> tuple[str, ...]:
+        """The sensor images a scripted policy reads with its graph observation (the
+        frontier planner's `esdf_crop`: it gets a `policy_node.frames.SensedGraph`)."""
+        if self.kind is PolicyKind.SCRIPTED:
+            return tuple(getattr(SCRIPTED[self.text], "sensors", ()))
+        return ()
+
+    @property
+    def sensors(self) -> tuple[str, ...]:
+        """Every sensor image the policy reads: an image policy's input or the above."""
+        if self.kind is PolicyKind.IMAGE:
+            from policy_node.atarinet import SENSORS
+
+            return tuple(SENSORS[self.visual])
+        return self.graph_sensors
 
     @property
     def generator(self) -> int | None:

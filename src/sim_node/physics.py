@@ -208,6 +208,34 @@ def cover_disc(cells, ox, oy, res, x, y, radius, px, py):
 
 
 @njit(cache=True)
+def count_uncovered(cells, ox, oy, res, x, y, radius):
+    """How many CELL_TARGET_FLOOR cells not yet CELL_COVERED have their centre within
+    `radius` of (x, y), by `cover_disc`'s test (so within the collection radius it is 0
+    after a step). Ground truth for training only (an asymmetric critic's input)."""
+    h, w = cells.shape
+    inv = 1.0 / res
+    r2 = radius * radius
+    r0 = max(0, int(math.floor((y - radius - oy) * inv - 0.5)) - 1)
+    r1 = min(h - 1, int(math.floor((y + radius - oy) * inv - 0.5)) + 1)
+    mask = CELL_TARGET_FLOOR | CELL_COVERED
+    n = 0
+    for r in range(r0, r1 + 1):
+        dy = oy + (r + 0.5) * res - y
+        dy2 = dy * dy
+        if dy2 > r2:
+            continue
+        s = math.sqrt(r2 - dy2)
+        lo = max(0, int(math.floor((x - s - ox) * inv - 0.5)) - 1)
+        hi = min(w - 1, int(math.floor((x + s - ox) * inv - 0.5)) + 2)
+        for c in range(lo, hi + 1):
+            if cells[r, c] & mask == CELL_TARGET_FLOOR:
+                dx = ox + (c + 0.5) * res - x
+                if dx * dx + dy2 <= r2:
+                    n += 1
+    return n
+
+
+@njit(cache=True)
 def sim_step(
     esdf,
     ox,

@@ -386,6 +386,15 @@ class OfficeSim:
         radius of the robot so far (`EpisodeMetrics.target_floor_covered_m2`)."""
         return (self._cells & physics.CELL_COVERED) != 0
 
+    def uncovered_target_floor_m2(self, radius_m: float) -> float:
+        """Target floor within `radius_m` of the robot not yet covered, m^2 (ground truth:
+        a training critic's privileged input, `dsgnav_lab.privileged`, never an observation)."""
+        s, st = self.scene, self._state
+        n = physics.count_uncovered(
+            self._cells, s.origin[0], s.origin[1], s.resolution, st[S_X], st[S_Y], radius_m
+        )
+        return n * s.resolution * s.resolution
+
     @property
     def metrics(self) -> EpisodeMetrics:
         st, sc = self._state.tolist(), self._scene  # one conversion, not one per field

@@ -124,6 +124,11 @@ def _policy_launch(
             f"--policy {args.policy}: an image policy ({policy.visual}) reads the simulator's "
             "images, not a scene graph: run it without --dsg-source"
         )
+    if need_graph and policy.graph_sensors:
+        raise CliError(
+            f"--policy {args.policy} reads the simulator's {', '.join(policy.graph_sensors)} "
+            "with the scene graph: run it without --dsg-source"
+        )
     overrides = observation_overrides(args)
     return {
         "policy": policy,

@@ -6,6 +6,7 @@ done.json says where they came from."""
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from datetime import UTC, datetime
@@ -258,6 +259,15 @@ def _needs_checkpoint(p: Plan, train: Job) -> bool:
     )
 
 
+@functools.lru_cache(maxsize=4096)
+def _exported_config(path: str, mtime_ns: int) -> dict[str, Any]:
+    """The keyed config of an exported train_config.yaml, read once per file version: an
+    adoption compares every job with every exported folder (jobs x folders reads)."""
+    from dsgnav_lab.train_config import TrainConfig
+
+    return keyed_train_config(to_dict(load_yaml(TrainConfig, path)))
+
+
 def train_adoption_problems(job: Job, folder: Path, need_checkpoint: bool = False) -> list[str]:
     """Why the training exported in `folder` (a run's `export`: policy.pt, train_config.yaml,
     train_log.csv) is not the finished training `job`: empty when it is. Compared: the
@@ -274,17 +284,18 @@ def train_adoption_problems(job: Job, folder: Path, need_checkpoint: bool = Fals
     mine = job.inputs["train_config"]
     problems = []
     try:
-        cfg = keyed_train_config(to_dict(load_yaml(TrainConfig, folder / "train_config.yaml")))
+        f = folder / "train_config.yaml"
+        cfg = _exported_config(str(f), f.stat().st_mtime_ns)
     except ConfigError as e:
         return [f"train_config.yaml: {e}"]
-    if cfg != mine:
-        problems.append(f"train_config.yaml: {describe_changes(cfg, mine)}")
+    if cfg != mine:  # another training: nothing more to read (jobs x folders are tried)
+        return [f"train_config.yaml: {describe_changes(cfg, mine)}"]
     try:
         ck = load_checkpoint(folder / "policy.pt")
         recorded = keyed_train_config(to_dict(from_dict(TrainConfig, ck.raw["train_config"])))
     except (CheckpointError, ConfigError, KeyError, TypeError) as e:
         return [*problems, f"policy.pt: no training config recorded ({e})"]
-    if recorded != mine and cfg == mine:
+    if recorded != mine:
         problems.append(
             f"policy.pt was trained from another config: {describe_changes(recorded, mine)}"
         )

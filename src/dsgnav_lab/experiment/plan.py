@@ -78,6 +78,15 @@ NEUTRAL_FIELDS: dict[str, Any] = {
     # the image network (issue 13): a graph run does not use it, so only its defaults
     # are neutral (a changed image network is a new key even for a graph run)
     "visuomotor": json.loads(json.dumps(to_dict(VisuomotorConfig()))),
+    # the learner's round 2 (issue 27): each off = the observation and training before it
+    "env.coverage_reward": 0.0,
+    "env.graph_sensors": [],
+    "model.critic_privileged": 0,
+    "env.observation.reveal_neighbours": False,
+    "env.observation.frontier_feature": False,
+    "env.observation.room_memory": False,
+    "env.observation.room_links": False,
+    "dagger": {"rounds": 0, "episodes_per_round": 8, "expert_decay": 0.5},
 }
 """TrainConfig fields added after results were cached, with the value that does what the
 code did before the field existed: a config holding that value is keyed as if the field

@@ -17,7 +17,7 @@ from dsgnav.files import read_json, write_bytes_atomic, write_json_atomic
 from dsgnav_lab import stats
 from dsgnav_lab.experiment.plan import Job, Plan, Row
 from dsgnav_lab.experiment.state import duration, file_commit
-from policy_node.spec import is_privileged
+from policy_node.spec import is_privileged, policy_tag
 
 DIAGNOSTICS_NOTE = (
     "Diagnostics (`sim_node.metrics`): *target floor covered* is the share of the target "
@@ -119,9 +119,10 @@ def _adopted_commit(job: Job, done: dict[str, Any]) -> str:
 
 
 def row_name(r: dict[str, Any]) -> str:
-    """A privileged row's label says so, once (a spec's label may say it already)."""
-    if r["privileged"] and "privileged" not in r["label"]:
-        return f"{r['label']} (privileged)"
+    """A privileged or classical row's label says so, once (a spec's label may say it)."""
+    tag = "privileged" if r["privileged"] else policy_tag(r.get("policy", ""))
+    if tag and tag not in r["label"]:
+        return f"{r['label']} ({tag})"
     return r["label"]
 
 
