@@ -529,13 +529,14 @@ def test_unknown_spec_name_lists_the_known(capsys, monkeypatch) -> None:
 def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
     monkeypatch.chdir(REPO)
     specs = (
-        ("baselines", 7),
+        ("baselines", 8),
         ("calibration", 24),
         ("study", 26),
         ("noise", 10),
-        ("ablations", 35),
-        ("table1", 24),
+        ("ablations", 36),
+        ("table1", 25),
         ("study_collision", 5),
+        ("learner2", 49),
     )
     for name, jobs in specs:
         assert main(["experiment", name, "--runs", str(tmp_path), "--dry-run"]) == 0
@@ -567,8 +568,8 @@ def test_evaluations_run_as_soon_as_their_trainings_are_done(tmp_path: Path, mon
     jobs = plan("ablations", tmp_path).jobs
     order = [f"{j.kind} {j.name}" for j in results_first(jobs)]
     assert sorted(order) == sorted(f"{j.kind} {j.name}" for j in jobs)
-    assert order[:2] == ["eval explorer", "eval sweeper"]  # need no training
-    assert order[2:8] == [
+    assert order[:3] == ["eval explorer", "eval frontier", "eval sweeper"]  # no training
+    assert order[3:9] == [
         "train proposed-seed0",
         "eval proposed-seed0",
         "eval proposed_val-seed0",
@@ -863,3 +864,29 @@ def test_a_run_without_the_action_layer_is_estimated_as_unpruned(tmp_path: Path)
     rates["train:gcn_unpruned"] = {"units": 1000, "cpu_s": 4.0}
     (tmp_path / experiment.THROUGHPUT).write_text(json.dumps(rates))
     assert experiment.cost_per_unit(tmp_path, "train:gcn_unpruned") == (0.004, True)
+
+
+def test_a_partial_page_shows_the_rows_done_and_names_the_rest(made: dict, tmp_path: Path) -> None:
+    """`--partial`: a run `c` and a row of it not trained yet, a row `explorer` not
+    evaluated: the page holds the done rows (with the replayed path table), names the
+    others, keeps the orderings and curves of done rows only, and runs nothing."""
+    run_c = "  c:\n    overrides: {<<: *small}\n    seeds: [5]\n"
+    rows = (
+        "  - {name: c, policy: c, scenes: [office-5], episodes: 2}\n"
+        "  - {name: explorer, policy: explorer, scenes: [office-5], episodes: 1}\n"
+    )
+    text = SPEC.replace("evals:\n", run_c + "evals:\n" + rows, 1)
+    text = text.replace("table:\n", "table:\n  paths: true\n", 1)
+    text = text.replace("runs: [a, b], out", "runs: [a, b, c], out")
+    spec = write_spec(tmp_path / "spec", text)
+    shutil.copytree(made["runs"], tmp_path / "runs")
+    results = tmp_path / "results"
+    args = ["experiment", str(spec), "--runs", str(tmp_path / "runs"), "--results", str(results)]
+    assert main([*args, "--partial"]) == 0
+    page = (results / "tiny.md").read_text()
+    data = json.loads((results / "tiny.json").read_text())
+    assert [r["name"] for r in data["rows"]] == ["a", "b", "random", "random_noisy"]
+    assert data["not_done"] == ["c", "explorer"] and "2 rows are not done yet" in page
+    assert "| First step in a target room |" in page and "Where the episodes went" in page
+    assert len(data["orderings"]) == 2 and (results / "tiny_curves.png").is_file()
+    assert not list((tmp_path / "runs").glob("c-seed5-*/checkpoint.pt"))  # nothing ran

@@ -70,6 +70,12 @@ def register(root: Any) -> None:
         "--dry-run", action="store_true", help="list the jobs, their states and cost; run nothing"
     )
     p.add_argument(
+        "--partial",
+        action="store_true",
+        help="write the page of the rows that are done, naming the others; run nothing (a "
+        "study that finishes across sessions)",
+    )
+    p.add_argument(
         "--jobs",
         type=positive_int,
         default=1,
@@ -150,6 +156,15 @@ def _experiment_in_root(args: argparse.Namespace) -> int:
             print(line, file=sys.stderr)
     if args.dry_run:
         print(experiment.dry_run(plan, args.jobs, adoptable))
+        return 0
+    if args.partial:  # the page of what is done; nothing runs
+        from dsgnav_lab.experiment.report import partial_plan
+
+        done, missing = partial_plan(plan)
+        if not done.rows:
+            raise CliError(f"--partial: no row of {args.name} is done yet")
+        md, js = experiment.render(done, args.results, missing)
+        print(f"wrote {md} and {js} ({len(missing)} rows not done yet)")
         return 0
     for path in experiment.export(plan):  # done before, e.g. adopted just now
         print(f"experiment: exported {path}", file=sys.stderr)

@@ -15,6 +15,7 @@ import numpy as np
 from dsgnav.config import to_dict
 from dsgnav.files import read_json, write_bytes_atomic, write_json_atomic
 from dsgnav_lab import stats
+from dsgnav_lab.episode_paths import PATHS, report_paths
 from dsgnav_lab.experiment.plan import Job, Plan, Row
 from dsgnav_lab.experiment.state import duration, file_commit
 from policy_node.spec import is_privileged, policy_tag
@@ -28,10 +29,22 @@ DIAGNOSTICS_NOTE = (
 )
 
 
+PATHS_NOTE = (
+    "Where the episodes went (`dsgnav_lab.episode_paths`, each episode replayed through the "
+    "simulator from its recorded actions): the steps before the robot first stood in a "
+    "target room (the episode's length when it never did), the share of episodes that never "
+    "did, the steps in hallways and in distractor rooms, *confined* steps (the last 40 poses "
+    "within 1 m of their centroid) and the forward moves that ended in a 1 m cell visited "
+    "before."
+)
+
+
 def _seed_means(report: dict[str, Any], keys: list[str]) -> dict[str, Any]:
     return {
         "overall": report["overall"],
-        "scenes": {s: {k: v[k]["mean"] for k in keys} for s, v in report["scenes"].items()},
+        "scenes": {  # per scene: the report's own measures (the path measures: overall only)
+            s: {k: v[k]["mean"] for k in keys if k in v} for s, v in report["scenes"].items()
+        },
     }
 
 
@@ -39,11 +52,15 @@ def row_result(p: Plan, row: Row) -> dict[str, Any]:
     """A row of NAME.json: per-seed numbers, the mean over seeds with min/max/SD, and how
     it was made (commands, training steps, seeds, wall time, commits)."""
     keys = [*stats.METRICS, *stats.DIAGNOSTICS]
+    if p.spec.table.paths:
+        keys += list(PATHS)
     per_seed, jobs = {}, list(row.trains.values()) + list(row.evals.values())
     for seed, job in row.evals.items():
-        per_seed["-" if seed is None else str(seed)] = _seed_means(
-            json.loads((job.dir / "eval.json").read_text()), keys
-        )
+        report = json.loads((job.dir / "eval.json").read_text())
+        if p.spec.table.paths:  # where the episodes went, replayed once per evaluation
+            paths = report_paths(report, job.dir / "paths.json")
+            report["overall"] = {**report["overall"], **stats.summarize(paths, list(PATHS))}
+        per_seed["-" if seed is None else str(seed)] = _seed_means(report, keys)
     means = {k: [s["overall"][k]["mean"] for s in per_seed.values()] for k in keys}
     done = [read_json(j.dir / "done.json") or {} for j in jobs]
     e = row.spec
@@ -151,7 +168,7 @@ def _paper_cell(v: float | list[float] | None, k: str) -> str:
 def metrics_table(rows: list[dict[str, Any]], keys: list[str], paper: dict[str, Any]) -> str:
     """Markdown, one row per evaluation row (and the paper's row under it where given)."""
     lines = [
-        "| Method | " + " | ".join(stats.HEADERS[k] for k in keys) + " |",
+        "| Method | " + " | ".join({**stats.HEADERS, **PATHS}[k] for k in keys) + " |",
         "|---|" + "---|" * len(keys),
     ]
     for r in rows:
@@ -294,14 +311,56 @@ def _training_runs(p: Plan) -> list[dict[str, Any]]:
     return out
 
 
-def render(p: Plan, results_dir: str | Path = "docs/results") -> tuple[Path, Path]:
-    """docs/results/NAME.md, NAME.json and the figures, from the cached jobs (all done);
-    each file written atomically."""
+def partial_plan(p: Plan) -> tuple[Plan, list[str]]:
+    """The plan cut to the rows whose every job is done (their trainings with them, the
+    orderings and curves of those rows only), and the names of the rows left out: a
+    page of a study that finishes across sessions, before it has."""
+    from dataclasses import replace
+
+    from dsgnav_lab.experiment.state import job_state
+
+    def done(jobs: list[Job]) -> bool:
+        return all(job_state(j, p.name).done for j in jobs)
+
+    rows = [r for r in p.rows if done([*r.trains.values(), *r.evals.values()])]
+    names = {r.spec.name for r in rows}
+    trains = {k: j for k, j in p.trains.items() if done([j])}
+    table = replace(
+        p.spec.table,
+        orderings=[o for o in p.spec.table.orderings if {o.higher, o.lower} <= names],
+    )
+    figures = []
+    for f in p.spec.figures:
+        if f.kind == "curves":
+            runs = [r for r in f.runs if all((r, s) in trains for s in p.spec.runs[r].seeds)]
+            if runs:
+                figures.append(replace(f, runs=runs))
+        elif set(getattr(f, "rows", [])) <= names:
+            figures.append(f)
+    spec = replace(p.spec, table=table, figures=figures)
+    missing = [r.spec.name for r in p.rows if r.spec.name not in names]
+    return replace(p, spec=spec, rows=rows, trains=trains), missing
+
+
+def render(
+    p: Plan, results_dir: str | Path = "docs/results", missing: list[str] | None = None
+) -> tuple[Path, Path]:
+    """docs/results/NAME.md, NAME.json and the figures, from the cached jobs (all done:
+    `missing`, the rows `partial_plan` left out, are named on the page); each file
+    written atomically."""
     results_dir = Path(results_dir)
     results_dir.mkdir(parents=True, exist_ok=True)
     spec = p.spec
     rows = [row_result(p, r) for r in p.rows]
-    parts = _head(p, rows) + _tables(p, rows)
+    parts = _head(p, rows)
+    if missing:
+        parts += [
+            f"**Partial page** (`dsgnav experiment {p.name} --partial`): "
+            f"{len(missing)} rows are not done yet and left out: {', '.join(missing)}. "
+            f"`dsgnav experiment {p.name}` finishes them.",
+            "",
+        ]
+    parts += _tables(p, rows)
     orderings = ordering_results(p, rows)
     if orderings:
         parts += orderings_table(orderings, rows)
@@ -320,6 +379,7 @@ def render(p: Plan, results_dir: str | Path = "docs/results") -> tuple[Path, Pat
             "rows": rows,
             "trainings": trainings,
             **({"orderings": orderings} if orderings else {}),
+            **({"not_done": missing} if missing else {}),
         },
     )
     return md, js
@@ -360,6 +420,8 @@ def _tables(p: Plan, rows: list[dict[str, Any]]) -> list[str]:
         tables = [(spec.table.columns, "")]
         if spec.table.diagnostics:
             tables.append((list(stats.DIAGNOSTICS), "Diagnostics (the task's difficulty)"))
+        if spec.table.paths:
+            tables.append((list(PATHS), "Where the episodes went (replayed)"))
         for keys, title in tables:
             if title:
                 parts += [f"### {title}", ""]
@@ -377,6 +439,8 @@ def _tables(p: Plan, rows: list[dict[str, Any]]) -> list[str]:
         ]
         if spec.table.diagnostics:
             parts += [DIAGNOSTICS_NOTE, ""]
+        if spec.table.paths:
+            parts += [PATHS_NOTE, ""]
     if spec.table.note:
         parts += [spec.table.note.strip(), ""]
     return parts

@@ -129,6 +129,9 @@ class TableSpec:
     """measures of the metrics table (dsgnav_lab.stats.METRICS / DIAGNOSTICS names)"""
     diagnostics: bool = False
     """metrics table: add the table of the task-difficulty diagnostics"""
+    paths: bool = False
+    """metrics table: add the table of where the episodes went (`dsgnav_lab.episode_paths`,
+    each evaluation's episodes replayed once)"""
     floor: bool = False
     """calibration table: add the floor tables of the evaluated scenes"""
     paper: dict[str, dict[str, float | list[float]]] = field(default_factory=dict)
