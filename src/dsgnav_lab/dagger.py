@@ -73,7 +73,9 @@ def gather_round(
     """Run `episodes` episodes, each step driven by the expert with probability
     `expert_fraction`, else by the student; label every step with the expert's action
     on it (the student's observation as the sample). Returns the steps run."""
-    expert_cfg = FrontierPolicy.observation_config
+    # the expert sees the student's DSG (its reveal, noise and switches), unpruned as the
+    # frontier planner reads it, as `dsgnav eval --policy frontier` with the same overrides
+    expert_cfg = replace(env.config.observation, prune=False)
     sensors = FrontierPolicy.sensors
     builder = ObservationBuilder(expert_cfg)
     hops = env.config.observation.hops

@@ -38,7 +38,9 @@ PATHS: dict[str, str] = {
 """The path measures, in table order, with their headers. `first_target_room_step`: the
 steps taken before the robot first stood in a target room (0: it started in one; the
 episode's length when it never did); confined: a step whose last 40 poses all lie within
-1 m of their centroid; revisits: forward moves ending in a 1 m cell visited before."""
+1 m of their centroid; revisits: forward moves ending in a 1 m cell visited before (a 0.5
+m move often ends in the cell it started in, so a straight sweep over new floor scores
+about 50%: compare agents, the privileged sweeper's is about 51%)."""
 
 
 class ReplayMismatch(ValueError):
@@ -91,9 +93,15 @@ def replay_episode(sim: Any, scene: str, seed: int, actions: Sequence[int]) -> d
 def report_paths(report: dict[str, Any], cache: Path | None = None) -> list[dict[str, float]]:
     """The `PATHS` of every episode of a `dsgnav eval --json` report (kept in `cache`, a
     JSON file, once computed); `ReplayMismatch` when a replay finds other targets."""
+    key = {
+        "episodes": len(report["episodes"]),
+        "actions_digest": report["settings"].get("actions_digest"),
+        "generator": report["settings"]["generator"],
+        "measures": list(PATHS),
+    }
     if cache is not None:
         kept = read_json(cache)
-        if kept and kept.get("episodes") == len(report["episodes"]):
+        if kept and kept.get("key") == key:  # the same report, measured by the same code
             return kept["paths"]
     from sim_node.sim import OfficeSim, SimConfig
 
@@ -109,5 +117,5 @@ def report_paths(report: dict[str, Any], cache: Path | None = None) -> list[dict
             )
         out.append(got)
     if cache is not None:
-        write_json_atomic(cache, {"episodes": len(out), "paths": out})
+        write_json_atomic(cache, {"key": key, "paths": out})
     return out

@@ -274,6 +274,12 @@ def _run_training(
         model = build_model(cfg)  # the GNN, or an image baseline when env.visual is set
         optimizer = make_optimizer(model, cfg.ppo.learning_rate, cfg.ppo.adam_eps)
         start_update, start_step = _start_point(cfg, out, resume, init_checkpoint, model, optimizer)
+        if cfg.dagger.rounds and cfg.env.visual:
+            raise ConfigError(
+                "dagger.rounds: DAgger warms up the GCN policy, env.visual trains an image one"
+            )
+        if cfg.dagger.rounds and init_checkpoint is not None and not resume:
+            print("dsgnav train: note: --init gives the start weights: no DAgger", flush=True)
         if cfg.dagger.rounds and not resume and init_checkpoint is None:
             from dsgnav_lab.dagger import dagger_warm_start
 

@@ -444,6 +444,8 @@ class FrontierPolicy:
             (NO_HORIZON, c.min_gain_m2),
             (NO_HORIZON, 1e-6),
         ):
+            if gmax < least:
+                continue  # no pose can promise that much: the search would find none
             wk.mark += 1
             goal, _ = frontier_search(
                 self.esdf, *self._origin, c.cell_m, x, y, k, self._cos, self._sin,

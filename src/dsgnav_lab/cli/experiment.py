@@ -72,8 +72,8 @@ def register(root: Any) -> None:
     p.add_argument(
         "--partial",
         action="store_true",
-        help="write the page of the rows that are done, naming the others; run nothing (a "
-        "study that finishes across sessions)",
+        help="write the page of the rows that are done, naming the others; train and "
+        "evaluate nothing (a study that finishes across sessions)",
     )
     p.add_argument(
         "--jobs",
@@ -157,6 +157,8 @@ def _experiment_in_root(args: argparse.Namespace) -> int:
     if args.dry_run:
         print(experiment.dry_run(plan, args.jobs, adoptable))
         return 0
+    if args.partial and (args.dry_run or args.ray or args.jobs != 1):
+        raise CliError("--partial writes a page and runs no job: not with --dry-run, --jobs, --ray")
     if args.partial:  # the page of what is done; nothing runs
         from dsgnav_lab.experiment.report import partial_plan
 

@@ -260,9 +260,10 @@ def _needs_checkpoint(p: Plan, train: Job) -> bool:
 
 
 @functools.lru_cache(maxsize=4096)
-def _exported_config(path: str, mtime_ns: int) -> dict[str, Any]:
-    """The keyed config of an exported train_config.yaml, read once per file version: an
-    adoption compares every job with every exported folder (jobs x folders reads)."""
+def _exported_config(path: str, size: int, mtime_ns: int) -> dict[str, Any]:
+    """The keyed config of an exported train_config.yaml, read once per file version (its
+    path, size and mtime): an adoption compares every job with every exported folder
+    (jobs x folders reads). Compared only, never changed."""
     from dsgnav_lab.train_config import TrainConfig
 
     return keyed_train_config(to_dict(load_yaml(TrainConfig, path)))
@@ -285,7 +286,8 @@ def train_adoption_problems(job: Job, folder: Path, need_checkpoint: bool = Fals
     problems = []
     try:
         f = folder / "train_config.yaml"
-        cfg = _exported_config(str(f), f.stat().st_mtime_ns)
+        st = f.stat()
+        cfg = _exported_config(str(f.resolve()), st.st_size, st.st_mtime_ns)
     except ConfigError as e:
         return [f"train_config.yaml: {e}"]
     if cfg != mine:  # another training: nothing more to read (jobs x folders are tried)

@@ -314,7 +314,8 @@ def _training_runs(p: Plan) -> list[dict[str, Any]]:
 def partial_plan(p: Plan) -> tuple[Plan, list[str]]:
     """The plan cut to the rows whose every job is done (their trainings with them, the
     orderings and curves of those rows only), and the names of the rows left out: a
-    page of a study that finishes across sessions, before it has."""
+    page of a study that finishes across sessions, before it has. Nothing is trained or
+    evaluated (a `paths` table replays the evaluations it shows, once)."""
     from dataclasses import replace
 
     from dsgnav_lab.experiment.state import job_state
@@ -324,7 +325,10 @@ def partial_plan(p: Plan) -> tuple[Plan, list[str]]:
 
     rows = [r for r in p.rows if done([*r.trains.values(), *r.evals.values()])]
     names = {r.spec.name for r in rows}
-    trains = {k: j for k, j in p.trains.items() if done([j])}
+    kept = {(r.spec.policy, s) for r in rows for s in r.trains}  # the rows' trainings
+    curves = {(r, s) for f in p.spec.figures if f.kind == "curves" for r in f.runs
+              for s in p.spec.runs[r].seeds}  # fmt: skip
+    trains = {k: j for k, j in p.trains.items() if (k in kept or k in curves) and done([j])}
     table = replace(
         p.spec.table,
         orderings=[o for o in p.spec.table.orderings if {o.higher, o.lower} <= names],
