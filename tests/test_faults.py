@@ -1182,7 +1182,7 @@ def test_experiment_reads_the_repository_wherever_it_is_run(tmp_path):
     r = dsgnav("experiment", "baselines", "--dry-run", cwd=elsewhere)
     assert r.returncode == 0, r.stderr[-2000:]
     jobs = [ln for ln in r.stdout.splitlines() if ln.startswith("  ") and " eval " in ln]
-    assert len(jobs) == 7 and all(f" {REPO / 'runs' / 'eval'}/" in ln for ln in jobs), r.stdout
+    assert len(jobs) == 8 and all(f" {REPO / 'runs' / 'eval'}/" in ln for ln in jobs), r.stdout
     r = dsgnav("experiment", "baselines", "--dry-run", "--runs", "cache", cwd=elsewhere)
     assert r.returncode == 0, r.stderr[-2000:]
     assert str(elsewhere / "cache" / "eval") in r.stdout

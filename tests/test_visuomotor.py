@@ -109,7 +109,10 @@ def test_one_recurrent_ppo_update_on_the_esdf_baseline() -> None:
     before = [p.detach().clone() for p in agent.parameters()]
     opt = torch.optim.Adam(agent.parameters(), lr=1e-3)
     stats = ppo_update(agent, opt, buf, cfg, collate_visual, np.random.default_rng(0))
-    assert np.isfinite(list(stats.values())).all()
+    # every loss is finite (an explained variance per room type is NaN where a batch of
+    # 32 steps holds fewer than two steps of that room type)
+    losses = {k: v for k, v in stats.items() if "explained_variance_" not in k}
+    assert np.isfinite(list(losses.values())).all(), losses
     assert any(not torch.equal(a, b) for a, b in zip(before, agent.parameters(), strict=True))
 
 
