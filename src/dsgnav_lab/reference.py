@@ -33,6 +33,7 @@ import numpy as np
 from numba import njit
 
 from dsgnav.actions import Action
+from policy_node.frontier import disc_sum
 from sim_node.physics import capsule_move
 
 MODE_TARGET, MODE_BEST_GAIN = 0, 1
@@ -190,13 +191,9 @@ def cover_and_lower_gain(covered, target, gain, ox, oy, res, x, y, radius):
 
 
 def disc_gain(target: np.ndarray, res: float, radius: float) -> np.ndarray:
-    """int32 grid: target cells within `radius` of each cell (centre to centre)."""
-    from scipy.signal import fftconvolve
-
-    n = int(math.ceil(radius / res))
-    d = np.arange(-n, n + 1)
-    disc = (d[:, None] ** 2 + d[None, :] ** 2 <= (radius / res) ** 2 + 1e-9).astype(np.float64)
-    return np.rint(fftconvolve(target.astype(np.float64), disc, mode="same")).astype(np.int32)
+    """int32 grid: target cells within `radius` of each cell (centre to centre): the
+    frontier planner's disc sum (`policy_node.frontier.disc_sum`) of the target grid."""
+    return np.rint(disc_sum(target.astype(np.float64), res, radius)).astype(np.int32)
 
 
 class _Workspace:
