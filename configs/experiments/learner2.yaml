@@ -106,9 +106,9 @@ evals:
   - {<<: *val, name: coverage_reward, policy: coverage_reward, label: "coverage reward 0.02 per m^2 (variant)", export: 'models/learner2/{name}/seed{train_seed}/eval_validation.json'}
   - {<<: *val, name: dagger_frontier, policy: dagger_frontier, label: "DAgger from the frontier planner (4 rounds x 8 episodes), then PPO", export: 'models/learner2/{name}/seed{train_seed}/eval_validation.json'}
   - {<<: *val, name: paper_intensity, policy: paper_intensity, label: "the paper's optimisation (128 x 30 epochs, seed 0)", export: 'models/learner2/{name}/seed{train_seed}/eval_validation.json'}
-  - {<<: *val, name: explorer, policy: explorer, label: explorer (scripted baseline)}
-  - {<<: *val, name: frontier, policy: frontier, label: frontier}
-  - {<<: *val, name: sweeper, policy: sweeper, label: sweeper (privileged)}
+  - {<<: *val, name: explorer, policy: explorer, label: explorer (scripted baseline), export: models/learner2/references/explorer_validation.json}
+  - {<<: *val, name: frontier, policy: frontier, label: frontier, export: models/learner2/references/frontier_validation.json}
+  - {<<: *val, name: sweeper, policy: sweeper, label: sweeper (privileged), export: models/learner2/references/sweeper_validation.json}
 
 table:
   kind: metrics
