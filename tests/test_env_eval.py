@@ -245,18 +245,20 @@ def test_committed_v1_model_matches_its_config_and_eval():
     }
 
 
-def test_committed_model_is_the_best_validation_seed_of_its_config():
-    """models/dsgnav_gcn/ holds the training seed of configs/dsgnav_gcn.yaml with the best
-    validation score (not the best test score), with the config, log and reports it was
-    trained and evaluated with; every seed's files lie in seeds/seedN/."""
+@pytest.mark.parametrize("name", ["dsgnav_gcn", "dsgnav_gcn_r1"])
+def test_committed_model_is_the_best_validation_seed_of_its_config(name: str):
+    """models/NAME/ holds the training seed of configs/NAME.yaml with the best validation
+    score (not the best test score), with the config, log and reports it was trained and
+    evaluated with; every seed's files lie in seeds/seedN/ (the new proposed model and
+    round 1's, kept)."""
     from dataclasses import replace
 
     from dsgnav.config import from_dict, load_yaml
     from dsgnav_lab.train_config import TrainConfig
 
     repo = Path(__file__).resolve().parents[1]
-    model = repo / "models/dsgnav_gcn"
-    cfg = load_yaml(TrainConfig, repo / "configs/dsgnav_gcn.yaml")
+    model = repo / "models" / name
+    cfg = load_yaml(TrainConfig, repo / "configs" / f"{name}.yaml")
     val = {}
     for seed_dir in sorted((model / "seeds").iterdir()):
         seed = int(seed_dir.name.removeprefix("seed"))

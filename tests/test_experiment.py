@@ -537,6 +537,8 @@ def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
         ("table1", 25),
         ("study_collision", 5),
         ("learner2", 49),
+        ("learner2_combos", 21),
+        ("learner2_final", 23),
     )
     for name, jobs in specs:
         assert main(["experiment", name, "--runs", str(tmp_path), "--dry-run"]) == 0

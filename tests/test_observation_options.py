@@ -393,11 +393,11 @@ def test_wide_observation_message_round_trip() -> None:
 
 
 def test_a_version_1_checkpoint_runs_unchanged() -> None:
-    """models/dsgnav_gcn (observation version 1): its stored config has none of the new
+    """models/dsgnav_gcn_r1 (observation version 1): its stored config has none of the new
     fields, loads with them off, and reads 10-column observations, torch and fast path."""
     from policy_node.policies import load_checkpoint
 
-    ckpt = load_checkpoint("models/dsgnav_gcn/policy.pt")
+    ckpt = load_checkpoint("models/dsgnav_gcn_r1/policy.pt")
     stored = ckpt.raw["observation_config"]
     new = ("reveal_neighbours", "frontier_feature", "room_memory", "room_links")
     assert not set(new) & set(stored)

@@ -145,7 +145,7 @@ def test_the_vector_env_reports_privileged_inputs_only_when_asked() -> None:
 def test_a_default_graph_policy_has_exactly_the_committed_parameters() -> None:
     """Old checkpoints load: a default config builds the same tensors (names, shapes) as
     the committed policy's, whose config (without `critic_privileged`) reads as 0."""
-    ck = load_checkpoint(REPO / "models" / "dsgnav_gcn" / "policy.pt")
+    ck = load_checkpoint(REPO / "models" / "dsgnav_gcn_r1" / "policy.pt")
     assert "critic_privileged" not in ck.raw["model_config"]
     assert ck.model.config.critic_privileged == 0
     fresh = GraphPolicy(ck.model.config).state_dict()

@@ -1,9 +1,9 @@
 # dsgnav experiment ablations: the paper's Tables 2-3 (ablations) on the calibrated task:
 # the proposed model and its four trained ablations, each 3 training seeds x 2 x 10^6
-# steps from configs/dsgnav_gcn.yaml, evaluated on the test offices (docs/results/ablations.md).
+# steps from configs/dsgnav_gcn_r1.yaml, evaluated on the test offices (docs/results/ablations.md).
 title: Ablations (office-5..7, generator v2)
 description: |
-  The proposed model (configs/dsgnav_gcn.yaml) and the paper's ablations, each trained
+  The proposed model (configs/dsgnav_gcn_r1.yaml) and the paper's ablations, each trained
   with the same budget and seeds: No Hierarchy (object and room nodes removed: places
   only), No Memory (no traversal flag), No Occlusion Check (places revealed through
   walls), No Action Layer (no action nodes: the readout mean-pools over all nodes). Every
@@ -28,33 +28,33 @@ anchors:
 
 runs:
   proposed:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1, 2]
-    export: models/dsgnav_gcn/seeds/seed{seed}
+    export: models/dsgnav_gcn_r1/seeds/seed{seed}
   no_hierarchy:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1, 2]
     export: models/ablations/{run}/seed{seed}
     overrides: {env: {observation: {no_hierarchy: true}}}
   no_memory:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1, 2]
     export: models/ablations/{run}/seed{seed}
     overrides: {env: {observation: {no_memory: true}}}
   no_occlusion_check:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1, 2]
     export: models/ablations/{run}/seed{seed}
     overrides: {env: {observation: {no_occlusion_check: true}}}
   no_action_layer:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1, 2]
     export: models/ablations/{run}/seed{seed}
     overrides: {env: {observation: {no_action_layer: true}}, model: {readout: mean_pool}}
 
 evals:
-  - {<<: *office, name: proposed, policy: proposed, label: Proposed, export: 'models/dsgnav_gcn/seeds/seed{train_seed}/eval_office5-7.json'}
-  - {<<: *val, name: proposed_val, policy: proposed, label: "Proposed, validation offices (selects the committed seed)", export: 'models/dsgnav_gcn/seeds/seed{train_seed}/eval_validation.json'}
+  - {<<: *office, name: proposed, policy: proposed, label: Proposed, export: 'models/dsgnav_gcn_r1/seeds/seed{train_seed}/eval_office5-7.json'}
+  - {<<: *val, name: proposed_val, policy: proposed, label: "Proposed, validation offices (selects the committed seed)", export: 'models/dsgnav_gcn_r1/seeds/seed{train_seed}/eval_validation.json'}
   - {<<: *office, name: no_hierarchy, policy: no_hierarchy, label: No Hierarchy, export: 'models/ablations/{name}/seed{train_seed}/eval_office5-7.json'}
   - {<<: *office, name: no_memory, policy: no_memory, label: No Memory, export: 'models/ablations/{name}/seed{train_seed}/eval_office5-7.json'}
   - {<<: *office, name: no_occlusion_check, policy: no_occlusion_check, label: No Occ. Check, export: 'models/ablations/{name}/seed{train_seed}/eval_office5-7.json'}

@@ -1,12 +1,12 @@
 # dsgnav experiment learner2: the screening study of issue 27 (learner round 2). Each row
-# changes one thing of the proposed model's config (configs/dsgnav_gcn.yaml) at 5 x 10^5
+# changes one thing of the proposed model's config (configs/dsgnav_gcn_r1.yaml) at 5 x 10^5
 # steps, 2 training seeds; today's config at the same budget is the control. Settings are
 # compared on the validation offices gen-3000..gen-3009 only (10 episodes each, episode
 # seed 0), never on office-5..7. Every training and its report are exported to
 # models/learner2/{run}/seed{seed}, so a later session adopts them (`--adopt models/`).
 title: Learner round 2, screening (validation offices gen-3000..3009)
 description: |
-  One change at a time to the proposed model's config (configs/dsgnav_gcn.yaml), each
+  One change at a time to the proposed model's config (configs/dsgnav_gcn_r1.yaml), each
   trained for 5 x 10^5 steps with training seeds 0 and 1 (the paper's 30 x 128
   optimisation: seed 0 only, it costs ~6x the others): the control (today's config at
   the same budget); gamma 0.995 and lambda 0.95 (an advantage horizon of ~70 steps
@@ -33,68 +33,68 @@ anchors:
 
 runs:
   control:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1]
     overrides: {ppo: *budget}
     export: models/learner2/{run}/seed{seed}
   gamma_lambda:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1]
     overrides: {ppo: {total_steps: 500000, gamma: 0.995, gae_lambda: 0.95}}
     export: models/learner2/{run}/seed{seed}
   intensity_4x:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1]
     overrides: {ppo: {total_steps: 500000, minibatch_size: 256}}
     export: models/learner2/{run}/seed{seed}
   gcn_5_layers:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1]
     overrides: {ppo: *budget, model: {gcn_layers: 5}, env: {observation: {hops: 5}}}
     export: models/learner2/{run}/seed{seed}
   dagger_frontier:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1]
     overrides: {ppo: *budget, dagger: {rounds: 4, episodes_per_round: 8}}
     export: models/learner2/{run}/seed{seed}
   reveal_neighbours:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1]
     overrides: {ppo: *budget, env: {observation: {reveal_neighbours: true}}}
     export: models/learner2/{run}/seed{seed}
   frontier_feature:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1]
     overrides: {ppo: *budget, env: {observation: {frontier_feature: true}}, model: {in_features: 11}}
     export: models/learner2/{run}/seed{seed}
   room_memory:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1]
     overrides: {ppo: *budget, env: {observation: {room_memory: true}}, model: {in_features: 12}}
     export: models/learner2/{run}/seed{seed}
   room_links:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1]
     overrides: {ppo: *budget, env: {observation: {room_links: true}}}
     export: models/learner2/{run}/seed{seed}
   asymmetric_critic:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1]
     overrides: {ppo: {total_steps: 500000, bootstrap_truncated: false}, model: {critic_privileged: 6}}
     export: models/learner2/{run}/seed{seed}
   coverage_reward:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1]
     overrides: {ppo: *budget, env: {coverage_reward: 0.02}}
     export: models/learner2/{run}/seed{seed}
   paper_intensity:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0]
     overrides: {ppo: {total_steps: 500000, minibatch_size: 128, update_epochs: 30}}
     export: models/learner2/{run}/seed{seed}
 
 evals:
-  - {<<: *val, name: control, policy: control, label: "control (configs/dsgnav_gcn.yaml)", export: 'models/learner2/{name}/seed{train_seed}/eval_validation.json'}
+  - {<<: *val, name: control, policy: control, label: "control (configs/dsgnav_gcn_r1.yaml)", export: 'models/learner2/{name}/seed{train_seed}/eval_validation.json'}
   - {<<: *val, name: gamma_lambda, policy: gamma_lambda, label: "gamma 0.995, lambda 0.95", export: 'models/learner2/{name}/seed{train_seed}/eval_validation.json'}
   - {<<: *val, name: intensity_4x, policy: intensity_4x, label: "4x minibatch steps (256 x 4 epochs)", export: 'models/learner2/{name}/seed{train_seed}/eval_validation.json'}
   - {<<: *val, name: gcn_5_layers, policy: gcn_5_layers, label: "5 GCN layers", export: 'models/learner2/{name}/seed{train_seed}/eval_validation.json'}

@@ -2,7 +2,7 @@
 # model: trained without noise, noise drawn once per episode, at evaluation only.
 title: Noise studies (office-5..7, generator v2)
 description: |
-  The committed GCN policy (`models/dsgnav_gcn/policy.pt`, trained without observation
+  The committed GCN policy (`models/dsgnav_gcn_r1/policy.pt`, trained without observation
   noise) on the test offices under the paper's observation noise, drawn once per episode
   from the episode seed (dsg_node.observation): node position noise of SD 0.5 .. 2 m,
   semantic label corruption of 20 .. 80% of the object and room labels, and delayed rooms
@@ -10,7 +10,7 @@ description: |
   episodes, episode seed 0, stochastic actions; the same episodes as the clean row.
 
 anchors:
-  office: &office {scenes: [office-5, office-6, office-7], episodes: 50, seed: 0, generator: 2, policy: models/dsgnav_gcn/policy.pt}
+  office: &office {scenes: [office-5, office-6, office-7], episodes: 50, seed: 0, generator: 2, policy: models/dsgnav_gcn_r1/policy.pt}
 
 evals:
   - {<<: *office, name: clean, label: no noise}

@@ -5,10 +5,10 @@ title: Table 1 (office-5..7, generator v2)
 description: |
   The paper's Table 1: the proposed GCN policy and the three visuomotor baselines
   (policy_node.atarinet: AtariNet CNN, linear 512, pose, GRU 256), every method trained for
-  5 x 10^5 environment steps on the proposed model's task (configs/dsgnav_gcn.yaml:
+  5 x 10^5 environment steps on the proposed model's task (configs/dsgnav_gcn_r1.yaml:
   office-1..4 + gen-10000..gen-10999, generator v2). Proposed: 3 training seeds (the mean
   over them [min, max of the per-seed means]); each image baseline: one seed. The committed GCN
-  (models/dsgnav_gcn) is an extra row with its own budget. Every row: office-5..7 x 50
+  (round 1, models/dsgnav_gcn_r1) is an extra row with its own budget. Every row: office-5..7 x 50
   episodes, episode seed 0, stochastic actions.
   Deviations from the paper: 4 SGD epochs per batch instead of 8 (compute); 5 x 10^5
   steps for every method (the paper trained 10^6); our offices, renderer and ESDF crop,
@@ -32,7 +32,7 @@ anchors:
 
 runs:
   proposed:
-    config: configs/dsgnav_gcn.yaml
+    config: configs/dsgnav_gcn_r1.yaml
     seeds: [0, 1, 2]
     overrides: {ppo: {total_steps: 500000}}
     export: models/table1/{run}/seed{seed}
@@ -45,7 +45,7 @@ evals:
   - {<<: *office, name: rgbd_sem, policy: rgbd_sem, label: RGB-D + Sem., export: 'models/baselines/{name}/eval_office5-7.json'}
   - {<<: *office, name: rgb, policy: rgb, label: RGB, export: 'models/baselines/{name}/eval_office5-7.json'}
   - {<<: *office, name: esdf, policy: esdf, label: ESDF, export: 'models/baselines/{name}/eval_office5-7.json'}
-  - {<<: *office, name: gcn_committed, policy: models/dsgnav_gcn/policy.pt, label: "GCN committed (models/dsgnav_gcn: its own budget, 2 x 10^6 steps)"}
+  - {<<: *office, name: gcn_committed, policy: models/dsgnav_gcn_r1/policy.pt, label: "GCN round 1 (models/dsgnav_gcn_r1: its own budget, 2 x 10^6 steps)"}
   - {<<: *office, name: explorer, policy: explorer, label: explorer (scripted)}
   - {<<: *office, name: frontier, policy: frontier, label: frontier, export: models/baselines/frontier/eval_office5-7.json}
   - {<<: *office, name: bump, policy: bump, label: bump (scripted)}

@@ -18,6 +18,7 @@ from dsgnav_lab import stats
 from dsgnav_lab.episode_paths import PATHS, report_paths
 from dsgnav_lab.experiment.plan import Job, Plan, Row
 from dsgnav_lab.experiment.state import duration, file_commit
+from dsgnav_lab.privileged import ROOM_TYPES
 from policy_node.spec import is_privileged, policy_tag
 
 DIAGNOSTICS_NOTE = (
@@ -306,9 +307,88 @@ def _training_runs(p: Plan) -> list[dict[str, Any]]:
                 "segments": int(done.get("segments", 1)),
                 "commit": str(done.get("commit", "")),
                 "adopted_from": done.get("adopted_from"),
+                "explained_variance": critic_explained_variance(job.dir / "train_log.csv"),
             }
         )
     return out
+
+
+EV_COLUMNS = ("explained_variance", *(f"explained_variance_{r}" for r in ROOM_TYPES))
+EV_TAIL = 0.25  # the share of a run's last updates its critic is judged on
+
+
+def critic_explained_variance(log: Path) -> dict[str, float] | None:
+    """The critic's explained variance over the last quarter of a run's PPO updates,
+    overall and where the robot stood (`dsgnav_lab.ppo.explained_variances`): the mean
+    of the updates that measured it (a batch without a room type has NaN there). None:
+    a log without these columns (a run trained before they were logged)."""
+    if not log.is_file():
+        return None
+    lines = log.read_text().splitlines()
+    header = lines[0].split(",") if lines else []
+    if not set(EV_COLUMNS) <= set(header) or len(lines) < 2:
+        return None
+    cols = [header.index(c) for c in EV_COLUMNS]
+    rows = np.array(
+        [[float(v.split(",")[i] or "nan") for i in cols] for v in lines[1:]], dtype=np.float64
+    )
+    tail = rows[-max(1, int(round(len(rows) * EV_TAIL))) :]
+    out = {}
+    for j, c in enumerate(EV_COLUMNS):
+        vals = tail[:, j][np.isfinite(tail[:, j])]
+        out[c.removeprefix("explained_variance").lstrip("_") or "overall"] = (
+            float(vals.mean()) if len(vals) else float("nan")
+        )
+    return out
+
+
+def critic_table(trainings: list[dict[str, Any]]) -> list[str]:
+    """Per training run: the critic's explained variance by where the robot stood, the
+    mean over its seeds [min, max]; a run whose logs lack it is left out, named."""
+    by_run: dict[str, list[dict[str, float]]] = {}
+    missing = []
+    for t in trainings:
+        ev = t.get("explained_variance")
+        if ev is None:
+            missing.append(t["run"])
+        else:
+            by_run.setdefault(t["run"], []).append(ev)
+    if not by_run:
+        return []
+    keys = ["overall", *ROOM_TYPES]
+    parts = [
+        "### The critic: explained variance by where the robot stood (training)",
+        "",
+        "| run | seeds | " + " | ".join(k if k == "overall" else f"in {k}s" for k in keys) + " |",
+        "|---|---|" + "---|" * len(keys),
+    ]
+    for run, evs in by_run.items():
+        cells = []
+        for k in keys:
+            v = np.array([e[k] for e in evs], dtype=np.float64)
+            v = v[np.isfinite(v)]
+            if not len(v):
+                cells.append("-")
+            elif len(v) == 1:
+                cells.append(f"{v[0]:.2f}")
+            else:
+                cells.append(f"{v.mean():.2f} [{v.min():.2f}, {v.max():.2f}]")
+        parts.append(f"| {run} | {len(evs)} | " + " | ".join(cells) + " |")
+    parts += [
+        "",
+        "1 - Var(return - value) / Var(return) of each PPO batch's GAE returns, over the "
+        f"last {EV_TAIL:.0%} of a run's updates (train_log.csv), split by the room type the "
+        "robot stood in (`dsgnav_lab.privileged.ROOM_TYPES`); 1: the critic predicts the "
+        "return, 0: no better than a constant."
+        + (
+            f" Not logged by: {', '.join(sorted(set(missing)))} (trained before the "
+            "columns existed)."
+            if missing
+            else ""
+        ),
+        "",
+    ]
+    return parts
 
 
 def partial_plan(p: Plan) -> tuple[Plan, list[str]]:
@@ -368,8 +448,10 @@ def render(
     orderings = ordering_results(p, rows)
     if orderings:
         parts += orderings_table(orderings, rows)
-    parts += _figures(p, rows, results_dir)
     trainings = _training_runs(p)
+    if spec.table.diagnostics:
+        parts += critic_table(trainings)
+    parts += _figures(p, rows, results_dir)
     parts += _provenance(rows, trainings)
     md, js = results_dir / f"{p.name}.md", results_dir / f"{p.name}.json"
     write_bytes_atomic(md, ("\n".join(parts) + "\n").encode())

@@ -21,7 +21,7 @@ ppo:
   seed: 0
   seq_len: 0
 model:
-  in_features: 10
+  in_features: 12
   gcn_channels: 64
   gcn_layers: 3
   readout: action_nodes
@@ -30,6 +30,7 @@ model:
   - 512
   - 512
   num_actions: 3
+  critic_privileged: 0
   class_encoding: onehot
   feature_scaling: unit
 visuomotor:
@@ -40,6 +41,7 @@ visuomotor:
   hidden: 512
   gru: 256
   num_actions: 3
+  cnn_dtype: float32
 env:
   scenes:
   - office-1
@@ -84,8 +86,14 @@ env:
     position_noise_sd: 0.0
     label_corruption: 0.0
     delayed_rooms: 0.0
+    reveal_neighbours: true
+    frontier_feature: false
+    room_memory: true
+    room_links: false
   scene_repeat: 4
   collision_reward: 0.0
+  coverage_reward: 0.0
+  graph_sensors: []
   visual: ''
 checkpoint_every_steps: 100000
 torch_threads: 1
@@ -96,3 +104,7 @@ bc:
   value_coef: 0.5
   entropy_coef: 0.0
   max_grad_norm: 0.5
+dagger:
+  rounds: 4
+  episodes_per_round: 8
+  expert_decay: 0.5
