@@ -46,3 +46,13 @@ def test_old_log_without_columns_is_named(tmp_path: Path) -> None:
 
 def ev_keys() -> list[str]:
     return ["overall", "target", "hallway", "distractor", "doorway"]
+
+
+def test_a_resumed_runs_superseded_updates_are_dropped(tmp_path: Path) -> None:
+    # updates 3-4 were logged, the run was killed, resumed from step 20 and redid them: the
+    # redone rows count, the superseded ones (EV 0.9) do not
+    rows = [[str(i), str(i * 10), "0.1", "0.1", "0.1", "0.1", "0.1"] for i in (1, 2)]
+    rows += [[str(i), str(i * 10), "0.9", "0.9", "0.9", "0.9", "0.9"] for i in (3, 4)]
+    rows += [[str(i), str(i * 10), "0.3", "0.3", "0.3", "0.3", "0.3"] for i in (3, 4)]
+    ev = critic_explained_variance(_log(tmp_path / "train_log.csv", rows))
+    assert ev is not None and math.isclose(ev["overall"], 0.3)

@@ -19,6 +19,7 @@ from dsgnav_lab.episode_paths import PATHS, report_paths
 from dsgnav_lab.experiment.plan import Job, Plan, Row
 from dsgnav_lab.experiment.state import duration, file_commit
 from dsgnav_lab.privileged import ROOM_TYPES
+from dsgnav_lab.train_log import read_train_log
 from policy_node.spec import is_privileged, policy_tag
 
 DIAGNOSTICS_NOTE = (
@@ -324,14 +325,10 @@ def critic_explained_variance(log: Path) -> dict[str, float] | None:
     a log without these columns (a run trained before they were logged)."""
     if not log.is_file():
         return None
-    lines = log.read_text().splitlines()
-    header = lines[0].split(",") if lines else []
-    if not set(EV_COLUMNS) <= set(header) or len(lines) < 2:
+    logged = read_train_log(log)  # a resumed run's superseded rows dropped
+    if not logged or not set(EV_COLUMNS) <= set(logged[0]):
         return None
-    cols = [header.index(c) for c in EV_COLUMNS]
-    rows = np.array(
-        [[float(v.split(",")[i] or "nan") for i in cols] for v in lines[1:]], dtype=np.float64
-    )
+    rows = np.array([[float(r[c] or "nan") for c in EV_COLUMNS] for r in logged], dtype=np.float64)
     tail = rows[-max(1, int(round(len(rows) * EV_TAIL))) :]
     out = {}
     for j, c in enumerate(EV_COLUMNS):
