@@ -68,10 +68,12 @@ def test_side_by_side_takes_turns_and_reports_the_ratios(capsys, monkeypatch, tm
 
     monkeypatch.chdir(REPO)
     order, speeds = [], {"this": [2000.0, 2400.0], "baseline": [1000.0, 1000.0]}
+    configs = []
 
     def fake(tree: Path, config: str, updates: int) -> dict:
         name = "this" if Path(tree).resolve() == REPO else "baseline"
         order.append(name)
+        configs.append(config)
         k = sum(1 for o in order if o == name) - 1
         return {
             "rollout_steps_per_s": speeds[name][k],
@@ -95,6 +97,15 @@ def test_side_by_side_takes_turns_and_reports_the_ratios(capsys, monkeypatch, tm
     )
     assert g["speedup"] == {"rollout": 2.2, "learner": 2.0, "train": 2.0, "policy": 4.0}
     assert r["trees"]["baseline"]["path"] == str(base.resolve())
+    # both trees train this checkout's config file (the same task), --gcn-config included
+    assert configs == [str(REPO / "configs" / "dsgnav_gcn.yaml")] * 4
+    configs.clear()
+    order.clear()
+    assert main([*argv, "--gcn-config", "configs/dsgnav_gcn_r1.yaml", "--rounds", "1"]) == 0
+    assert configs == [str(REPO / "configs" / "dsgnav_gcn_r1.yaml")] * 2
+    assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["configs"] == {
+        "gcn": configs[0]
+    }
 
 
 def test_a_baseline_tree_that_is_no_checkout_is_one_line(capsys, monkeypatch, tmp_path) -> None:

@@ -12,7 +12,7 @@ from dsgnav_lab.env import EnvConfig, ObjectSearchEnv, ObjectSearchVectorEnv
 from dsgnav_lab.ppo import PPOConfig
 from dsgnav_lab.privileged import PRIVILEGED_SIZE
 from dsgnav_lab.rollout import RolloutBuffer, RolloutCollector
-from policy_node.inference import GcnInference, log_softmax, softmax
+from policy_node.inference import GcnInference, inverse_cdf, log_prob_of, log_softmax, softmax
 from policy_node.model import GraphPolicy, ModelConfig
 from sim_node.sim import SimConfig
 
@@ -36,6 +36,11 @@ KINDS = {
     "privileged_critic": (
         ObservationConfig(),
         ModelConfig(feature_scaling="unit", critic_privileged=PRIVILEGED_SIZE),
+    ),
+    # the committed model's (configs/dsgnav_gcn.yaml): two room-memory columns, unscaled
+    "room_memory_revealed": (
+        ObservationConfig(reveal_neighbours=True, room_memory=True),
+        ModelConfig(class_encoding="onehot", feature_scaling="unit", in_features=12),
     ),
 }
 
@@ -124,6 +129,27 @@ def test_probabilities_match_torch() -> None:
     np.testing.assert_allclose(softmax(logits), torch.softmax(t, -1).numpy(), atol=1e-7)
     want = torch.distributions.Categorical(logits=t).logits.numpy()
     np.testing.assert_allclose(log_softmax(logits), want, atol=1e-6)
+
+
+def test_the_sampler_draws_by_the_inverse_cdf_rule() -> None:
+    """`inverse_cdf` (the one sampler of both paths) is the float64 rule written with
+    numpy, draw for draw on 10^5 rows (near-ties included), and `log_prob_of` is torch's
+    Categorical log-probability of the drawn action."""
+    rng = np.random.default_rng(3)
+    logits = rng.normal(0, 4, (100_000, 3)).astype(np.float32)
+    logits[:1000, 1] = logits[:1000, 0]  # ties
+    u = rng.random(100_000)
+    z = logits.astype(np.float64)
+    p = np.exp(z - z.max(axis=1, keepdims=True))
+    cdf = np.cumsum(p / p.sum(axis=1, keepdims=True), axis=1)
+    want = np.minimum((cdf <= (u * cdf[:, -1])[:, None]).sum(axis=1), 2)
+    got = inverse_cdf(logits, u)
+    np.testing.assert_array_equal(got, want)
+    assert np.bincount(got).min() > 10_000  # every action drawn
+    ref = torch.distributions.Categorical(logits=torch.from_numpy(logits))
+    np.testing.assert_allclose(
+        log_prob_of(logits, got), ref.log_prob(torch.from_numpy(got)).numpy(), atol=1e-6
+    )
 
 
 @pytest.mark.parametrize("privileged", [0, PRIVILEGED_SIZE])

@@ -247,6 +247,83 @@ def _mark_traversed(pos_xy, rx, ry, d_t, traversed):
 
 
 @njit(cache=True)
+def observed_selection(observed, layer_ok):
+    """(sel, local): the observed nodes of the kept layers in node order, and each node's
+    index among them (-1 for the rest)."""
+    n = observed.shape[0]
+    local = np.full(n, -1, np.int64)
+    count = 0
+    for i in range(n):
+        if observed[i] and layer_ok[i]:
+            local[i] = count
+            count += 1
+    sel = np.empty(count, np.int64)
+    for i in range(n):
+        if local[i] >= 0:
+            sel[local[i]] = i
+    return sel, local
+
+
+@njit(cache=True)
+def action_positions(x, y, c, s, act_local):
+    """float64[A, 2]: the action nodes' map positions around the robot (x, y, yaw)."""
+    out = np.empty((act_local.shape[0], 2))
+    for k in range(act_local.shape[0]):
+        out[k, 0] = x + c * act_local[k, 0] - s * act_local[k, 1]
+        out[k, 1] = y + s * act_local[k, 0] + c * act_local[k, 1]
+    return out
+
+
+@njit(cache=True)
+def node_features(
+    keep,
+    a,
+    sel,
+    static,
+    positions,
+    x,
+    y,
+    z,
+    c,
+    s,
+    traversed,
+    memory,
+    act_static,
+    act_free,
+    act_dist,
+    graph_layer,
+    graph_ids,
+):
+    """The kept nodes' features float32[M, F] (action nodes first: their static row, free
+    flag and distance; then each DSG node's static row with its position in the robot
+    frame and, with memory, its traversed flag), their layers, ids and graph rows."""
+    m, width = keep.shape[0], static.shape[1]
+    feats = np.empty((m, width), np.float32)
+    layer = np.empty(m, np.uint8)
+    ids = np.zeros(m, np.uint64)
+    rows = np.empty(m - a, np.int64)
+    for k in range(a):
+        feats[k] = act_static[k]
+        feats[k, F_TRAVERSED] = 1.0 if act_free[k] else 0.0
+        feats[k, F_ESDF] = act_dist[k]
+        layer[k] = ACTION
+    for j in range(m - a):
+        r = sel[keep[a + j] - a]
+        rows[j] = r
+        i = a + j
+        feats[i] = static[r]
+        r0, r1, r2 = positions[r, 0] - x, positions[r, 1] - y, positions[r, 2] - z
+        feats[i, 0] = c * r0 + s * r1
+        feats[i, 1] = -s * r0 + c * r1
+        feats[i, 2] = r2
+        if memory:
+            feats[i, F_TRAVERSED] = 1.0 if traversed[r] else 0.0
+        layer[i] = graph_layer[r]
+        ids[i] = graph_ids[r]
+    return feats, layer, ids, rows
+
+
+@njit(cache=True)
 def action_layer_edges(esdf, res, ox, oy, act_xy, act_free, sel, pos_xy, d_a, d_f, check_free):
     """Action-layer edges (k, s): action node k -> DSG node sel[s], the paper's three rules
     (with `check_free` off only the distance rule)."""
@@ -411,15 +488,11 @@ class ObservationBuilder:
         _mark_traversed(self._pos_xy, x, y, cfg.traversal_distance, self.traversed)
         if self._rooms is not None:
             self._rooms.enter(x, y, memory=not cfg.no_memory)
-        sel = np.flatnonzero(observed & self._layer_ok)
-        local = np.full(observed.shape[0], -1, dtype=np.int64)
-        local[sel] = np.arange(sel.size)
+        sel, local = observed_selection(observed, self._layer_ok)
         a = self.num_action
         c, s = math.cos(yaw), math.sin(yaw)
         fs = self.free_space
-        act_xy = np.empty((a, 2))
-        act_xy[:, 0] = x + c * self._act_local[:, 0] - s * self._act_local[:, 1]
-        act_xy[:, 1] = y + s * self._act_local[:, 0] + c * self._act_local[:, 1]
+        act_xy = action_positions(float(x), float(y), c, s, self._act_local)
         act_dist = fs.distance(act_xy)
         act_free = act_dist > np.float32(cfg.free_threshold)
         src, dst = action_layer_edges(
@@ -438,27 +511,14 @@ class ObservationBuilder:
         keep, edge_index, edge_weight, full_edges = assemble_observation_graph(
             sel, local, self._indptr, self._indices, a, src, dst, cfg.hops, self._prune
         )
-        n_act = a  # action nodes are hop 0: always kept, always first
-        rows = sel[keep[n_act:] - a]
-        feats = np.empty((keep.size, self._width), dtype=np.float32)
-        feats[:n_act] = self._act_static
-        feats[:n_act, F_TRAVERSED] = act_free
-        feats[:n_act, F_ESDF] = act_dist
-        dsg = self._static[rows]
-        rel = self.positions[rows] - (x, y, z)
-        dsg[:, 0] = c * rel[:, 0] + s * rel[:, 1]
-        dsg[:, 1] = -s * rel[:, 0] + c * rel[:, 1]
-        dsg[:, 2] = rel[:, 2]
-        if not cfg.no_memory:
-            dsg[:, F_TRAVERSED] = self.traversed[rows]
+        g = self.source.graph
+        feats, layer, ids, rows = node_features(
+            keep, a, sel, self._static, self.positions, float(x), float(y), float(z), c, s,
+            self.traversed, not cfg.no_memory, self._act_static, act_free, act_dist,
+            g.layer, g.ids,
+        )  # fmt: skip
         if self._col:
-            self._memory_columns(dsg, rows, observed)
-        feats[n_act:] = dsg
-        layer = np.empty(keep.size, dtype=np.uint8)
-        layer[:n_act] = ACTION
-        layer[n_act:] = self.source.graph.layer[rows]
-        ids = np.zeros(keep.size, dtype=np.uint64)
-        ids[n_act:] = self.source.graph.ids[rows]
+            self._memory_columns(feats[a:], rows, observed)
         obs = GraphObservation(
             features=feats,
             edge_index=edge_index,

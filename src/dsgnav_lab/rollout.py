@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 import torch
 
-from policy_node.inference import fast_forward_for, log_softmax
+from policy_node.inference import fast_forward_for, inverse_cdf, log_prob_of
 
 if TYPE_CHECKING:
     from dsgnav_lab.ppo import PPOConfig
@@ -62,11 +62,9 @@ class ActionSampler:
             raise ValueError(
                 f"ActionSampler: {logits.shape[0]} rows for {len(self.rngs)} environments"
             )
-        z = np.asarray(logits, np.float64)
-        probs = np.exp(z - z.max(axis=1, keepdims=True))
-        cdf = np.cumsum(probs / probs.sum(axis=1, keepdims=True), axis=1)
-        u = np.array([rng.random() for rng in self.rngs]) * cdf[:, -1]
-        return np.minimum((cdf <= u[:, None]).sum(axis=1), probs.shape[1] - 1).astype(np.int64)
+        u = np.array([rng.random() for rng in self.rngs])
+        z = np.ascontiguousarray(logits)
+        return inverse_cdf(z if z.dtype in (np.float32, np.float64) else z.astype(np.float64), u)
 
 
 # ---- storage ------------------------------------------------------------------------------
@@ -385,9 +383,9 @@ class RolloutCollector:
         vector step's observations (the fast path where the agent has one), sampled with
         the environments' generators; `privileged` reaches the value only."""
         if self.fast is not None:
-            logits, value = self.fast.forward(self.collate(obs), privileged)
+            logits, value = self.fast.decide(obs, privileged)
             action = self.sampler.draw(logits)
-            return action, log_softmax(logits)[np.arange(len(action)), action], value
+            return action, log_prob_of(logits, action), value
         kwargs: dict[str, Any] = {"sample": self.sampler} if self.takes_sample else {}
         if privileged is not None:
             kwargs["privileged"] = torch.from_numpy(privileged)
@@ -404,7 +402,7 @@ class RolloutCollector:
         inputs where the critic reads them; a recurrent agent reads them with its
         current state, not as episode starts."""
         if self.fast is not None:
-            return self.fast.forward(self.collate(obs), privileged)[1]
+            return self.fast.decide(obs, privileged)[1]
         if not self.recurrent:
             priv = {} if privileged is None else {"privileged": torch.from_numpy(privileged)}
             return self.agent.get_value(self.collate(obs), **priv).reshape(-1).numpy()

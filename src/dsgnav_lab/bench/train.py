@@ -91,15 +91,20 @@ def run_train_bench(
     progress: Callable[[str], None] = lambda m: None,
     ray: bool = False,
     ray_address: str | None = None,
+    configs: dict[str, str] | None = None,
 ) -> dict[str, Any]:
-    """`bench_method` for each method by name; hours per 10^6 steps alongside; with
-    `ray`, `bench_ray_scaling` of the GCN config as `ray`."""
+    """`bench_method` for each method by name (its config from `configs`, by default
+    `METHOD_CONFIGS`); hours per 10^6 steps alongside; with `ray`, `bench_ray_scaling`
+    of the GCN config as `ray`."""
+    configs = configs or METHOD_CONFIGS
     out: dict[str, Any] = {"updates_timed": updates, "methods": {}}
     if ray:
-        out["ray"] = bench_ray_scaling(updates=updates, address=ray_address, progress=progress)
+        out["ray"] = bench_ray_scaling(
+            configs["gcn"], updates=updates, address=ray_address, progress=progress
+        )
     for name in methods:
-        progress(f"{name} ({METHOD_CONFIGS[name]})")
-        r = bench_method(METHOD_CONFIGS[name], updates)
+        progress(f"{name} ({configs[name]})")
+        r = bench_method(configs[name], updates)
         r["hours_per_1e6_steps"] = round(1e6 / r["train_steps_per_s"] / 3600, 2)
         out["methods"][name] = r
     return out
@@ -114,7 +119,10 @@ import json, statistics, sys, time
 import numpy as np, torch
 from dsgnav_lab.bench.train import bench_method
 from dsgnav_lab.env import ObjectSearchVectorEnv
-from dsgnav_lab.rollout import RolloutCollector
+try:
+    from dsgnav_lab.rollout import RolloutCollector
+except ImportError:  # a tree from before the rollouts left dsgnav_lab.ppo
+    from dsgnav_lab.ppo import RolloutCollector
 from dsgnav_lab.train_config import build_model, train_config
 out = bench_method(sys.argv[1], int(sys.argv[2]))
 cfg = train_config(sys.argv[1])
@@ -172,10 +180,14 @@ def bench_side_by_side(
     updates: int = 3,
     rounds: int = 2,
     progress: Callable[[str], None] = lambda m: None,
+    configs: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """Each method benched by this checkout and by `baseline` (a worktree of an older
     commit) in turns, `rounds` times each, so both trees see the machine of the same
-    minutes; medians per tree and the ratios this / baseline (a speed-up > 1)."""
+    minutes; medians per tree and the ratios this / baseline (a speed-up > 1). A method's
+    config is `configs[method]` (default `METHOD_CONFIGS`), a path relative to each
+    tree's root or an absolute one that both trees read."""
+    configs = configs or METHOD_CONFIGS
     here = Path(__file__).resolve().parents[3]
     trees = {"this": here, "baseline": Path(baseline).resolve()}
     runs: dict[str, dict[str, list[dict[str, Any]]]] = {m: {k: [] for k in trees} for m in methods}
@@ -183,7 +195,7 @@ def bench_side_by_side(
         for m in methods:
             for name, tree in trees.items():
                 progress(f"round {rnd + 1}/{rounds}: {m} in {name} ({tree})")
-                runs[m][name].append(bench_in_tree(tree, METHOD_CONFIGS[m], updates))
+                runs[m][name].append(bench_in_tree(tree, configs[m], updates))
     keys = (
         "rollout_steps_per_s",
         "update_s_per_batch",
@@ -192,6 +204,7 @@ def bench_side_by_side(
     )
     out: dict[str, Any] = {"updates_timed": updates, "rounds": rounds, "trees": {}}
     out["trees"] = {k: {"path": str(t), "commit": _commit(t)} for k, t in trees.items()}
+    out["configs"] = {m: configs[m] for m in methods}
     out["methods"] = {}
     for m in methods:
         med = {

@@ -293,6 +293,15 @@ def _register_train(bench: Any) -> None:
     b.add_argument(
         "--rounds", type=positive_int, default=2, help="with --baseline-tree: turns per tree (2)"
     )
+    b.add_argument(
+        "--gcn-config",
+        metavar="PATH",
+        default=METHOD_CONFIGS["gcn"],
+        help="the config the gcn method (and --ray) trains (configs/dsgnav_gcn.yaml); with "
+        "--baseline-tree both trees train this file of this checkout, so their numbers are "
+        "of the same task (an older tree may not read a newer config's options: "
+        "configs/dsgnav_gcn_r1.yaml is round 1's)",
+    )
     b.set_defaults(func=_bench_train)
 
 
@@ -309,10 +318,12 @@ def _bench_train(args: argparse.Namespace) -> int:
         raise CliError(
             f"--methods: {', '.join(bad) or 'none'} not among {', '.join(METHOD_CONFIGS)}"
         )
+    configs = {**METHOD_CONFIGS, "gcn": args.gcn_config}
     needed = methods + (["gcn"] if args.ray else [])
-    missing = [METHOD_CONFIGS[m] for m in needed if not Path(METHOD_CONFIGS[m]).is_file()]
+    missing = [configs[m] for m in needed if not Path(configs[m]).is_file()]
     if missing:
         raise CliError(f"{missing[0]}: not found (run dsgnav bench train from the repository root)")
+    args.configs = configs
 
     def say(msg: str) -> None:
         if not args.json:
@@ -320,7 +331,7 @@ def _bench_train(args: argparse.Namespace) -> int:
 
     if args.baseline_tree:
         return _bench_train_side_by_side(args, methods, say)
-    r = run_train_bench(methods, args.updates, say, args.ray, args.ray_address)
+    r = run_train_bench(methods, args.updates, say, args.ray, args.ray_address, configs)
     if not args.json and "ray" in r:
         g = r["ray"]
         for mode in ("inprocess", "ray_1", "ray_2"):
@@ -349,14 +360,18 @@ def _bench_train_side_by_side(args: argparse.Namespace, methods: list[str], say:
     tree = Path(args.baseline_tree)
     if args.ray:
         raise CliError("--baseline-tree and --ray: one at a time")
-    missing = [METHOD_CONFIGS[m] for m in methods if not (tree / METHOD_CONFIGS[m]).is_file()]
+    # the GCN's config is this checkout's file for both trees; the image baselines' each
+    # tree's own
+    configs = {**args.configs, "gcn": str(Path(args.configs["gcn"]).resolve())}
+    images = [m for m in methods if m != "gcn"]
+    missing = [METHOD_CONFIGS[m] for m in images if not (tree / METHOD_CONFIGS[m]).is_file()]
     if not (tree / "src" / "dsgnav_lab").is_dir() or missing:
         raise CliError(
             f"--baseline-tree: {tree} is not a dsgnav checkout with "
             f"{missing[0] if missing else 'src/dsgnav_lab'} (make one: git worktree add {tree} REV)"
         )
     try:
-        r = bench_side_by_side(methods, tree, args.updates, args.rounds, say)
+        r = bench_side_by_side(methods, tree, args.updates, args.rounds, say, configs)
     except RuntimeError as e:
         raise CliError(str(e)) from e
     if not args.json:
