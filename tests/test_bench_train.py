@@ -70,12 +70,21 @@ def test_side_by_side_takes_turns_and_reports_the_ratios(capsys, monkeypatch, tm
     order, speeds = [], {"this": [2000.0, 2400.0], "baseline": [1000.0, 1000.0]}
     configs = []
 
-    def fake(tree: Path, config: str, updates: int) -> dict:
+    def fake(tree: Path, config: str, updates: int, ray: bool = False) -> dict:
         name = "this" if Path(tree).resolve() == REPO else "baseline"
         order.append(name)
         configs.append(config)
         k = sum(1 for o in order if o == name) - 1
+        ray_part = {}
+        if ray:  # each tree's own Ray section
+            ray_part = {
+                "ray": {
+                    "scaling_2_vs_1": 1.5 if name == "this" else 1.0,
+                    "rollout_ratios": {"ray_1_vs_inprocess": 0.9 if name == "this" else 0.8},
+                }
+            }
         return {
+            **ray_part,
             "rollout_steps_per_s": speeds[name][k],
             "update_s_per_batch": 1.0 if name == "this" else 2.0,
             "train_steps_per_s": 500.0 if name == "this" else 250.0,
@@ -106,6 +115,12 @@ def test_side_by_side_takes_turns_and_reports_the_ratios(capsys, monkeypatch, tm
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["configs"] == {
         "gcn": configs[0]
     }
+    # --ray: both trees' Ray scaling from the same minutes, beside their training numbers
+    order.clear()
+    assert main([*argv, "--ray", "--rounds", "1"]) == 0
+    g = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["methods"]["gcn"]
+    assert (g["this"]["ray_scaling_2_vs_1"], g["baseline"]["ray_scaling_2_vs_1"]) == (1.5, 1.0)
+    assert (g["this"]["ray_1_vs_inprocess"], g["baseline"]["ray_1_vs_inprocess"]) == (0.9, 0.8)
 
 
 def test_a_baseline_tree_that_is_no_checkout_is_one_line(capsys, monkeypatch, tmp_path) -> None:

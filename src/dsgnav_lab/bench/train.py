@@ -125,6 +125,9 @@ except ImportError:  # a tree from before the rollouts left dsgnav_lab.ppo
     from dsgnav_lab.ppo import RolloutCollector
 from dsgnav_lab.train_config import build_model, train_config
 out = bench_method(sys.argv[1], int(sys.argv[2]))
+if len(sys.argv) > 3 and sys.argv[3] == "ray":
+    from dsgnav_lab.bench.train import bench_ray_scaling
+    out["ray"] = bench_ray_scaling(sys.argv[1], int(sys.argv[2]))
 cfg = train_config(sys.argv[1])
 if not cfg.env.visual:
     torch.set_num_threads(max(1, cfg.torch_threads))
@@ -154,14 +157,15 @@ print("TREE_RESULT " + json.dumps(out))
 """
 
 
-def bench_in_tree(tree: Path, config: str, updates: int) -> dict[str, Any]:
-    """`TREE_SCRIPT` run with `tree`'s code (its src/ first on the path), from its root."""
+def bench_in_tree(tree: Path, config: str, updates: int, ray: bool = False) -> dict[str, Any]:
+    """`TREE_SCRIPT` run with `tree`'s code (its src/ first on the path), from its root;
+    with `ray`, that tree's `bench_ray_scaling` of the config too (as `ray`)."""
     import subprocess
     import sys
 
     env = {**os.environ, "PYTHONPATH": str(Path(tree).resolve() / "src")}
     proc = subprocess.run(
-        [sys.executable, "-c", TREE_SCRIPT, config, str(updates)],
+        [sys.executable, "-c", TREE_SCRIPT, config, str(updates), *(["ray"] if ray else [])],
         cwd=tree,
         env=env,
         capture_output=True,
@@ -181,12 +185,15 @@ def bench_side_by_side(
     rounds: int = 2,
     progress: Callable[[str], None] = lambda m: None,
     configs: dict[str, str] | None = None,
+    ray: bool = False,
 ) -> dict[str, Any]:
     """Each method benched by this checkout and by `baseline` (a worktree of an older
     commit) in turns, `rounds` times each, so both trees see the machine of the same
     minutes; medians per tree and the ratios this / baseline (a speed-up > 1). A method's
     config is `configs[method]` (default `METHOD_CONFIGS`), a path relative to each
-    tree's root or an absolute one that both trees read."""
+    tree's root or an absolute one that both trees read. With `ray`, each tree's GCN run
+    also runs its `bench_ray_scaling` (in-process vs Ray 1 x 8 vs 2 x 4), so the scaling
+    of both trees comes from the same minutes too."""
     configs = configs or METHOD_CONFIGS
     here = Path(__file__).resolve().parents[3]
     trees = {"this": here, "baseline": Path(baseline).resolve()}
@@ -195,12 +202,18 @@ def bench_side_by_side(
         for m in methods:
             for name, tree in trees.items():
                 progress(f"round {rnd + 1}/{rounds}: {m} in {name} ({tree})")
-                runs[m][name].append(bench_in_tree(tree, configs[m], updates))
+                r = bench_in_tree(tree, configs[m], updates, ray=ray and m == "gcn")
+                if "ray" in r:  # the two ratios the goals name, beside the training numbers
+                    r["ray_scaling_2_vs_1"] = r["ray"]["scaling_2_vs_1"]
+                    r["ray_1_vs_inprocess"] = r["ray"]["rollout_ratios"]["ray_1_vs_inprocess"]
+                runs[m][name].append(r)
     keys = (
         "rollout_steps_per_s",
         "update_s_per_batch",
         "train_steps_per_s",
         "policy_ms_per_vector_step_recorded",
+        "ray_scaling_2_vs_1",
+        "ray_1_vs_inprocess",
     )
     out: dict[str, Any] = {"updates_timed": updates, "rounds": rounds, "trees": {}}
     out["trees"] = {k: {"path": str(t), "commit": _commit(t)} for k, t in trees.items()}

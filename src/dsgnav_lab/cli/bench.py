@@ -288,7 +288,7 @@ def _register_train(bench: Any) -> None:
         help="also bench DIR (a worktree of an older commit: `git worktree add DIR REV`), "
         "the two trees in turns in the same minutes, each in processes of its own; reports "
         "both and the speed-ups this / baseline (rollout, learner, end-to-end, the policy's "
-        "ms per vector step)",
+        "ms per vector step; with --ray, each tree's Ray scaling too)",
     )
     b.add_argument(
         "--rounds", type=positive_int, default=2, help="with --baseline-tree: turns per tree (2)"
@@ -358,8 +358,10 @@ def _bench_train_side_by_side(args: argparse.Namespace, methods: list[str], say:
     from dsgnav_lab.bench.train import METHOD_CONFIGS, bench_side_by_side
 
     tree = Path(args.baseline_tree)
-    if args.ray:
-        raise CliError("--baseline-tree and --ray: one at a time")
+    if args.ray and (args.ray_address or "gcn" not in methods):
+        raise CliError(
+            "--baseline-tree with --ray: the gcn method, an embedded Ray (no --ray-address)"
+        )
     # the GCN's config is this checkout's file for both trees; the image baselines' each
     # tree's own
     configs = {**args.configs, "gcn": str(Path(args.configs["gcn"]).resolve())}
@@ -371,7 +373,7 @@ def _bench_train_side_by_side(args: argparse.Namespace, methods: list[str], say:
             f"{missing[0] if missing else 'src/dsgnav_lab'} (make one: git worktree add {tree} REV)"
         )
     try:
-        r = bench_side_by_side(methods, tree, args.updates, args.rounds, say, configs)
+        r = bench_side_by_side(methods, tree, args.updates, args.rounds, say, configs, args.ray)
     except RuntimeError as e:
         raise CliError(str(e)) from e
     if not args.json:
@@ -381,5 +383,12 @@ def _bench_train_side_by_side(args: argparse.Namespace, methods: list[str], say:
                 f"{name:9s} this / baseline: rollout x{sp['rollout']}, learner x{sp['learner']}, "
                 f"end-to-end x{sp['train']}, policy per vector step x{sp['policy']}"
             )
+            if m["this"].get("ray_scaling_2_vs_1") is not None:
+                print(
+                    f"{name:9s} Ray scaling 2 vs 1: this {m['this']['ray_scaling_2_vs_1']}, "
+                    f"baseline {m['baseline']['ray_scaling_2_vs_1']}; 1 worker vs in-process: "
+                    f"this {m['this']['ray_1_vs_inprocess']}, "
+                    f"baseline {m['baseline']['ray_1_vs_inprocess']}"
+                )
     print(json.dumps(r))
     return 0
