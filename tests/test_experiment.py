@@ -533,7 +533,9 @@ def test_committed_specs_plan(tmp_path: Path, capsys, monkeypatch) -> None:
         ("calibration", 24),
         ("study", 26),
         ("noise", 10),
-        ("ablations", 36),
+        ("ablations", 50),
+        ("ablations_r1", 36),
+        ("visuomotor_grid", 20),
         ("table1", 25),
         ("study_collision", 5),
         ("learner2", 49),
@@ -567,7 +569,7 @@ def test_evaluations_run_as_soon_as_their_trainings_are_done(tmp_path: Path, mon
     from dsgnav_lab.experiment.runner import results_first
 
     monkeypatch.chdir(REPO)
-    jobs = plan("ablations", tmp_path).jobs
+    jobs = plan("ablations_r1", tmp_path).jobs
     order = [f"{j.kind} {j.name}" for j in results_first(jobs)]
     assert sorted(order) == sorted(f"{j.kind} {j.name}" for j in jobs)
     assert order[:3] == ["eval explorer", "eval frontier", "eval sweeper"]  # no training

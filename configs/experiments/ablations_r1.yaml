@@ -1,7 +1,8 @@
-# dsgnav experiment ablations: the paper's Tables 2-3 (ablations) on the calibrated task:
-# the proposed model and its four trained ablations, each 3 training seeds x 2 x 10^6
-# steps from configs/dsgnav_gcn_r1.yaml, evaluated on the test offices (docs/results/ablations.md).
-title: Ablations (office-5..7, generator v2)
+# dsgnav experiment ablations_r1: the paper's Tables 2-3 (ablations) on the calibrated task
+# for the round-1 model: the proposed model and its four trained ablations, each 3 training
+# seeds x 2 x 10^6 steps from configs/dsgnav_gcn_r1.yaml, evaluated on the test offices
+# (docs/results/ablations_r1.md). The ablations of today's model: dsgnav experiment ablations.
+title: Ablations of the round-1 model (office-5..7, generator v2)
 description: |
   The proposed model (configs/dsgnav_gcn_r1.yaml) and the paper's ablations, each trained
   with the same budget and seeds: No Hierarchy (object and room nodes removed: places
@@ -99,5 +100,5 @@ table:
     the paper's numbers on these offices.
 
 figures:
-  - {kind: curves, spread: true, runs: [proposed, no_hierarchy, no_memory, no_occlusion_check, no_action_layer], out: ablations_curves.png}
-  - {kind: trajectory, rows: [proposed, no_hierarchy, no_memory], episode: 0, out: ablations_paths.png}
+  - {kind: curves, spread: true, runs: [proposed, no_hierarchy, no_memory, no_occlusion_check, no_action_layer], out: ablations_r1_curves.png}
+  - {kind: trajectory, rows: [proposed, no_hierarchy, no_memory], episode: 0, out: ablations_r1_paths.png}
