@@ -12,7 +12,7 @@ from dsgnav_lab.env import EnvConfig, ObjectSearchEnv, ObjectSearchVectorEnv
 from dsgnav_lab.ppo import PPOConfig
 from dsgnav_lab.privileged import PRIVILEGED_SIZE
 from dsgnav_lab.rollout import RolloutBuffer, RolloutCollector
-from policy_node.inference import GcnInference, inverse_cdf, log_prob_of, log_softmax, softmax
+from policy_node.inference import GcnInference, inverse_cdf, log_prob_of, softmax
 from policy_node.model import GraphPolicy, ModelConfig
 from sim_node.sim import SimConfig
 
@@ -128,7 +128,9 @@ def test_probabilities_match_torch() -> None:
     t = torch.from_numpy(logits)
     np.testing.assert_allclose(softmax(logits), torch.softmax(t, -1).numpy(), atol=1e-7)
     want = torch.distributions.Categorical(logits=t).logits.numpy()
-    np.testing.assert_allclose(log_softmax(logits), want, atol=1e-6)
+    for a in range(3):  # every action's log-probability, as the collector stores it
+        actions = np.full(len(logits), a, np.int64)
+        np.testing.assert_allclose(log_prob_of(logits, actions), want[:, a], atol=1e-6)
 
 
 def test_the_sampler_draws_by_the_inverse_cdf_rule() -> None:

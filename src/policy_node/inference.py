@@ -255,7 +255,7 @@ class GcnInference:
             raise ValueError("decide: empty observation list")
         num_action = int(obs_list[0].num_action_nodes)
         if any(int(o.num_action_nodes) != num_action for o in obs_list):
-            raise ValueError("batch_graphs: observations mix action-layer sizes")
+            raise ValueError("decide: observations mix action-layer sizes")
         if len(obs_list) == 1:
             o = obs_list[0]
             x, edge_index, w = o.features, o.edge_index, o.edge_weight
@@ -365,13 +365,6 @@ def log_prob_of(logits, actions):
             total += np.exp(logits[i, k] - m)
         out[i] = (logits[i, actions[i]] - m) - np.log(total)
     return out
-
-
-def log_softmax(logits: np.ndarray) -> np.ndarray:
-    """float32 log-probabilities of each row's logits (as torch's Categorical normalises)."""
-    m = logits.max(axis=1, keepdims=True)
-    z = logits - m
-    return z - np.log(np.exp(z).sum(axis=1, keepdims=True))
 
 
 def softmax(logits: np.ndarray) -> np.ndarray:
